@@ -1,0 +1,84 @@
+# Profile `paper_literal`: Table 2 exactly as printed, M_bar = 0.02 on every axis.
+# A ROS 2 parameter file: load with `--ros-args --params-file config/paper.yaml`;
+# the headless runner (`quadsil sim --profile paper`) reads the same file.
+# Per-axis arrays are ordered (z, phi, theta, psi).  Doubles are written 8.0, not 8.
+controller:
+  ros__parameters:
+    variant: proposed               # proposed | pid | ipid | ipid_rbf | robust_unfiltered
+    memory: total                   # u(t-h) holds the applied input (SPEC §6)
+    accel_estimate: velocity_difference
+    control_period: 0.001           # h [s]
+    trajectory:                     # Eq. 41 spiral
+      type: spiral
+      radius: 1.0
+      omega: 1.0
+      decay: 0.5
+      climb_rate: 0.1
+      psi: 1.0
+      center: [0.0, 0.0, 0.0]
+    position_loop:                  # Eqs. 43-44; not given in the paper (SPEC §5: wn = 3 rad/s, zeta = 1)
+      kp: 9.0
+      kd: 6.0
+      min_thrust_ratio: 0.2
+    gravity: 9.81
+    ipid:                           # Table 2, acceleration-level gains inside the M_bar bracket
+      kp: [8.0, 8.0, 8.0, 8.0]
+      ki: [0.002, 0.002, 0.002, 0.002]
+      kd: [1.6, 1.6, 1.6, 1.6]
+      # Table 2 as printed.  Unstable on attitude: M_bar/I = 8.7 > 2 (SPEC §6);
+      # the run diverges and must be reported as such.
+      m_bar: [0.02, 0.02, 0.02, 0.02]
+    rbf:                            # Eqs. 11-12, 27
+      centers: [-1.0, -0.5, 0.0, 0.5, 1.0]
+      center_scale: [1.0, 1.0, 1.0, 1.0]
+      width: [15.0, 15.0, 15.0, 15.0]
+      w0: [0.1, 0.01, 0.1, 0.01, 0.1]
+      gamma: [0.7, 0.7, 0.7, 0.7]
+      sigma: [0.2, 0.2, 0.2, 0.2]
+    robust:                         # Eqs. 18-20, 26, 28
+      mu1: [0.5, 0.5, 0.5, 0.5]
+      mu2: [0.2, 0.2, 0.2, 0.2]
+      kappa: [0.01, 0.01, 0.01, 0.01]
+      beta: [0.001, 0.001, 0.001, 0.001]
+      threshold: [0.1, 0.1, 0.1, 0.1]
+      rho0: [0.0, 0.0, 0.0, 0.0]
+    lyapunov:                       # P = [[28.5, 0.5], [0.5, 28.5]]
+      p12: 0.5
+      p22: 28.5
+    pid:                            # SPEC §7 baseline: Table-2 gains used as force/torque gains
+      kp: [8.0, 8.0, 8.0, 8.0]
+      ki: [0.002, 0.002, 0.002, 0.002]
+      kd: [1.6, 1.6, 1.6, 1.6]
+    model:
+      mass: 0.5                     # PID hover feed-forward only
+    mixer:                          # Eq. 40, Table 1; d = 0.024 b (SPEC §1)
+      b: 0.00018
+      l: 0.17
+      d: 0.00000432
+    saturation:                     # "threshold 10" (SPEC §2)
+      u_z_min: 0.0
+      u_z_max: 10.0
+      torque_max: [10.0, 10.0, 10.0]
+    physical_rotors: false
+    w_max: 0.0
+plant:
+  ros__parameters:
+    step_size: 0.001                # RK4, zero-order hold
+    duration: 20.0
+    mass: 0.5                       # Table 1
+    inertia: [0.0023, 0.0023, 0.0051]
+    rotor_inertia: 0.000065
+    gravity: 9.81
+    mixer:
+      b: 0.00018
+      l: 0.17
+      d: 0.00000432
+    initial_state: [0.3, 0.2, 0.0, 0.05, 0.035, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    disturbance:                    # Eq. 42, as accelerations (SPEC §3)
+      scale: 1.0
+      k_drag: 0.9
+      amplitude: [2.0, 4.0, 3.0, 3.0, 3.0, 3.0]
+      frequency: [1.5, 2.0, 3.0, 2.0, 3.0, 1.5]
+      phase: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+      offset: [0.8, 0.7, 1.5, 0.9, 0.7, 0.8]
+      attitude_as_torque: false

@@ -1,0 +1,80 @@
+"""Adaptive robust term (Eqs. 18–20, 28) with the reverse saturation filter (Eq. 26).
+
+Per axis::
+
+    s     = mu1 e + mu2 e_dot                                  (Eq. 18)
+    eps   = rho s                                              (Eq. 19)
+    eps_f = satrev(eps, N)   (or eps unfiltered, for the ablation)
+    rho  += h kappa (E^T P B · s - beta rho)                   (Eq. 28)
+
+eps is in the units of the I-PID bracket (m/s² on z, rad/s² on attitude).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from quad_rbf_ipid.laws.axes import per_axis
+
+from quad_rbf_ipid.laws.reverse_saturation import reverse_saturation
+
+
+
+class AdaptiveRobustTerms:
+    """One adaptive robust term per axis; ``output()`` reads, ``update()`` adapts rho."""
+
+    def __init__(
+        self,
+        n_axes: int = 4,
+        mu1: Sequence[float] | float = 0.5,
+        mu2: Sequence[float] | float = 0.2,
+        kappa: Sequence[float] | float = 0.01,
+        beta: Sequence[float] | float = 0.001,
+        threshold: Sequence[float] | float = 0.1,
+        rho0: Sequence[float] | float = 0.0,
+        filtered: bool = True,
+        h: float = 0.001,
+    ) -> None:
+        self.n = n_axes
+        self.h = h
+        self.configure(mu1, mu2, kappa, beta, threshold, rho0, filtered)
+        self.reset()
+
+    def configure(self, mu1, mu2, kappa, beta, threshold, rho0, filtered: bool) -> None:
+        """Set gains; rho is kept (``rho0`` applies at :meth:`reset`)."""
+        n = self.n
+        self.mu1, self.mu2 = per_axis(mu1, n), per_axis(mu2, n)
+        self.kappa, self.beta = per_axis(kappa, n), per_axis(beta, n)
+        self.threshold, self.rho0 = per_axis(threshold, n), per_axis(rho0, n)
+        self.filtered = bool(filtered)
+
+    def reset(self) -> None:
+        """rho back to rho0; outputs to zero."""
+        self.rho = list(self.rho0)
+        self.s = [0.0] * self.n
+        self.eps = [0.0] * self.n
+        self.eps_f = [0.0] * self.n
+
+    def step(self, e: Sequence[float], e_dot: Sequence[float], epb: Sequence[float]) -> list[float]:
+        """One sample on every axis: s, eps, eps_f with the current rho, then Eq. 28.
+
+        Returns eps_f per axis (eps itself when unfiltered), computed from rho
+        *before* this step's update (SPEC §6); ``epb`` is E^T P B per axis.
+        """
+        h = self.h
+        n_ = self.n
+        s = [0.0] * n_
+        eps = [0.0] * n_
+        ef = [0.0] * n_
+        rho = self.rho
+        filtered = self.filtered
+        for i in range(n_):
+            si = self.mu1[i] * e[i] + self.mu2[i] * e_dot[i]
+            r = rho[i]
+            v = r * si
+            s[i] = si
+            eps[i] = v
+            ef[i] = reverse_saturation(v, self.threshold[i]) if filtered else v
+            rho[i] = r + h * self.kappa[i] * (epb[i] * si - self.beta[i] * r)
+        self.s, self.eps, self.eps_f = s, eps, ef
+        return ef

@@ -1,0 +1,387 @@
+"""Profiles: ROS parameter YAML → validated, typed parameters (SPEC §6 "(param)").
+
+A profile is a ROS 2 parameter file with one section per node::
+
+    controller:
+      ros__parameters:
+        variant: proposed
+        ipid:
+          kp: [8.0, 8.0, 8.0, 8.0]
+    plant:
+      ros__parameters:
+        duration: 20.0
+
+Nested keys flatten into dotted ROS parameter names (``ipid.kp``), exactly as
+``--ros-args --params-file`` does.  One :class:`ParamSpec` table per node
+describes every parameter (type, default, range, length, choices, read-only)
+and one validator (:func:`check_value`) serves YAML files, ``--ros-args -p``
+overrides and live ``ros2 param set`` calls alike.  Types are strict, as in
+ROS: a double parameter wants ``8.0``, not ``8``.
+
+The controller's table lives here; the plant's in ``sim_node.plant_config``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from quad_rbf_ipid.laws.controller import MEMORIES, VARIANTS, ControllerParams
+from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES
+from quad_rbf_ipid.trajectory import TRAJECTORY_TYPES
+
+DOUBLE, DOUBLE_ARRAY, STRING, BOOL, INTEGER = "double", "double_array", "string", "bool", "integer"
+
+
+class ProfileError(ValueError):
+    """A profile or parameter value is invalid; the message names file, key, expected and actual."""
+
+    def __init__(self, message: str, *, path: str | None = None, key: str | None = None) -> None:
+        self.path, self.key = path, key
+        where = ":".join(x for x in (path, key) if x)
+        super().__init__(f"{where}: {message}" if where else message)
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: name (dotted), type, default and constraints."""
+
+    name: str
+    type: str
+    default: Any
+    description: str
+    lo: float | None = None          # inclusive lower bound (each element for arrays)
+    hi: float | None = None          # inclusive upper bound
+    length: int | None = None        # required array length (None: any, >= 1)
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+    field: str | None = None         # ControllerParams field it feeds (None: node-only)
+
+    def expected(self) -> str:
+        """Human description of what a valid value is."""
+        if self.type == DOUBLE_ARRAY:
+            n = f"{self.length} " if self.length else ""
+            s = f"a list of {n}floats"
+        elif self.type == DOUBLE:
+            s = "a float"
+        elif self.type == INTEGER:
+            s = "an integer"
+        elif self.type == BOOL:
+            s = "true or false"
+        else:
+            s = "one of " + ", ".join(self.choices) if self.choices else "a string"
+        if self.lo is not None or self.hi is not None:
+            lo = "-inf" if self.lo is None else f"{self.lo:g}"
+            hi = "inf" if self.hi is None else f"{self.hi:g}"
+            s += f" in [{lo}, {hi}]"
+        return s
+
+
+def check_value(spec: ParamSpec, value: Any) -> Any:
+    """Validate ``value`` for ``spec``; return it normalised (tuples for arrays).
+
+    Raises :class:`ProfileError` (with the key) naming expected and actual.
+    """
+    def bad(why: str = "") -> ProfileError:
+        return ProfileError(f"expected {spec.expected()}, got {value!r}" + (f" ({why})" if why else ""), key=spec.name)
+
+    def in_range(x: float) -> bool:
+        return (spec.lo is None or x >= spec.lo) and (spec.hi is None or x <= spec.hi)
+
+    t = spec.type
+    if t == BOOL:
+        if not isinstance(value, bool):
+            raise bad("wrong type")
+        return value
+    if t == STRING:
+        if not isinstance(value, str):
+            raise bad("wrong type")
+        if spec.choices and value not in spec.choices:
+            raise bad("unknown value")
+        return value
+    if t == INTEGER:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad("wrong type")
+        if not in_range(value):
+            raise bad("out of range")
+        return value
+    if t == DOUBLE:
+        if isinstance(value, bool) or not isinstance(value, float):
+            raise bad("wrong type; write 8.0, not 8" if isinstance(value, int) and not isinstance(value, bool) else "wrong type")
+        if not math.isfinite(value):
+            raise bad("not finite")
+        if not in_range(value):
+            raise bad("out of range")
+        return value
+    if t == DOUBLE_ARRAY:
+        if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+            raise bad("wrong type")
+        vals = list(value)
+        if any(isinstance(v, bool) or not isinstance(v, float) for v in vals):
+            raise bad("wrong element type; write 8.0, not 8")
+        if spec.length is not None and len(vals) != spec.length:
+            raise bad(f"wrong length: {len(vals)} values")
+        if not vals:
+            raise bad("empty")
+        if not all(math.isfinite(v) for v in vals):
+            raise bad("not finite")
+        if not all(in_range(v) for v in vals):
+            raise bad("out of range")
+        return tuple(vals)
+    raise ProfileError(f"internal: unknown type {t}", key=spec.name)
+
+
+Schema = Mapping[str, ParamSpec]
+
+
+def make_schema(specs: Iterable[ParamSpec]) -> dict[str, ParamSpec]:
+    out: dict[str, ParamSpec] = {}
+    for s in specs:
+        if s.name in out:
+            raise ValueError(f"duplicate parameter {s.name}")
+        check_value(s, s.default)
+        out[s.name] = s
+    return out
+
+
+def _a4(v: float) -> tuple[float, float, float, float]:
+    return (v, v, v, v)
+
+
+_P = ParamSpec
+_D = ControllerParams()
+_AX = "per axis (z, phi, theta, psi)"
+
+#: Every controller parameter (ROS name → spec), with the ``paper`` defaults (SPEC §5–7).
+CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
+    _P("variant", STRING, _D.variant, "control law: proposed | pid | ipid | ipid_rbf | robust_unfiltered",
+       choices=VARIANTS, field="variant"),
+    _P("memory", STRING, _D.memory, "what u(t-h) holds: total (applied U) | ipid_only (U minus M_bar(dH+eps_f))",
+       choices=MEMORIES, field="memory"),
+    _P("accel_estimate", STRING, _D.accel_estimate, "TDE acceleration estimate", choices=ACCEL_ESTIMATES,
+       field="accel_estimate"),
+    _P("control_period", DOUBLE, _D.h, "control period h [s]", 1e-5, 0.1, read_only=True, field="h"),
+    _P("trajectory.type", STRING, _D.trajectory_type, "reference: spiral (Eq. 41) | hover | step | figure_eight",
+       choices=TRAJECTORY_TYPES, field="trajectory_type"),
+    _P("trajectory.radius", DOUBLE, _D.trajectory_radius, "spiral/figure-eight radius [m]", 0.0, 100.0,
+       field="trajectory_radius"),
+    _P("trajectory.omega", DOUBLE, _D.trajectory_omega, "angular rate [rad/s]", 0.0, 100.0, field="trajectory_omega"),
+    _P("trajectory.decay", DOUBLE, _D.trajectory_decay, "spiral radius build-up rate [1/s]", 0.0, 100.0,
+       field="trajectory_decay"),
+    _P("trajectory.climb_rate", DOUBLE, _D.trajectory_climb_rate, "vertical reference rate [m/s]", -10.0, 10.0,
+       field="trajectory_climb_rate"),
+    _P("trajectory.psi", DOUBLE, _D.trajectory_psi, "yaw reference [rad]", -math.pi, math.pi, field="trajectory_psi"),
+    _P("trajectory.center", DOUBLE_ARRAY, _D.trajectory_center, "reference centre / hover point (x, y, z) [m]",
+       -100.0, 100.0, length=3, field="trajectory_center"),
+    _P("trajectory.step_time", DOUBLE, _D.trajectory_step_time, "step reference: time of the step [s]", 0.0, 1e6,
+       field="trajectory_step_time"),
+    _P("trajectory.step_size", DOUBLE_ARRAY, _D.trajectory_step_size, "step reference: (dx, dy, dz [m], dpsi [rad])",
+       -100.0, 100.0, length=4, field="trajectory_step_size"),
+    _P("position_loop.kp", DOUBLE, _D.pos_kp, "outer-loop position gain [1/s²] (Eq. 43)", 0.0, 1e4, field="pos_kp"),
+    _P("position_loop.kd", DOUBLE, _D.pos_kd, "outer-loop velocity gain [1/s] (Eq. 43)", 0.0, 1e4, field="pos_kd"),
+    _P("position_loop.min_thrust_ratio", DOUBLE, _D.pos_min_thrust_ratio,
+       "guard: z_e + g is at least this fraction of g (Eq. 44)", 0.01, 1.0, field="pos_min_thrust_ratio"),
+    _P("gravity", DOUBLE, _D.gravity, "gravity used by the position loop and PID feed-forward [m/s²]", 0.0, 100.0,
+       field="gravity"),
+    _P("ipid.kp", DOUBLE_ARRAY, _D.ipid_kp, f"I-PID proportional gain [1/s²], {_AX} (Eq. 29)", 0.0, 1e6, length=4,
+       field="ipid_kp"),
+    _P("ipid.ki", DOUBLE_ARRAY, _D.ipid_ki, f"I-PID integral gain [1/s³], {_AX}", 0.0, 1e6, length=4, field="ipid_ki"),
+    _P("ipid.kd", DOUBLE_ARRAY, _D.ipid_kd, f"I-PID derivative gain [1/s], {_AX}", 0.0, 1e6, length=4, field="ipid_kd"),
+    _P("ipid.m_bar", DOUBLE_ARRAY, _D.m_bar, f"TDE input gain M_bar [kg on z, kg·m² on attitude], {_AX}", 1e-9, 100.0,
+       length=4, field="m_bar"),
+    _P("rbf.centers", DOUBLE_ARRAY, _D.rbf_centers, "RBF centres c_j, used for both inputs (Eq. 11)", -1e3, 1e3,
+       read_only=True, field="rbf_centers"),
+    _P("rbf.center_scale", DOUBLE_ARRAY, _D.rbf_center_scale, f"scale of the centres, {_AX}", 1e-6, 1e3, length=4,
+       field="rbf_center_scale"),
+    _P("rbf.width", DOUBLE_ARRAY, _D.rbf_width, f"Gaussian width b_w, {_AX} (Eq. 11)", 1e-6, 1e6, length=4,
+       field="rbf_width"),
+    _P("rbf.w0", DOUBLE_ARRAY, _D.rbf_w0, "initial RBF weights W(0), one per centre", -1e3, 1e3, read_only=True,
+       field="rbf_w0"),
+    _P("rbf.gamma", DOUBLE_ARRAY, _D.rbf_gamma, f"weight adaptation rate gamma, {_AX} (Eq. 27)", 0.0, 1e6, length=4,
+       field="rbf_gamma"),
+    _P("rbf.sigma", DOUBLE_ARRAY, _D.rbf_sigma, f"weight leakage sigma, {_AX} (Eq. 27)", 0.0, 1e6, length=4,
+       field="rbf_sigma"),
+    _P("robust.mu1", DOUBLE_ARRAY, _D.mu1, f"sliding variable gain on e, {_AX} (Eq. 18)", 0.0, 1e6, length=4,
+       field="mu1"),
+    _P("robust.mu2", DOUBLE_ARRAY, _D.mu2, f"sliding variable gain on e_dot, {_AX} (Eq. 18)", 0.0, 1e6, length=4,
+       field="mu2"),
+    _P("robust.kappa", DOUBLE_ARRAY, _D.kappa, f"rho adaptation rate kappa, {_AX} (Eq. 28)", 0.0, 1e6, length=4,
+       field="kappa"),
+    _P("robust.beta", DOUBLE_ARRAY, _D.beta, f"rho leakage beta, {_AX} (Eq. 28)", 0.0, 1e6, length=4, field="beta"),
+    _P("robust.threshold", DOUBLE_ARRAY, _D.threshold, f"reverse-saturation threshold N, {_AX} (Eq. 26)", 0.0, 1e6,
+       length=4, field="threshold"),
+    _P("robust.rho0", DOUBLE_ARRAY, _D.rho0, f"initial rho, {_AX}", -1e6, 1e6, length=4, read_only=True, field="rho0"),
+    _P("lyapunov.p12", DOUBLE, _D.p12, "P12 of the Lyapunov matrix in E^T P B (Eq. 27)", -1e6, 1e6, field="p12"),
+    _P("lyapunov.p22", DOUBLE, _D.p22, "P22 of the Lyapunov matrix in E^T P B (Eq. 27)", -1e6, 1e6, field="p22"),
+    _P("pid.kp", DOUBLE_ARRAY, _D.pid_kp, f"PID baseline proportional gain [N/m, N·m/rad], {_AX}", 0.0, 1e6, length=4,
+       field="pid_kp"),
+    _P("pid.ki", DOUBLE_ARRAY, _D.pid_ki, f"PID baseline integral gain, {_AX}", 0.0, 1e6, length=4, field="pid_ki"),
+    _P("pid.kd", DOUBLE_ARRAY, _D.pid_kd, f"PID baseline derivative gain, {_AX}", 0.0, 1e6, length=4, field="pid_kd"),
+    _P("model.mass", DOUBLE, _D.mass, "nominal mass for the PID hover feed-forward [kg]", 1e-6, 1e3, field="mass"),
+    _P("mixer.b", DOUBLE, _D.mixer_b, "thrust factor b [N·s²] (Eq. 40)", 1e-12, 1.0, read_only=True, field="mixer_b"),
+    _P("mixer.l", DOUBLE, _D.mixer_l, "arm length l [m] (Eq. 40)", 1e-6, 10.0, read_only=True, field="mixer_l"),
+    _P("mixer.d", DOUBLE, _D.mixer_d, "yaw drag factor d [N·m·s²] (Eq. 40)", 1e-12, 1.0, read_only=True,
+       field="mixer_d"),
+    _P("saturation.u_z_min", DOUBLE, _D.u_z_min, "thrust lower bound [N]", 0.0, 1e3, field="u_z_min"),
+    _P("saturation.u_z_max", DOUBLE, _D.u_z_max, "thrust upper bound [N]", 0.0, 1e3, field="u_z_max"),
+    _P("saturation.torque_max", DOUBLE_ARRAY, _D.torque_max, "|U_phi|, |U_theta|, |U_psi| bounds [N·m]", 0.0, 1e3,
+       length=3, field="torque_max"),
+    _P("physical_rotors", BOOL, _D.physical_rotors, "clip w_i² to [0, w_max²] instead of signed speeds",
+       field="physical_rotors"),
+    _P("w_max", DOUBLE, _D.w_max, "rotor speed limit [rad/s] with physical_rotors (0: 4 b w_max² = u_z_max)",
+       0.0, 1e5, field="w_max"),
+    # node-only parameters
+    _P("watchdog_timeout", DOUBLE, 0.02, "realtime mode: odometry older than this [s] triggers the safe output",
+       1e-4, 10.0),
+    _P("publish_internals", BOOL, True, "publish reference and internal signals (U, dH, eps, eps_f, rho)"),
+])
+
+
+def controller_params(values: Mapping[str, Any]) -> ControllerParams:
+    """Build :class:`ControllerParams` from validated ROS parameter values (defaults fill gaps)."""
+    kw = {}
+    for name, spec in CONTROLLER_SCHEMA.items():
+        if spec.field is None:
+            continue
+        v = values.get(name, spec.default)
+        kw[spec.field] = tuple(v) if isinstance(v, list) else v
+    p = ControllerParams(**kw)
+    check_controller_consistency(p)
+    return p
+
+
+def check_controller_consistency(p: ControllerParams) -> None:
+    """Cross-field rules that a single parameter cannot express."""
+    if len(p.rbf_w0) != len(p.rbf_centers):
+        raise ProfileError(f"expected one weight per centre ({len(p.rbf_centers)}), got {len(p.rbf_w0)}", key="rbf.w0")
+    if p.u_z_min >= p.u_z_max:
+        raise ProfileError(f"expected u_z_min < u_z_max, got {p.u_z_min} >= {p.u_z_max}", key="saturation.u_z_min")
+
+
+# -- YAML files ------------------------------------------------------------------
+
+def flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested mapping → dotted keys, as ROS does for parameter files."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+@dataclass
+class Profile:
+    """A loaded, validated profile: name, source file and per-node parameter values."""
+
+    name: str
+    path: str | None
+    sections: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def values(self, node: str, schema: Schema) -> dict[str, Any]:
+        """All parameters of ``node``: defaults overlaid with the file's values."""
+        out = {k: s.default for k, s in schema.items()}
+        out.update(self.sections.get(node, {}))
+        return out
+
+    def controller(self) -> ControllerParams:
+        return controller_params(self.values("controller", CONTROLLER_SCHEMA))
+
+
+def validate_section(values: Mapping[str, Any], schema: Schema, *, path: str | None, node: str) -> dict[str, Any]:
+    """Validate the flat parameters of one node; unknown keys are errors."""
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        spec = schema.get(key)
+        if spec is None:
+            close = [k for k in schema if k.split(".")[-1] == key.split(".")[-1]]
+            hint = f"; did you mean {close[0]}?" if close else ""
+            raise ProfileError(f"unknown parameter for node '{node}'{hint}", path=path, key=f"{node}.{key}")
+        try:
+            out[key] = check_value(spec, value)
+        except ProfileError as exc:
+            raise ProfileError(str(exc).split(": ", 1)[1], path=path, key=f"{node}.{key}") from None
+    return out
+
+
+def parse_profile(data: Any, schemas: Mapping[str, Schema], *, name: str, path: str | None = None) -> Profile:
+    """Validate a parameter-file mapping (already parsed YAML) against per-node schemas."""
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ProfileError("expected a mapping of node names to {ros__parameters: ...}", path=path)
+    prof = Profile(name=name, path=path)
+    for node, body in data.items():
+        node_name = str(node).lstrip("/")
+        if node_name not in schemas:
+            raise ProfileError(f"unknown node section; expected one of {', '.join(schemas)}", path=path, key=node_name)
+        if not isinstance(body, Mapping) or set(body) != {"ros__parameters"}:
+            raise ProfileError("expected exactly one key 'ros__parameters'", path=path, key=node_name)
+        params = body["ros__parameters"] or {}
+        if not isinstance(params, Mapping):
+            raise ProfileError("expected a mapping of parameters", path=path, key=f"{node_name}.ros__parameters")
+        flat = flatten(params)
+        prof.sections[node_name] = validate_section(flat, schemas[node_name], path=path, node=node_name)
+    if "controller" in prof.sections:
+        try:
+            prof.controller()
+        except ProfileError as exc:
+            raise ProfileError(str(exc), path=path) from None
+    return prof
+
+
+def config_dirs() -> list[Path]:
+    """Where named profiles are looked up, in order."""
+    dirs: list[Path] = []
+    env = os.environ.get("QUAD_RBF_IPID_CONFIG")
+    if env:
+        dirs.append(Path(env))
+    src = Path(__file__).resolve().parent.parent / "config"   # source tree / colcon --symlink-install
+    dirs.append(src)
+    try:  # an installed package (colcon, or pip with AMENT_PREFIX_PATH)
+        from ament_index_python.packages import get_package_share_directory
+
+        dirs.append(Path(get_package_share_directory("quad_rbf_ipid")) / "config")
+    except Exception:  # noqa: BLE001 - ament index absent or package not indexed
+        pass
+    dirs.append(Path(sys.prefix) / "share" / "quad_rbf_ipid" / "config")
+    return dirs
+
+
+def resolve_profile_path(profile: str) -> Path:
+    """A profile name (``paper``) or a path to a YAML file → an existing path."""
+    p = Path(profile)
+    if p.suffix in (".yaml", ".yml") or os.sep in profile:
+        if not p.is_file():
+            raise ProfileError("no such profile file", path=profile)
+        return p
+    for d in config_dirs():
+        cand = d / f"{profile}.yaml"
+        if cand.is_file():
+            return cand
+    known = sorted({f.stem for d in config_dirs() if d.is_dir() for f in d.glob("*.yaml")})
+    raise ProfileError(f"unknown profile {profile!r}; known: {', '.join(known) or 'none found'}")
+
+
+def load_profile(profile: str, schemas: Mapping[str, Schema]) -> Profile:
+    """Load and validate a profile by name or path."""
+    import yaml
+
+    path = resolve_profile_path(profile)
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = yaml.safe_load(f)
+    except yaml.YAMLError as exc:
+        raise ProfileError(f"not valid YAML: {exc}", path=str(path)) from None
+    return parse_profile(data, schemas, name=path.stem, path=str(path))
+
+
+def controller_schemas() -> dict[str, Schema]:
+    """Schemas known to the controller side (the simulator adds ``plant``)."""
+    return {"controller": CONTROLLER_SCHEMA}

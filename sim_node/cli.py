@@ -1,0 +1,69 @@
+"""``quadsil``: the SIL rig's command line.
+
+Each subcommand lives in its own module, which provides ``register(sub)``
+(adds its argparse sub-parser, with ``func`` set to its entry function).
+Modules are imported when the CLI starts; ROS imports inside them stay
+inside the entry functions so ``quadsil --help`` and headless commands work
+without a middleware.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from quad_rbf_ipid.profile import ProfileError
+
+#: subcommand modules, in --help order
+COMMAND_MODULES = (
+    "sim_node.commands.sim",       # sim: headless runs and --compare
+    "sim_node.commands.run",       # run: plant + controller over ROS 2 (two processes)
+    "sim_node.commands.bench",     # bench: speed figures
+    "sim_node.commands.report",    # report: metrics and plots from bags
+    "sim_node.commands.replay",    # replay: republish a bag
+    "sim_node.commands.faults",    # faults: fault-injection table
+    "sim_node.commands.tune",      # tune: Optuna tuning
+    "sim_node.commands.sweep",     # sweep: Monte Carlo robustness
+    "sim_node.commands.demo",      # demo: what `make demo` runs
+)
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="quadsil",
+        description="Software-in-the-loop rig for the RBF-network I-PID quadrotor controller "
+        "(Kim & Suh, Drones 2024, 8(5), 179).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            mod = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:      # subcommand not built yet
+                continue
+            raise
+        mod.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        return int(args.func(args) or 0)
+    except ProfileError as exc:
+        print(f"quadsil: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("quadsil: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

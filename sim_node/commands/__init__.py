@@ -1,0 +1,1 @@
+"""``quadsil`` subcommands, one module each (see :mod:`sim_node.cli`)."""

@@ -1,0 +1,56 @@
+"""``quadsil sim``: headless runs (plant + law in one Python loop, no middleware)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from quad_rbf_ipid.metrics import format_comparison, format_table
+from sim_node.commands.common import add_run_options
+
+COMPARE = ("proposed", "pid")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sim", help="headless run at 1 kHz (no ROS middleware)",
+                       description="Run the plant and a controller in one loop (SPEC §10); write the time "
+                       "series and metrics.json to --out and print the SPEC §8 metrics table.")
+    add_run_options(p)
+    p.add_argument("--compare", action="store_true", help="run proposed and pid side by side, print both and ratios")
+    p.add_argument("--quiet", action="store_true", help="print only the final table")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from sim_node.runner import run_profile, write_run
+
+    names = COMPARE if args.compare else (args.controller,)
+    results = []
+    for name in names:
+        r = run_profile(args.profile, name, args.duration)
+        results.append(r)
+        if args.out:
+            out = Path(args.out) / r.controller if args.compare else Path(args.out)
+            write_run(r, out)
+            if not args.quiet:
+                print(f"wrote {out}/ (timeseries.npz, metrics.json, run.json)", file=sys.stderr)
+        if not args.quiet:
+            print(f"{r.controller}: {r.steps} steps in {r.wall_s:.2f} s ({r.steps_per_s:,.0f} steps/s)",
+                  file=sys.stderr)
+        if r.diverged:
+            print(f"{r.controller}: DIVERGED ({r.divergence}) at t = {r.divergence_time:.3f} s; "
+                  f"kept {r.steps} samples", file=sys.stderr)
+    for r in results:
+        print(format_table(r.metrics))
+        print()
+    if args.compare:
+        a, b = results
+        print(format_comparison(a.metrics, b.metrics, "rmse"))
+        print()
+        print(format_comparison(a.metrics, b.metrics, "rmse_after_3s"))
+        if args.out:
+            (Path(args.out) / "comparison.json").write_text(json.dumps(
+                {"proposed": a.metrics, "pid": b.metrics}, indent=2) + "\n")
+    return 3 if any(r.diverged for r in results) else 0

@@ -1,0 +1,209 @@
+"""Headless closed loop: the same plant and the same law as the ROS nodes, no middleware.
+
+One Python loop at 1 kHz following SPEC §10 exactly.  Output folder layout
+(written by :func:`write_run`)::
+
+    DIR/timeseries.npz   one array per signal, N rows (sample k at t_k = k h):
+        t (N)                   time [s]
+        state (N×12)            x y z [m], phi theta psi [rad], their rates
+        ref (N×12)              reference: x y z, x_dot y_dot z_dot, x_dd y_dd z_dd,
+                                psi psi_dot psi_dd (SI)
+        x_d, x_d_dot, x_d_dd (N×4)  attitude-level targets (z_r, phi_d, theta_d, psi_r)
+                                and their derivatives
+        e, e_dot (N×4)          errors of the controlled axes
+        u (N×4)                 applied U_z [N], U_phi U_theta U_psi [N·m] (after saturation)
+        u_raw (N×4)             unsaturated law output
+        rotor_speeds (N×4)      w1..w4 [rad/s], held over [t_k, t_k+1)
+        dH, eps, eps_f, rho (N×4)   RBF output, robust term, filtered term, rho
+        W (N×4×M)               RBF weights after the step's update
+    DIR/metrics.json     SPEC §8 metrics
+    DIR/run.json         profile, variant, parameters, divergence, timing
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quad_rbf_ipid import mixer as mix
+from quad_rbf_ipid.laws.controller import Controller, ControllerParams
+from quad_rbf_ipid.metrics import compute_metrics
+from quad_rbf_ipid.profile import Profile
+from sim_node.plant_config import PlantSetup, load, plant_from_profile
+
+ATTITUDE_LIMIT = math.pi / 2      # |phi|, |theta| beyond this: diverged (SPEC §10)
+POSITION_LIMIT = 100.0            # |position| [m] beyond this: diverged
+
+
+def divergence_reason(s: tuple[float, ...]) -> str | None:
+    """Why a state counts as diverged (SPEC §10), or None."""
+    for v in s:
+        if not math.isfinite(v):
+            return "non-finite state"
+    if abs(s[3]) > ATTITUDE_LIMIT:
+        return f"|phi| = {abs(s[3]):.3g} rad > pi/2"
+    if abs(s[4]) > ATTITUDE_LIMIT:
+        return f"|theta| = {abs(s[4]):.3g} rad > pi/2"
+    r = math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
+    if r > POSITION_LIMIT:
+        return f"|position| = {r:.3g} m > {POSITION_LIMIT:g} m"
+    return None
+
+
+@dataclass
+class RunResult:
+    """A finished (or diverged) run: series, metrics and how it went."""
+
+    controller: str
+    profile: str
+    h: float
+    steps_planned: int
+    series: dict[str, np.ndarray]
+    metrics: dict[str, Any]
+    diverged: bool = False
+    divergence: str | None = None
+    divergence_time: float | None = None
+    wall_s: float = 0.0
+    params: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        return int(self.series["t"].shape[0])
+
+    @property
+    def steps_per_s(self) -> float:
+        return self.steps / self.wall_s if self.wall_s > 0 else float("nan")
+
+
+def metrics_from_series(series: dict[str, np.ndarray], **kw: Any) -> dict[str, Any]:
+    """SPEC §8 metrics of a series dict (as written by :func:`write_run`)."""
+    s, r, xd = series["state"], series["ref"], series["x_d"]
+    actual = {"x": s[:, 0], "y": s[:, 1], "z": s[:, 2], "phi": s[:, 3], "theta": s[:, 4], "psi": s[:, 5]}
+    ref = {"x": r[:, 0], "y": r[:, 1], "z": r[:, 2], "phi": xd[:, 1], "theta": xd[:, 2], "psi": r[:, 9]}
+    return compute_metrics(series["t"], actual, ref, series["u"], **kw)
+
+
+def simulate(
+    plant: PlantSetup,
+    cparams: ControllerParams,
+    *,
+    steps: int | None = None,
+    controller_name: str = "",
+    profile_name: str = "",
+) -> RunResult:
+    """Run plant + controller for ``steps`` samples (default duration/h), SPEC §10."""
+    if abs(plant.h - cparams.h) > 1e-15:
+        raise ValueError(f"plant step_size {plant.h} s differs from controller control_period {cparams.h} s")
+    n = plant.steps if steps is None else int(steps)
+    dyn = plant.make_dynamics()
+    ctl = Controller(cparams)
+    pmix = plant.mixer
+    forward = mix.forward
+    h = plant.h
+    cols: dict[str, list] = {k: [] for k in (
+        "state", "ref", "x_d", "x_d_dot", "x_d_dd", "e", "e_dot", "u", "u_raw", "rotor_speeds",
+        "dH", "eps", "eps_f", "rho", "W")}
+    ap = {k: v.append for k, v in cols.items()}
+    a_state, a_ref, a_xd, a_xd1, a_xd2 = ap["state"], ap["ref"], ap["x_d"], ap["x_d_dot"], ap["x_d_dd"]
+    a_e, a_ed, a_u, a_ur, a_w = ap["e"], ap["e_dot"], ap["u"], ap["u_raw"], ap["rotor_speeds"]
+    a_dh, a_eps, a_epsf, a_rho, a_W = ap["dH"], ap["eps"], ap["eps_f"], ap["rho"], ap["W"]
+    diverged, reason, t_div = False, None, None
+    t0 = time.perf_counter()
+    for k in range(n):
+        s = dyn.state
+        t = k * h
+        why = divergence_reason(s)
+        if why is not None:
+            diverged, reason, t_div = True, why, t
+            break
+        w = ctl.step(t, s)
+        a_state(s)
+        a_ref(ctl.ref)
+        a_xd(ctl.x_d)
+        a_xd1(ctl.x_d_dot)
+        a_xd2(ctl.x_d_dd)
+        a_e(ctl.e)
+        a_ed(ctl.e_dot)
+        a_u(ctl.u)
+        a_ur(ctl.u_raw)
+        a_w(w)
+        a_dh(ctl.dH)
+        a_eps(ctl.eps)
+        a_epsf(ctl.eps_f)
+        a_rho(tuple(ctl.robust.rho))
+        a_W([tuple(x) for x in ctl.rbf.W])
+        uz, up, ut, us, om = forward(pmix, w)
+        dyn.step((uz, up, ut, us), om)
+    wall = time.perf_counter() - t0
+    m = len(cparams.rbf_centers)
+    k_done = len(cols["state"])
+    series = {"t": np.arange(k_done, dtype=float) * h}
+    shapes = {"state": 12, "ref": 12, "W": None}
+    for key, rows in cols.items():
+        width = shapes.get(key, 4)
+        if key == "W":
+            series[key] = np.asarray(rows, dtype=float).reshape(k_done, 4, m)
+        else:
+            series[key] = np.asarray(rows, dtype=float).reshape(k_done, width)
+    metrics = metrics_from_series(
+        series, h=h, controller=controller_name or cparams.variant, profile=profile_name,
+        duration_s=n * h, diverged=diverged, divergence=(f"{reason} at t = {t_div:.3f} s" if diverged else None),
+    )
+    return RunResult(
+        controller=controller_name or cparams.variant, profile=profile_name, h=h, steps_planned=n,
+        series=series, metrics=metrics, diverged=diverged,
+        divergence=reason, divergence_time=t_div, wall_s=wall,
+        params={"controller": _jsonable(asdict(cparams)), "plant": _jsonable(asdict(plant))},
+    )
+
+
+def run_profile(
+    profile: str | Profile,
+    controller: str | None = None,
+    duration: float | None = None,
+) -> RunResult:
+    """Load a profile (name, path or loaded) and run it, optionally overriding variant and duration."""
+    prof = load(profile) if isinstance(profile, str) else profile
+    cparams = prof.controller()
+    if controller:
+        cparams = replace(cparams, variant=controller)
+    plant = plant_from_profile(prof)
+    if duration is not None:
+        plant = replace(plant, duration=float(duration))
+    return simulate(plant, cparams, controller_name=cparams.variant, profile_name=prof.name)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return x
+
+
+def write_run(result: RunResult, out: str | Path) -> Path:
+    """Write timeseries.npz, metrics.json and run.json into ``out`` (created)."""
+    d = Path(out)
+    d.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(d / "timeseries.npz", **result.series)
+    (d / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
+    info = {
+        "controller": result.controller, "profile": result.profile, "h": result.h,
+        "steps": result.steps, "steps_planned": result.steps_planned,
+        "diverged": result.diverged, "divergence": result.divergence, "divergence_time": result.divergence_time,
+        "wall_s": result.wall_s, "steps_per_s": result.steps_per_s, "params": result.params,
+    }
+    (d / "run.json").write_text(json.dumps(info, indent=2) + "\n")
+    return d
+
+
+def read_series(out: str | Path) -> dict[str, np.ndarray]:
+    """Read back a run folder's timeseries.npz."""
+    with np.load(Path(out) / "timeseries.npz") as z:
+        return {k: z[k] for k in z.files}

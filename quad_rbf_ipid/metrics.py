@@ -7,7 +7,6 @@ a replayed bag reproduces the table.  Errors are reference minus actual
 
 from __future__ import annotations
 
-import math
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -131,7 +130,3 @@ def format_comparison(a: Mapping[str, Any], b: Mapping[str, Any], metric: str = 
         if m.get("diverged"):
             lines.append(f"{n} DIVERGED: {m.get('divergence', '')}")
     return "\n".join(lines)
-
-
-def is_finite_number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and math.isfinite(x)

@@ -300,9 +300,13 @@ def validate_section(values: Mapping[str, Any], schema: Schema, *, path: str | N
     for key, value in values.items():
         spec = schema.get(key)
         if spec is None:
-            close = [k for k in schema if k.split(".")[-1] == key.split(".")[-1]]
+            import difflib
+
+            close = difflib.get_close_matches(key, list(schema), n=1)
             hint = f"; did you mean {close[0]}?" if close else ""
-            raise ProfileError(f"unknown parameter for node '{node}'{hint}", path=path, key=f"{node}.{key}")
+            raise ProfileError(
+                f"unknown parameter for node '{node}': expected one of its {len(schema)} parameters "
+                f"(see config/paper.yaml), got {key!r}{hint}", path=path, key=f"{node}.{key}")
         try:
             out[key] = check_value(spec, value)
         except ProfileError as exc:

@@ -1,0 +1,109 @@
+# quad_rbf_ipid: bootstrap a Python venv with ROS 2 Jazzy (rclpy from PyPI
+# wheels), install this ament_python package into it, run tests and the demo.
+#
+#   make venv          create .venv, install requirements and this package
+#   make test          run the test suite (fails if no test is collected)
+#   make demo          run `quadsil demo`
+#   make colcon-check  colcon build into a temporary dir (outside the repo)
+#   make clean         remove .venv and build products
+#
+# Two ways of getting rclpy:
+#   * default: a plain venv; rclpy and the messages come from the pinned
+#     ros-jazzy-* wheels in requirements.txt (+ requirements.lock constraints).
+#   * ROS_DISTRO=jazzy in the environment (a sourced /opt/ros/jazzy): the venv
+#     is created with --system-site-packages from the distro's python3 (the
+#     interpreter the system rclpy was built for), and no ros-* wheels and no
+#     numpy are installed, so the system rclpy, messages and numpy are used.
+#     requirements.lock is not applied there either: it pins transitive
+#     packages (numpy, EmPy, ...) that must come from the distro.
+#
+# The package is installed with a normal (non-editable) `pip install --no-deps
+# .`, because an editable install does not lay out data_files (ament index
+# marker, share/, lib/quad_rbf_ipid launchers) the way ament needs.  It is
+# re-installed whenever a source file, or a source directory (a file added or
+# removed), is newer than the stamp $(VENV)/.installed.
+
+SHELL := /bin/bash
+.DEFAULT_GOAL := test
+
+VENV ?= .venv
+VENV_PY := $(VENV)/bin/python
+PIP := $(VENV_PY) -m pip
+
+ifeq ($(ROS_DISTRO),jazzy)
+  # Sourced ROS 2 Jazzy: the distro's python3 (3.12 on Ubuntu 24.04).
+  PYTHON ?= python3
+  VENV_FLAGS := --system-site-packages
+  # Drop ros-* wheels and numpy (ABI-coupled with the system rclpy/messages).
+  REQ_FILTER := grep -viE '^(ros-|numpy([^a-z0-9_.-]|$$))'
+  REQ_CONSTRAINTS :=
+else
+  # Interpreter used to create the venv: python3.11 if it runs, else python3
+  # (checked by running it: a pyenv shim can exist without its version).
+  PYTHON ?= $(shell for p in python3.11 python3; do "$$p" -c '' 2>/dev/null && command -v "$$p" && break; done)
+  VENV_FLAGS :=
+  REQ_FILTER := cat
+  REQ_CONSTRAINTS := -c requirements.lock
+endif
+
+# Environment for anything that talks ROS: find this package through the
+# ament index of the venv, keep DDS discovery on this machine.
+# (ROS_LOCALHOST_ONLY is deprecated in Jazzy and makes rcl print warnings;
+# ROS_AUTOMATIC_DISCOVERY_RANGE is its replacement.)
+ROS_ENV := AMENT_PREFIX_PATH="$(abspath $(VENV))$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))" \
+	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+
+# Everything that ends up in the installed package.
+PKG_DIRS := quad_rbf_ipid sim_node config launch resource
+PKG_SOURCES := setup.py setup.cfg package.xml \
+	$(shell find $(PKG_DIRS) -name __pycache__ -prune -o \( -type d -o -name '*.py' -o -name '*.yaml' -o -path 'resource/*' \) -print 2>/dev/null)
+
+.PHONY: venv test demo colcon-check clean
+
+venv: $(VENV)/.installed
+
+# 1. the interpreter and the bare venv
+$(VENV)/.created:
+	@v=$$("$(PYTHON)" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null) || { \
+	  echo "error: cannot run Python interpreter '$(PYTHON)' (default: python3.11, else python3); set PYTHON=/path/to/python3.11" >&2; exit 1; }; \
+	case "$$v" in 3.11|3.12) ;; *) \
+	  echo "error: $(PYTHON) is Python $$v; the pinned ROS 2 Jazzy wheels need Python 3.11 or 3.12 (3.11 recommended); set PYTHON=/path/to/python3.11" >&2; exit 1;; esac
+	"$(PYTHON)" -m venv $(VENV_FLAGS) $(VENV)
+	@# keep colcon from crawling into the venv (share/*/package.xml of ROS wheels)
+	touch $(VENV)/COLCON_IGNORE
+	touch $@
+
+# 2. third-party requirements (pinned; resolved for Python 3.11)
+$(VENV)/.deps: $(VENV)/.created requirements.txt requirements.lock
+	$(REQ_FILTER) requirements.txt > $(VENV)/requirements.txt
+	$(PIP) install -r $(VENV)/requirements.txt $(REQ_CONSTRAINTS)
+	touch $@
+
+# 3. this package (non-editable); stale build/lib would leak deleted modules
+#    into the wheel, so it is removed first.
+$(VENV)/.installed: $(VENV)/.deps $(PKG_SOURCES)
+	rm -rf build/lib build/bdist.* quad_rbf_ipid.egg-info
+	$(PIP) install --no-deps --force-reinstall .
+	touch $@
+
+# pytest's own exit codes are passed through, including 5 (no tests
+# collected), so a run that collects nothing fails instead of passing.
+test: venv
+	$(ROS_ENV) $(VENV_PY) -m pytest test -q
+
+demo: venv
+	$(ROS_ENV) $(VENV)/bin/quadsil demo
+
+# colcon build of this package into a temporary directory (nothing written
+# into the source tree), then run one of the installed executables.
+colcon-check: venv
+	@tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && \
+	PATH="$(abspath $(VENV))/bin:$$PATH" colcon --log-base "$$tmp/log" build \
+	  --base-paths "$(CURDIR)" --build-base "$$tmp/build" --install-base "$$tmp/install" && \
+	ls -l "$$tmp/install/quad_rbf_ipid/lib/quad_rbf_ipid" && \
+	( . "$$tmp/install/local_setup.bash" && "$$tmp/install/quad_rbf_ipid/lib/quad_rbf_ipid/quadsil" --help >/dev/null ) && \
+	echo "colcon-check: OK"
+
+clean:
+	rm -rf $(VENV) build install log quad_rbf_ipid.egg-info .pytest_cache
+	find . -path ./.git -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -153,15 +153,14 @@ class QuadrotorDynamics:
                 gi5 * (a5 * sin(f5 * t + p5) + c5),
             )
 
-        def der(s, fo, f, jo, uph, uth, ups):
-            _, _, _, ph, th, ps, xd, yd, zd, phd, thd, psd = s
+        def accel(ph, th, ps, xd, yd, zd, phd, thd, psd, fo, f, jo, uph, uth, ups):
+            """The six accelerations of Eq. 5 at one RK4 stage."""
             cph = cos(ph)
             sph = sin(ph)
             sth = sin(th)
             cps = cos(ps)
             sps = sin(ps)
             return (
-                xd, yd, zd, phd, thd, psd,
                 (cph * sth * cps + sph * sps) * f + fo[0] - kd * xd,
                 (cph * sth * sps - sph * cps) * f + fo[1] - kd * yd,
                 cph * cos(th) * f - g + fo[2] - kd * zd,
@@ -171,15 +170,40 @@ class QuadrotorDynamics:
             )
 
         def rk4(s: State, t: float, u: tuple[float, float, float, float], om: float) -> State:
+            # Position derivatives are the stage velocities, so only the six
+            # accelerations are evaluated per stage (a, b, c, d = k1..k4).
+            x, y, z, ph, th, ps, xd, yd, zd, phd, thd, psd = s
             uz, uph, uth, ups = u
             f = uz * m_inv
             jo = jr * om
-            fb = forcing(t + hh)
-            k1 = der(s, forcing(t), f, jo, uph, uth, ups)
-            k2 = der([a + hh * b for a, b in zip(s, k1)], fb, f, jo, uph, uth, ups)
-            k3 = der([a + hh * b for a, b in zip(s, k2)], fb, f, jo, uph, uth, ups)
-            k4 = der([a + h * b for a, b in zip(s, k3)], forcing(t + h), f, jo, uph, uth, ups)
-            return tuple([a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)])
+            fm = forcing(t + hh)
+            a = accel(ph, th, ps, xd, yd, zd, phd, thd, psd, forcing(t), f, jo, uph, uth, ups)
+            xd2, yd2, zd2 = xd + hh * a[0], yd + hh * a[1], zd + hh * a[2]
+            phd2, thd2, psd2 = phd + hh * a[3], thd + hh * a[4], psd + hh * a[5]
+            b = accel(ph + hh * phd, th + hh * thd, ps + hh * psd, xd2, yd2, zd2, phd2, thd2, psd2,
+                      fm, f, jo, uph, uth, ups)
+            xd3, yd3, zd3 = xd + hh * b[0], yd + hh * b[1], zd + hh * b[2]
+            phd3, thd3, psd3 = phd + hh * b[3], thd + hh * b[4], psd + hh * b[5]
+            c = accel(ph + hh * phd2, th + hh * thd2, ps + hh * psd2, xd3, yd3, zd3, phd3, thd3, psd3,
+                      fm, f, jo, uph, uth, ups)
+            xd4, yd4, zd4 = xd + h * c[0], yd + h * c[1], zd + h * c[2]
+            phd4, thd4, psd4 = phd + h * c[3], thd + h * c[4], psd + h * c[5]
+            d = accel(ph + h * phd3, th + h * thd3, ps + h * psd3, xd4, yd4, zd4, phd4, thd4, psd4,
+                      forcing(t + h), f, jo, uph, uth, ups)
+            return (
+                x + h6 * (xd + 2.0 * (xd2 + xd3) + xd4),
+                y + h6 * (yd + 2.0 * (yd2 + yd3) + yd4),
+                z + h6 * (zd + 2.0 * (zd2 + zd3) + zd4),
+                ph + h6 * (phd + 2.0 * (phd2 + phd3) + phd4),
+                th + h6 * (thd + 2.0 * (thd2 + thd3) + thd4),
+                ps + h6 * (psd + 2.0 * (psd2 + psd3) + psd4),
+                xd + h6 * (a[0] + 2.0 * (b[0] + c[0]) + d[0]),
+                yd + h6 * (a[1] + 2.0 * (b[1] + c[1]) + d[1]),
+                zd + h6 * (a[2] + 2.0 * (b[2] + c[2]) + d[2]),
+                phd + h6 * (a[3] + 2.0 * (b[3] + c[3]) + d[3]),
+                thd + h6 * (a[4] + 2.0 * (b[4] + c[4]) + d[4]),
+                psd + h6 * (a[5] + 2.0 * (b[5] + c[5]) + d[5]),
+            )
 
         return rk4
 

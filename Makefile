@@ -74,9 +74,11 @@ $(VENV)/.created:
 	touch $@
 
 # 2. third-party requirements (pinned; resolved for Python 3.11)
-$(VENV)/.deps: $(VENV)/.created requirements.txt requirements.lock
+#    Ray (an optional extra for users) is installed too, so the suite's
+#    local-Ray reproducibility test runs instead of skipping.
+$(VENV)/.deps: $(VENV)/.created requirements.txt requirements-ray.txt requirements.lock
 	$(REQ_FILTER) requirements.txt > $(VENV)/requirements.txt
-	$(PIP) install -r $(VENV)/requirements.txt $(REQ_CONSTRAINTS)
+	$(PIP) install -r $(VENV)/requirements.txt -r requirements-ray.txt $(REQ_CONSTRAINTS)
 	touch $@
 
 # 3. this package (non-editable); stale build/lib would leak deleted modules

@@ -1,0 +1,192 @@
+"""Where batches of independent runs execute: in-process, a local process pool, or Ray.
+
+One interface, :class:`Backend`, with ``map(fn, items, progress=None)``
+returning ``[fn(item) for item in items]`` in input order, whatever order the
+work finished in (``progress(i)`` is called as item i finishes).  ``fn`` must be a module-level function and items
+picklable.  Callers make each item's result depend only on the item (seeded
+per item), so a sweep or a tuning round gives the same numbers on 1 worker,
+on all local cores and on a Ray cluster.
+
+* :class:`SerialBackend` — in this process (``workers=1``);
+* :class:`LocalBackend` — ``concurrent.futures.ProcessPoolExecutor`` on
+  ``workers`` processes (default: every local core), ``spawn`` start method
+  (no fork of a process that may hold threads);
+* :class:`RayBackend` — Ray tasks (``ray`` is an optional extra, imported only
+  here and only when asked for).  ``address``: ``"auto"`` / ``"ray://…"`` /
+  ``"host:port"`` connect to a running cluster, ``"local"`` starts a local
+  instance; if Ray is already initialised in this process (tests start
+  ``ray.init(num_cpus=2)``) that instance is used.
+
+:func:`make_backend` picks one from ``--workers`` / ``--ray``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+Progress = Callable[[int], None]   # called with the index of each finished item
+
+
+def local_cores() -> int:
+    """Cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class Backend:
+    """Runs ``fn`` over items; results in input order."""
+
+    name = "backend"
+    workers = 1
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any], progress: Progress | None = None) -> list[Any]:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self) -> "Backend":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def describe(self) -> str:
+        return f"{self.name} ({self.workers} worker{'s' if self.workers != 1 else ''})"
+
+
+class SerialBackend(Backend):
+    """Everything in this process, one item after the other."""
+
+    name = "serial"
+
+    def map(self, fn, items, progress=None):
+        out = []
+        for i, it in enumerate(items):
+            out.append(fn(it))
+            if progress:
+                progress(i)
+        return out
+
+
+class LocalBackend(Backend):
+    """A process pool on this machine (created on first use, reused across ``map`` calls)."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = int(workers) if workers else local_cores()
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _get_pool(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
+        return self._pool
+
+    def map(self, fn, items, progress=None):
+        items = list(items)
+        if not items:
+            return []
+        pool = self._get_pool()
+        futs = {pool.submit(fn, it): i for i, it in enumerate(items)}
+        out: list[Any] = [None] * len(items)
+        pending = set(futs)
+        try:
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    out[futs[f]] = f.result()
+                    if progress:
+                        progress(futs[f])
+        except BaseException:
+            for f in pending:
+                f.cancel()
+            raise
+        return out
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+def _ray_call(fn: Callable[[Any], Any], item: Any) -> Any:
+    return fn(item)
+
+
+def _import_paths() -> list[str]:
+    """Folders that make this package importable (for Ray workers started from this driver)."""
+    here = Path(__file__).resolve().parent.parent      # holds sim_node/ and quad_rbf_ipid/
+    return [str(here)]
+
+
+class RayBackend(Backend):
+    """Ray tasks on a cluster (or a local Ray instance)."""
+
+    name = "ray"
+
+    def __init__(self, address: str | None = "auto", workers: int | None = None) -> None:
+        try:
+            import ray
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise RuntimeError("--ray needs the optional 'ray' package (pip install -r requirements-ray.txt)") from exc
+        self._ray = ray
+        paths = os.pathsep.join(_import_paths() + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
+        self._runtime_env = {"env_vars": {"PYTHONPATH": paths}}
+        self._owns = False
+        if not ray.is_initialized():
+            kw: dict[str, Any] = {"runtime_env": self._runtime_env, "include_dashboard": False,
+                                  "log_to_driver": False}
+            if address in (None, "", "local"):
+                if workers:
+                    kw["num_cpus"] = int(workers)
+            else:
+                kw["address"] = address
+            ray.init(**kw)
+            self._owns = True
+        self.workers = int(workers) if workers else int(ray.cluster_resources().get("CPU", 1))
+        self._remote = ray.remote(_ray_call).options(num_cpus=1, runtime_env=self._runtime_env)
+
+    def map(self, fn, items, progress=None):
+        ray = self._ray
+        items = list(items)
+        if not items:
+            return []
+        fn_ref = ray.put(fn)
+        refs = [self._remote.remote(fn_ref, it) for it in items]
+        pos = {r: i for i, r in enumerate(refs)}
+        out: list[Any] = [None] * len(items)
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for r in done:
+                out[pos[r]] = ray.get(r)
+                if progress:
+                    progress(pos[r])
+        return out
+
+    def close(self) -> None:
+        if self._owns and self._ray.is_initialized():
+            self._ray.shutdown()
+        self._owns = False
+
+
+def make_backend(workers: int | None = None, ray_address: str | None = None) -> Backend:
+    """``--ray ADDRESS`` → Ray; else ``--workers`` (default: all local cores; 1 = in-process)."""
+    if ray_address:
+        return RayBackend(ray_address, workers)
+    n = int(workers) if workers else local_cores()
+    return SerialBackend() if n <= 1 else LocalBackend(n)
+
+
+def chunked(seq: Sequence[Any], size: int) -> Iterable[Sequence[Any]]:
+    """Consecutive slices of at most ``size`` items."""
+    size = max(1, int(size))
+    for i in range(0, len(seq), size):
+        yield seq[i:i + size]

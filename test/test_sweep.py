@@ -1,0 +1,95 @@
+"""Monte Carlo sweeps: seeded draws, reproducibility across workers and on Ray, outputs."""
+
+import json
+
+import pytest
+
+from sim_node.parallel import LocalBackend, SerialBackend, make_backend
+from sim_node.sweep import SweepConfig, format_summary, run_sweep, summarize, write_sweep
+from sim_node.variations import FACTORS, VariationSpec, draw_variation
+
+pytestmark = pytest.mark.timeout(300)
+
+CFG = dict(profile="paper", runs=4, controllers=("proposed", "pid"), seed=11, duration=0.4)
+
+
+def test_draw_depends_only_on_seed_and_index():
+    spec = VariationSpec()
+    a = [draw_variation(spec, 3, i) for i in range(5)]
+    b = [draw_variation(spec, 3, i) for i in reversed(range(5))][::-1]
+    assert a == b
+    assert len({v.mass_scale for v in a}) == 5
+    assert draw_variation(spec, 4, 0) != a[0]
+    for v in a:
+        assert 0.7 <= v.mass_scale <= 1.3 and all(0.7 <= s <= 1.3 for s in v.inertia_scale)
+        assert 0.0 <= v.disturbance_scale <= 2.0 and v.delay_steps in (0, 1, 2)
+    # switching a factor off leaves the other draws alone
+    only = VariationSpec(factors=("mass", "delay"))
+    for i in range(5):
+        v, w = draw_variation(only, 3, i), a[i]
+        assert v.mass_scale == w.mass_scale and v.delay_steps == w.delay_steps
+        assert v.inertia_scale == (1.0, 1.0, 1.0) and v.disturbance_scale == 1.0 and not v.has_noise
+    with pytest.raises(ValueError):
+        VariationSpec(factors=("mass", "wind"))
+    assert set(FACTORS) == {"mass", "inertia", "disturbance", "noise", "delay", "initial"}
+
+
+def test_sweep_reproducible_one_vs_two_workers(tmp_path):
+    r1 = run_sweep(SweepConfig(**CFG), SerialBackend(), progress=False)
+    with LocalBackend(2) as be:
+        r2 = run_sweep(SweepConfig(**CFG, chunk=1), be, progress=False)
+    assert r1["runs"] == r2["runs"]
+    assert r1["summary"] == r2["summary"]
+    r3 = run_sweep(SweepConfig(**{**CFG, "seed": 12}), SerialBackend(), progress=False)
+    assert r3["runs"] != r1["runs"]
+    # single-run path: same cases, same numbers up to summation order of the metrics
+    r4 = run_sweep(SweepConfig(**CFG, method="single"), SerialBackend(), progress=False)
+    for name in r1["runs"]:
+        for a, b in zip(r1["runs"][name], r4["runs"][name]):
+            assert a["diverged"] == b["diverged"]
+            assert a["rmse"] == pytest.approx(b["rmse"], rel=1e-9)
+    d = write_sweep(r1, tmp_path / "sw")
+    for f in ("sweep.json", "summary.txt", "runs.csv", "boxplot.png"):
+        assert (d / f).stat().st_size > 0
+    assert (d / "boxplot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    back = json.loads((d / "sweep.json").read_text())
+    assert back["runs"] == json.loads(json.dumps(r1["runs"]))
+    text = format_summary(r1)
+    assert "proposed" in text and "pid" in text and "p95" in text and "failures" in text
+
+
+def test_summary_statistics():
+    runs = {"a": [{"index": i, "rmse": [float(i + 1)] * 6, "rmse_after_3s": [None] * 6, "diverged": i == 3}
+                  for i in range(4)]}
+    s = summarize(runs)["a"]
+    assert s["failures"] == 1 and s["failure_rate"] == 0.25
+    assert s["axes"]["x"]["median"] == 2.0 and s["axes"]["x"]["n"] == 3
+    assert s["axes"]["psi"]["p95"] == pytest.approx(2.9)
+
+
+def test_sweep_cli(tmp_path, capsys):
+    from sim_node.cli import main
+
+    out = tmp_path / "cli"
+    rc = main(["sweep", "--profile", "paper", "--runs", "2", "--duration", "0.2", "--workers", "1",
+               "--out", str(out), "--quiet", "--no-plot", "--seed", "5"])
+    assert rc == 0
+    assert "median" in capsys.readouterr().out
+    assert (out / "sweep.json").is_file() and not (out / "boxplot.png").exists()
+    assert main(["sweep", "--runs", "2", "--controllers", "nope", "--out", str(out)]) == 2
+
+
+@pytest.mark.timeout(180)
+def test_sweep_on_local_ray_matches_local():
+    ray = pytest.importorskip("ray", reason="ray is an optional extra (requirements-ray.txt)")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        be = make_backend(ray_address="auto")
+        assert be.name == "ray" and be.workers == 2
+        r_ray = run_sweep(SweepConfig(**CFG, chunk=1), be, progress=False)
+        be.close()                      # does not shut down an instance it did not start
+        assert ray.is_initialized()
+    finally:
+        ray.shutdown()
+    r_loc = run_sweep(SweepConfig(**CFG), SerialBackend(), progress=False)
+    assert r_ray["runs"] == r_loc["runs"]

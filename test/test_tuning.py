@@ -1,0 +1,142 @@
+"""Fair tuning (sim_node.tuning): tiny budgets, profile output, resumable studies, reproducibility."""
+
+import math
+
+import pytest
+import yaml
+
+from sim_node import tuning as T
+from sim_node.parallel import LocalBackend, SerialBackend
+from sim_node.plant_config import load
+
+pytestmark = pytest.mark.timeout(300)
+
+
+@pytest.fixture()
+def quick_space(tmp_path):
+    """The real search-space file with short stress runs (tests must be quick)."""
+    data = yaml.safe_load(T.search_spaces_path().read_text())
+    for c in data["constraints"]:
+        c["duration"] = 0.3
+    p = tmp_path / "space.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return str(p)
+
+
+def test_search_space_file_is_valid():
+    spaces, settings = T.load_search_spaces()
+    assert {"proposed", "pid"} <= set(spaces)
+    assert len(settings.scales) == 6 and all(s > 0 for s in settings.scales)
+    base = load("paper").values("controller", T.CONTROLLER_SCHEMA)
+    for sp in spaces.values():
+        vals = sp.from_profile(base)
+        # the paper profile's own values lie inside every range (trial 0 reproduces them)
+        for p in sp.params:
+            v = base[p.param] if p.axes is None else base[p.param][p.axes[0]]
+            assert p.low <= v <= p.high, p.name
+        ov = sp.overrides(vals, base)
+        for k, v in ov.items():
+            if k != "variant":
+                assert tuple(v) == tuple(base[k]), k
+    # PID ranges are the I-PID ranges times the nominal mass / inertia (same bandwidths)
+    ip = {p.name: p for p in spaces["proposed"].params}
+    pd = {p.name: p for p in spaces["pid"].params}
+    for g, m in (("z", 0.5), ("att", 0.0023), ("psi", 0.0051)):
+        assert pd[f"pid_kp_{g}"].low == pytest.approx(ip[f"ipid_kp_{g}"].low * m)
+        assert pd[f"pid_kd_{g}"].high == pytest.approx(ip[f"ipid_kd_{g}"].high * m)
+
+
+def test_score_normalisation():
+    _, settings = T.load_search_spaces()
+    assert T.score(settings.scales, settings.scales) == pytest.approx(6.0)
+    assert T.score([None] + list(settings.scales[1:]), settings.scales) == math.inf
+    assert T.score(settings.scales, settings.scales, "log_rmse_sum") == pytest.approx(0.0)
+
+
+def test_yaml_floats_are_doubles_for_pyyaml():
+    for x in (1e-05, 1e20, 8.0, 0.1, 123456.789, 4.32e-06, 2.5e-300):
+        s = T.yaml_float(x)
+        v = yaml.safe_load(f"a: {s}")["a"]
+        assert isinstance(v, float) and v == x, s
+    assert T.yaml_value([1.0, 2e-7]) == "[1.0, 2.0e-07]"
+    assert T.round_sig(0.123456789) == 0.123457
+
+
+def test_tune_writes_loadable_profiles_and_resumes(tmp_path, quick_space, capsys):
+    from sim_node.cli import main
+
+    out = tmp_path / "tune"
+    args = ["tune", "--controller", "proposed,pid", "--trials", "3", "--duration", "0.3", "--batch", "2",
+            "--workers", "1", "--space", quick_space, "--out", str(out), "--quiet", "--seed", "3"]
+    assert main(args) == 0
+    for name in ("best_proposed.yaml", "best_pid.yaml", "tuned.yaml"):
+        prof = load(str(out / name))                    # a valid profile (doubles as floats)
+        assert prof.controller() is not None
+    merged = load(str(out / "tuned.yaml"))
+    best_pid = load(str(out / "best_pid.yaml"))
+    best_prop = load(str(out / "best_proposed.yaml"))
+    assert merged.controller().variant == "proposed" and best_pid.controller().variant == "pid"
+    assert merged.controller().pid_kp == best_pid.controller().pid_kp
+    assert merged.controller().ipid_kp == best_prop.controller().ipid_kp
+    assert merged.controller().rbf_width == best_prop.controller().rbf_width
+    text = (out / "tuned.yaml").read_text()
+    assert "M_bar relative to the true" in text and "RBF width" in text
+    # resume: the same storage gets 3 more trials per study
+    import optuna
+
+    storage = T.storage_url(out)
+    n1 = {c: len(optuna.load_study(study_name=T.study_name(c, "rmse_sum"), storage=storage).trials)
+          for c in ("proposed", "pid")}
+    assert n1 == {"proposed": 3, "pid": 3}
+    assert main(args) == 0
+    n2 = {c: len(optuna.load_study(study_name=T.study_name(c, "rmse_sum"), storage=storage).trials)
+          for c in ("proposed", "pid")}
+    assert n2 == {"proposed": 6, "pid": 6}
+    study = optuna.load_study(study_name=T.study_name("pid", "rmse_sum"), storage=storage)
+    assert study.trials[0].user_attrs.get("origin", "").startswith("paper")     # trial 0 = the paper values
+    capsys.readouterr()
+
+
+def test_tuning_is_reproducible_across_workers(tmp_path, quick_space):
+    def run(out, backend):
+        cfg = T.TuneConfig(controllers=("pid",), trials=4, duration=0.2, batch=2, space=quick_space,
+                           out=str(out), seed=9)
+        T.tune(cfg, backend, progress=False, log=lambda m: None)
+        import optuna
+
+        st = optuna.load_study(study_name=T.study_name("pid", "rmse_sum"), storage=T.storage_url(out))
+        return [(t.params, t.value, t.state.name) for t in st.trials]
+
+    a = run(tmp_path / "a", SerialBackend())
+    with LocalBackend(2) as be:
+        b = run(tmp_path / "b", be)
+    assert a == b and len(a) == 4
+
+
+def test_merge_keeps_each_controllers_own_gains():
+    prop = {"variant": "proposed", "ipid.kp": (1.0,) * 4, "rbf.width": (2.0,) * 4, "pid.kp": (9.0,) * 4}
+    pid = {"variant": "pid", "pid.kp": (3.0,) * 4, "ipid.kp": (7.0,) * 4}
+    m = T.merge_overrides(prop, pid)
+    assert m["ipid.kp"] == (1.0,) * 4 and m["rbf.width"] == (2.0,) * 4 and m["pid.kp"] == (3.0,) * 4
+    assert m["variant"] == "proposed"
+    with pytest.raises(ValueError):
+        T.merge_overrides({**prop, "position_loop.kp": 9.0}, {**pid, "position_loop.kp": 5.0})
+
+
+def test_heldout_cases_run():
+    h = T.heldout("paper", SerialBackend(), duration=0.2, cases=[c for c in T.HELDOUT_CASES
+                                                                   if c[0] in ("figure_eight", "step", "phases")])
+    assert len(h["results"]) == 6
+    assert all(len(r["rmse"]) == 6 for r in h["results"])
+    text = T.format_heldout(h)
+    assert "figure_eight" in text and "better" in text
+
+
+def test_committed_tuned_profile_loads():
+    prof = load("tuned")
+    cp = prof.controller()
+    assert cp.variant == "proposed"
+    paper = load("paper").controller()
+    # each controller's own tuned set differs from the paper values; shared outer loop unchanged
+    assert cp.ipid_kp != paper.ipid_kp and cp.pid_kp != paper.pid_kp
+    assert (cp.pos_kp, cp.pos_kd) == (paper.pos_kp, paper.pos_kd)

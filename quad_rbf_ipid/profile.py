@@ -238,6 +238,8 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("watchdog_timeout", DOUBLE, 0.02, "realtime mode: odometry older than this [s] triggers the safe output",
        1e-4, 10.0),
     _P("publish_internals", BOOL, True, "publish reference and internal signals (U, dH, eps, eps_f, rho)"),
+    _P("mode", STRING, "lockstep", "lockstep: one step per odom sample (deterministic) | realtime: wall-clock "
+       "timer at 1/control_period on the latest odometry", choices=("lockstep", "realtime"), read_only=True),
 ])
 
 
@@ -358,6 +360,10 @@ def config_dirs() -> list[Path]:
     return dirs
 
 
+#: YAML files in config/ that are not parameter files
+NOT_PROFILES = {"search_spaces"}
+
+
 def resolve_profile_path(profile: str) -> Path:
     """A profile name (``paper``) or a path to a YAML file → an existing path."""
     p = Path(profile)
@@ -369,7 +375,7 @@ def resolve_profile_path(profile: str) -> Path:
         cand = d / f"{profile}.yaml"
         if cand.is_file():
             return cand
-    known = sorted({f.stem for d in config_dirs() if d.is_dir() for f in d.glob("*.yaml")})
+    known = sorted({f.stem for d in config_dirs() if d.is_dir() for f in d.glob("*.yaml")} - NOT_PROFILES)
     raise ProfileError(f"unknown profile {profile!r}; known: {', '.join(known) or 'none found'}")
 
 

@@ -11,7 +11,7 @@ from typing import Any, Mapping
 
 from quad_rbf_ipid.mixer import MixerParams
 from quad_rbf_ipid.profile import (
-    BOOL, CONTROLLER_SCHEMA, DOUBLE, DOUBLE_ARRAY, STRING, ParamSpec, Profile, Schema, load_profile, make_schema,
+    BOOL, CONTROLLER_SCHEMA, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ParamSpec, Profile, Schema, load_profile, make_schema,
 )
 from sim_node.disturbances import DisturbanceParams
 from sim_node.dynamics import PlantParams, QuadrotorDynamics
@@ -53,6 +53,13 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("disturbance.offset", DOUBLE_ARRAY, _DP.offset, "constant offsets", -1e3, 1e3, length=6),
     _P("disturbance.attitude_as_torque", BOOL, _DP.attitude_as_torque,
        "printed form: attitude disturbances are torques inside the bracket of Eq. 5"),
+    # node-only parameters (plant_node)
+    _P("wait_for_subscribers", INTEGER, 1, "before step 0, wait until `odom` has this many subscriptions "
+       "(1 = controller; 2 with a recorder)", 0, 64, read_only=True),
+    _P("ack_timeout", DOUBLE, 5.0, "at the end, wait this long [s] for subscribers to acknowledge", 0.0, 600.0),
+    _P("summary_path", STRING, "", "write a run summary JSON here at exit ('' = none)", read_only=True),
+    _P("log_path", STRING, "", "write the sample log (.npz: state, commands, controller signals) here "
+       "('' = none)", read_only=True),
 ])
 
 

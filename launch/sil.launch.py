@@ -1,0 +1,71 @@
+"""SIL launch for ROS 2 Jazzy: plant, controller and (optionally) the bag recorder.
+
+    ros2 launch quad_rbf_ipid sil.launch.py
+    ros2 launch quad_rbf_ipid sil.launch.py profile:=/path/to/tuned.yaml variant:=pid mode:=realtime
+    ros2 launch quad_rbf_ipid sil.launch.py record:=false
+
+Arguments: ``profile`` (ROS parameter YAML with controller:/plant: sections;
+default: the package's config/paper.yaml), ``variant`` (controller law),
+``mode`` (lockstep | realtime), ``record`` (start the recorder), ``output_dir``
+(recorder output folder).  The plant waits for ``wait_for_subscribers`` odom
+subscriptions before step 0: 2 with the recorder, 1 without.  When the plant
+finishes, the whole launch is shut down (the controller and recorder get
+SIGINT and exit cleanly).  `quadsil run` (sim_node.sil) does the same without
+the launch system.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch.substitutions import LaunchConfiguration, PythonExpression
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+PACKAGE = 'quad_rbf_ipid'
+
+
+def generate_launch_description():
+    default_profile = os.path.join(get_package_share_directory(PACKAGE), 'config', 'paper.yaml')
+    profile = LaunchConfiguration('profile')
+    variant = LaunchConfiguration('variant')
+    mode = LaunchConfiguration('mode')
+    record = LaunchConfiguration('record')
+    output_dir = LaunchConfiguration('output_dir')
+
+    args = [
+        DeclareLaunchArgument('profile', default_value=default_profile,
+                              description='parameter YAML (controller: and plant: sections)'),
+        DeclareLaunchArgument('variant', default_value='proposed',
+                              description='proposed | pid | ipid | ipid_rbf | robust_unfiltered'),
+        DeclareLaunchArgument('mode', default_value='lockstep', description='lockstep | realtime'),
+        DeclareLaunchArgument('record', default_value='true', description='start the bag recorder'),
+        DeclareLaunchArgument('output_dir', default_value='sil_bag', description='recorder output folder'),
+    ]
+
+    recorder = Node(
+        package=PACKAGE, executable='recorder', name='recorder', output='screen',
+        parameters=[{'output_dir': output_dir}],
+        condition=IfCondition(record),
+    )
+    controller = Node(
+        package=PACKAGE, executable='controller', name='controller', output='screen',
+        parameters=[profile, {'variant': variant, 'mode': mode}],
+    )
+    plant = Node(
+        package=PACKAGE, executable='plant', name='plant', output='screen',
+        parameters=[profile, {
+            'mode': mode,
+            'wait_for_subscribers': ParameterValue(
+                PythonExpression(["2 if '", record, "'.lower() == 'true' else 1"]), value_type=int),
+        }],
+    )
+    # the plant is the scenario: when it exits, stop everything else
+    stop_all = RegisterEventHandler(OnProcessExit(
+        target_action=plant, on_exit=[EmitEvent(event=Shutdown(reason='plant finished'))]))
+
+    return LaunchDescription([*args, recorder, controller, plant, stop_all])

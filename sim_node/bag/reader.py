@@ -1,0 +1,508 @@
+"""Read a SIL bag back: runner-layout series and the run's configuration (rosbags AnyReader).
+
+:func:`read_run` returns a :class:`BagRun` whose ``series`` has exactly the
+layout of :func:`sim_node.runner.simulate` (``t`` N, ``state`` N×12, ``ref``
+N×12, ``x_d``/``x_d_dot``/``x_d_dd`` N×4, ``e``, ``e_dot``, ``u``, ``u_raw``,
+``rotor_speeds``, ``dH``, ``eps``, ``eps_f``, ``rho`` N×4, ``W`` N×4×M), so
+:func:`sim_node.runner.metrics_from_series` gives the live run's metrics:
+
+* sample k is a step present on ``odom``, ``controller/reference`` and
+  ``controller/internals`` with the same stamp (t_k = k h); ``rotor_speeds`` of
+  that stamp fills ``rotor_speeds`` (NaN where missing);
+* ``t`` = k h with k = stamp / h (h from the plant's ``step_size`` parameter, the
+  profile, or the stamps), i.e. bit-identical to the runner's ``arange(N) * h``;
+* ``state`` from Odometry with the contract's conversion
+  (:mod:`quad_rbf_ipid.messages`), the references and internals from the
+  labelled JointStates by label (order-independent).
+
+:func:`run_config` recovers the configuration: the profile YAML, the full
+parameter sets read at start, and every parameter change (``/parameter_events``)
+with its time; :func:`parameters_at` applies them up to a time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from quad_rbf_ipid import CONTROL_AXES
+from sim_node.bag import CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RUN_INFO, PARAMETERS_TOPIC, PROFILE_TOPIC
+
+REF_LABELS = (
+    "x_r", "y_r", "z_r", "x_r_dot", "y_r_dot", "z_r_dot", "x_r_dd", "y_r_dd", "z_r_dd",
+    "psi_r", "psi_r_dot", "psi_r_dd",
+)
+XD_LABELS = tuple(f"{a}_d" for a in CONTROL_AXES)
+XD_DOT_LABELS = tuple(f"{a}_d_dot" for a in CONTROL_AXES)
+XD_DD_LABELS = tuple(f"{a}_d_dd" for a in CONTROL_AXES)
+U_LABELS = ("U_z", "U_phi", "U_theta", "U_psi")
+INTERNAL_GROUPS = ("u_raw", "e", "e_dot", "dH", "eps", "eps_f", "rho")
+
+
+def topic_suffix(topic: str, suffix: str) -> bool:
+    """``/ns/controller/internals`` matches ``controller/internals``."""
+    return topic == "/" + suffix or topic.endswith("/" + suffix)
+
+
+# --------------------------------------------------------------------------- odom -> state
+def _state_from_odom_fallback(p, q, v, w) -> tuple[float, ...]:
+    """Contract conversion (REP-103/105, ZYX Euler) used if quad_rbf_ipid.messages is absent."""
+    qx, qy, qz, qw = q
+    phi = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
+    s = max(-1.0, min(1.0, 2 * (qw * qy - qz * qx)))
+    th = math.asin(s)
+    psi = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+    cf, sf, ct, st, cs, ss = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
+    R = ((ct * cs, sf * st * cs - cf * ss, cf * st * cs + sf * ss),
+         (ct * ss, sf * st * ss + cf * cs, cf * st * ss - sf * cs),
+         (-st, sf * ct, cf * ct))
+    vw = tuple(R[i][0] * v[0] + R[i][1] * v[1] + R[i][2] * v[2] for i in range(3))
+    pr, qr, rr = w
+    psid = (qr * sf + rr * cf) / ct
+    thd = qr * cf - rr * sf
+    phid = pr + psid * st
+    return (p[0], p[1], p[2], phi, th, psi, vw[0], vw[1], vw[2], phid, thd, psid)
+
+
+def _odom_converter():
+    """(position, quaternion xyzw, body linear, body angular, psi_near) -> state12.
+
+    :func:`quad_rbf_ipid.messages.odom_fields_to_state`, the function the controller node
+    decodes its odom with; ``psi_near`` is the previous sample's yaw (a quaternion knows
+    yaw only modulo 2 pi; the unwrapped yaw is what the controller saw).
+    """
+    try:
+        from quad_rbf_ipid.messages import odom_fields_to_state
+    except ImportError:
+        return lambda p, q, v, w, psi_near=None: _state_from_odom_fallback(p, q, v, w)
+    return odom_fields_to_state
+
+
+def state_as_received(state) -> np.ndarray:
+    """States (N×12) as the controller decodes them from ``odom``: through the Odometry round trip
+    (quaternion, body twist) with the yaw unwrapped against the previous sample.
+
+    The bag holds the Odometry, not the plant's float state, so metrics from a bag equal
+    metrics computed from ``state_as_received(plant_log["state"])`` bit for bit, and the
+    plant's own state to ~1e-16 per entry.
+    """
+    from quad_rbf_ipid.messages import odom_fields_to_state, state_to_odom_fields
+
+    out, psi = [], None
+    for row in np.asarray(state, dtype=float):
+        f = state_to_odom_fields(tuple(float(x) for x in row))
+        st = odom_fields_to_state(f.position, f.orientation, f.linear, f.angular, psi)
+        psi = st[5]
+        out.append(st)
+    return np.asarray(out, dtype=float).reshape(-1, 12)
+
+
+#: the plant's log line when it stops a diverged run (sim_node.plant_node._publish_sample)
+_DIVERGED_RE = re.compile(r"diverged at t = ([-+0-9.eE]+) s \(k = (\d+)\): (.*); stopping")
+
+
+# --------------------------------------------------------------------------- bag access
+def open_reader(bag: str | Path, *, recover: bool = True):
+    """An opened-able AnyReader for ``bag`` (recovering a killed recorder's bag first if needed)."""
+    from rosbags.highlevel import AnyReader
+
+    from sim_node.bag.recover import ensure_readable
+
+    bag = Path(bag)
+    if recover:
+        ensure_readable(bag)
+    return AnyReader([bag])
+
+
+def bag_custom_data(bag: str | Path) -> dict[str, str]:
+    import yaml
+
+    p = Path(bag) / "metadata.yaml"
+    if not p.is_file():
+        return {}
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    info = (yaml.load(p.read_text(), Loader=loader) or {}).get("rosbag2_bagfile_information", {})
+    return dict(info.get("custom_data") or {})
+
+
+@dataclass
+class BagRun:
+    """A run read back from a bag."""
+
+    bag: Path
+    series: dict[str, np.ndarray]
+    h: float
+    config: dict[str, Any]
+    counts: dict[str, int]
+    missing_steps: list[int] = field(default_factory=list)
+    diverged: bool = False
+    divergence: str | None = None
+    controller: str = ""
+    profile: str = ""
+    duration_s: float | None = None
+
+    @property
+    def steps(self) -> int:
+        return int(self.series["t"].shape[0])
+
+    def metrics(self) -> dict[str, Any]:
+        """SPEC §8 metrics, computed exactly like the live run (sim_node.runner.metrics_from_series)."""
+        from sim_node.runner import metrics_from_series
+
+        return metrics_from_series(
+            self.series, h=self.h, controller=self.controller, profile=self.profile,
+            duration_s=self.duration_s if self.duration_s is not None else self.steps * self.h,
+            diverged=self.diverged, divergence=self.divergence)
+
+
+def _param_value(v) -> Any:
+    """rcl_interfaces/ParameterValue (rosbags object) -> Python."""
+    t = int(v.type)
+    if t == 1:
+        return bool(v.bool_value)
+    if t == 2:
+        return int(v.integer_value)
+    if t == 3:
+        return float(v.double_value)
+    if t == 4:
+        return str(v.string_value)
+    if t == 5:
+        return [int(x) for x in v.byte_array_value]
+    if t == 6:
+        return [bool(x) for x in v.bool_array_value]
+    if t == 7:
+        return [int(x) for x in v.integer_array_value]
+    if t == 8:
+        return [float(x) for x in v.double_array_value]
+    if t == 9:
+        return [str(x) for x in v.string_array_value]
+    return None
+
+
+def run_config(bag: str | Path, *, reader=None) -> dict[str, Any]:
+    """Profile text, parameter sets at start and every parameter change, from the bag alone.
+
+    ``{"profile_yaml", "profile_path", "run_info", "parameters": {node: {name: value}},
+    "parameters_stamp_ns": {node: ns}, "changes": [{"t", "stamp_ns", "node", "name",
+    "value", "kind"}]}`` (``kind``: new | changed | deleted).
+    """
+    bag = Path(bag)
+    cd = bag_custom_data(bag)
+    out: dict[str, Any] = {"profile_yaml": cd.get(CD_PROFILE_YAML), "profile_path": cd.get(CD_PROFILE_PATH),
+                           "run_info": json.loads(cd[CD_RUN_INFO]) if cd.get(CD_RUN_INFO) else {},
+                           "parameters": json.loads(cd[CD_PARAMETERS]) if cd.get(CD_PARAMETERS) else {},
+                           "parameters_stamp_ns": {}, "changes": []}
+    own = reader is None
+    r = open_reader(bag) if own else reader
+    if own:
+        r.open()
+    try:
+        conns = [c for c in r.connections if c.topic in (PROFILE_TOPIC, PARAMETERS_TOPIC, "/quadsil/run_info")
+                 or c.topic == "/parameter_events"]
+        for c, ts, raw in (r.messages(connections=conns) if conns else ()):   # ([] would mean: all)
+            msg = r.deserialize(raw, c.msgtype)
+            if c.topic == PROFILE_TOPIC:
+                out["profile_yaml"] = out["profile_yaml"] or msg.data
+            elif c.topic == "/quadsil/run_info":
+                if not out["run_info"]:
+                    out["run_info"] = json.loads(msg.data)
+            elif c.topic == PARAMETERS_TOPIC:
+                d = json.loads(msg.data)
+                out["parameters"][d["node"]] = d["parameters"]
+                out["parameters_stamp_ns"][d["node"]] = ts
+            else:
+                for kind, plist in (("new", msg.new_parameters), ("changed", msg.changed_parameters),
+                                    ("deleted", msg.deleted_parameters)):
+                    for p in plist:
+                        out["changes"].append({"t": ts / 1e9, "stamp_ns": int(ts), "node": msg.node,
+                                               "name": p.name, "kind": kind,
+                                               "value": None if kind == "deleted" else _param_value(p.value)})
+    finally:
+        if own:
+            r.close()
+    return out
+
+
+def parameters_at(config: Mapping[str, Any], node: str, t: float | None = None) -> dict[str, Any]:
+    """Parameters of ``node`` at sim time ``t`` (default: the end): start set + changes after it up to t."""
+    params = dict(config["parameters"].get(node, {}))
+    t0 = config.get("parameters_stamp_ns", {}).get(node)
+    for ch in config["changes"]:
+        if ch["node"] != node or (t is not None and ch["t"] > t):
+            continue
+        if t0 is not None and ch["stamp_ns"] < t0 and ch["name"] in params:
+            continue          # older than the snapshot, which already holds it
+        if ch["kind"] == "deleted":
+            params.pop(ch["name"], None)
+        else:
+            params[ch["name"]] = ch["value"]
+    return params
+
+
+def _find_node(params: Mapping[str, Any], name: str) -> str | None:
+    for k in params:
+        if k == "/" + name or k.endswith("/" + name):
+            return k
+    return None
+
+
+# --------------------------------------------------------------------------- series
+# Fast CDR access (little-endian XCDR1, as Fast DDS writes it).  Every message is
+# checked against the layout of the topic's first message, which is verified
+# against a full rosbags deserialization; anything else falls back to it.
+def _align(off: int, a: int) -> int:
+    return 4 + ((off - 4 + a - 1) // a) * a
+
+
+def _skip_string(raw, off: int) -> int:
+    off = _align(off, 4)
+    (n,) = np.frombuffer(raw, "<u4", 1, off)
+    return off + 4 + int(n)
+
+
+def _jointstate_layout(raw) -> tuple[int, int, int, int]:
+    """(prefix end, position count, position offset, end of position) of a JointState CDR."""
+    off = _skip_string(raw, 12)                       # header.stamp, header.frame_id
+    off = _align(off, 4)
+    (n_names,) = np.frombuffer(raw, "<u4", 1, off)
+    off += 4
+    for _ in range(int(n_names)):
+        off = _skip_string(raw, off)
+    off = _align(off, 4)
+    prefix_end = off
+    (n_pos,) = np.frombuffer(raw, "<u4", 1, off)
+    off = _align(off + 4, 8) if n_pos else off + 4
+    return prefix_end, int(n_pos), off, off + 8 * int(n_pos)
+
+
+def _jointstate_velocity(raw, pos_end: int) -> np.ndarray:
+    off = _align(pos_end, 4)
+    (n,) = np.frombuffer(raw, "<u4", 1, off)
+    off = _align(off + 4, 8) if n else off + 4
+    return np.frombuffer(raw, "<f8", int(n), off).astype(float)
+
+
+_STAMP = struct.Struct("<iI")
+
+
+def _stamp(raw) -> int:
+    sec, nsec = _STAMP.unpack_from(raw, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+class _JointStates:
+    """stamp -> position (or velocity) array of a JointState topic, and the labels of its first message."""
+
+    def __init__(self, r, field_name: str = "position") -> None:
+        self.r, self.field = r, field_name
+        self.labels: list[str] | None = None
+        self.out: dict[int, np.ndarray] = {}
+        self.prefix: bytes | None = None
+        self.layout: tuple[int, int, int, int] | None = None
+
+    def feed(self, c, raw) -> None:
+        lay = self.layout
+        if lay is not None and raw[1] == 1 and raw[12:lay[0]] == self.prefix:
+            if self.field == "position":
+                self.out[_stamp(raw)] = np.frombuffer(raw, "<f8", lay[1], lay[2]).astype(float)
+            else:
+                self.out[_stamp(raw)] = _jointstate_velocity(raw, lay[3])
+            return
+        m = self.r.deserialize(raw, c.msgtype)
+        if self.labels is None:
+            self.labels = list(m.name)
+        st = m.header.stamp
+        vals = np.asarray(getattr(m, self.field), dtype=float)
+        self.out[st.sec * 1_000_000_000 + st.nanosec] = vals
+        if self.prefix is None and raw[1] == 1:
+            try:
+                lay = _jointstate_layout(raw)
+                fast = (np.frombuffer(raw, "<f8", lay[1], lay[2]) if self.field == "position"
+                        else _jointstate_velocity(raw, lay[3]))
+            except (ValueError, IndexError):
+                return
+            if fast.shape == vals.shape and np.array_equal(fast, vals, equal_nan=True):
+                self.layout, self.prefix = lay, raw[12:lay[0]]
+
+
+def _odom_layout(raw) -> tuple[int, int]:
+    """(prefix end, offset of the 85 doubles: pose 7, pose covariance 36, twist 6, twist covariance 36)."""
+    off = _skip_string(raw, 12)                       # header.frame_id
+    off = _skip_string(raw, off)                      # child_frame_id
+    return off, _align(off, 8)
+
+
+class _Odometry:
+    """stamp -> state12 of an Odometry topic (the contract's conversion)."""
+
+    def __init__(self, r, conv) -> None:
+        self.r, self.conv = r, conv
+        self.out: dict[int, tuple[float, ...]] = {}
+        self.prefix: bytes | None = None
+        self.layout: tuple[int, int] | None = None
+        self.psi: float | None = None          # previous yaw, for unwrapping (messages arrive in order)
+
+    def feed(self, c, raw) -> None:
+        lay = self.layout
+        if lay is not None and raw[1] == 1 and raw[12:lay[0]] == self.prefix:
+            d = np.frombuffer(raw, "<f8", 49, lay[1]).tolist()
+            s = self.conv((d[0], d[1], d[2]), (d[3], d[4], d[5], d[6]), (d[43], d[44], d[45]),
+                          (d[46], d[47], d[48]), self.psi)
+            self.psi = s[5]
+            self.out[_stamp(raw)] = tuple(s)
+            return
+        m = self.r.deserialize(raw, c.msgtype)
+        st = m.header.stamp
+        pp, oo = m.pose.pose.position, m.pose.pose.orientation
+        tl, ta = m.twist.twist.linear, m.twist.twist.angular
+        fields = ((pp.x, pp.y, pp.z), (oo.x, oo.y, oo.z, oo.w), (tl.x, tl.y, tl.z), (ta.x, ta.y, ta.z))
+        s = self.conv(*fields, self.psi)
+        self.psi = s[5]
+        self.out[st.sec * 1_000_000_000 + st.nanosec] = tuple(s)
+        if self.prefix is None and raw[1] == 1:
+            try:
+                lay = _odom_layout(raw)
+                d = np.frombuffer(raw, "<f8", 49, lay[1]).tolist()
+            except (ValueError, IndexError):
+                return
+            if ((d[0], d[1], d[2]), (d[3], d[4], d[5], d[6]), (d[43], d[44], d[45]), (d[46], d[47], d[48])) == fields:
+                self.layout, self.prefix = lay, raw[12:lay[0]]
+
+
+def read_run(bag: str | Path, *, recover: bool = True) -> BagRun:
+    """Series (runner layout), configuration and counts of a recorded run."""
+    bag = Path(bag)
+    r = open_reader(bag, recover=recover)
+    r.open()
+    try:
+        counts = {c.topic: c.msgcount for c in r.connections}
+        config = run_config(bag, reader=r)
+
+        def conn_for(suffix: str):
+            cs = [c for c in r.connections if topic_suffix(c.topic, suffix)]
+            return cs[0] if cs else None
+
+        c_odom, c_ref = conn_for("odom"), conn_for("controller/reference")
+        c_int, c_rot = conn_for("controller/internals"), conn_for("rotor_speeds")
+        if c_odom is None:
+            raise ValueError(f"{bag}: no odom topic")
+        handlers = {c_odom.id: _Odometry(r, _odom_converter())}
+        h_ref, h_int, h_rot = _JointStates(r), _JointStates(r), _JointStates(r, "velocity")
+        for c, hd in ((c_ref, h_ref), (c_int, h_int), (c_rot, h_rot)):
+            if c is not None:
+                handlers[c.id] = hd
+        conns = [c for c in r.connections if c.id in handlers]
+        for c, _ts, raw in r.messages(connections=conns):         # one pass over the chunks
+            handlers[c.id].feed(c, raw)
+        plant_divergence = None                # (k, reason) from the plant's /rosout line
+        logs = [c for c in r.connections if c.topic == "/rosout"]
+        for c, _ts, raw in (r.messages(connections=logs) if logs else ()):   # ([] would mean: all)
+            m = r.deserialize(raw, c.msgtype)
+            hit = _DIVERGED_RE.search(m.msg) if "diverged" in m.msg else None
+            if hit and (m.name == "plant" or m.name.endswith(".plant")):
+                plant_divergence = (int(hit.group(2)), hit.group(3))
+        states = handlers[c_odom.id].out
+        ref_labels, refs = h_ref.labels, h_ref.out
+        int_labels, ints = h_int.labels, h_int.out
+        rot = h_rot.out
+    finally:
+        r.close()
+
+    h = _step_size(config, sorted(states))
+    h_ns = int(round(h * 1e9))
+    stamps = sorted(set(states) & set(refs) & set(ints)) if (refs and ints) else sorted(states)
+    ks = [s // h_ns if s % h_ns == 0 else int(round(s / h_ns)) for s in stamps]
+    missing = sorted(set(range(ks[-1] + 1)) - set(ks)) if ks else []
+    n = len(stamps)
+    series: dict[str, np.ndarray] = {"t": np.asarray(ks, dtype=float) * h if missing else np.arange(n, dtype=float) * h}
+    series["state"] = np.asarray([states[s] for s in stamps], dtype=float).reshape(n, 12)
+    if refs and ints:
+        ri = {k: i for i, k in enumerate(ref_labels or [])}
+        ii = {k: i for i, k in enumerate(int_labels or [])}
+        R = np.asarray([refs[s] for s in stamps], dtype=float).reshape(n, -1)
+        I = np.asarray([ints[s] for s in stamps], dtype=float).reshape(n, -1)
+
+        def cols(M, index, labels):
+            return M[:, [index[x] for x in labels]] if all(x in index for x in labels) else np.full((n, len(labels)), np.nan)
+
+        series["ref"] = cols(R, ri, REF_LABELS)
+        series["x_d"] = cols(R, ri, XD_LABELS)
+        series["x_d_dot"] = cols(R, ri, XD_DOT_LABELS)
+        series["x_d_dd"] = cols(R, ri, XD_DD_LABELS)
+        series["u"] = cols(I, ii, U_LABELS)
+        for g in INTERNAL_GROUPS:
+            series[g] = cols(I, ii, tuple(f"{g}_{a}" for a in CONTROL_AXES))
+        m_rbf = 0
+        while f"W_{CONTROL_AXES[0]}_{m_rbf}" in ii:
+            m_rbf += 1
+        series["W"] = np.stack([cols(I, ii, tuple(f"W_{a}_{j}" for j in range(m_rbf))) for a in CONTROL_AXES],
+                               axis=1) if m_rbf else np.zeros((n, 4, 0))
+    series["rotor_speeds"] = np.asarray([rot.get(s, np.full(4, np.nan)) for s in stamps], dtype=float).reshape(n, 4)
+
+    from sim_node.runner import divergence_reason
+
+    diverged, why = False, None
+    for i in range(n):
+        reason = divergence_reason(tuple(series["state"][i]))
+        if reason is not None:
+            diverged, why = True, f"{reason} at t = {series['t'][i]:.3f} s"
+            series = {k: v[:i] for k, v in series.items()}
+            break
+    if not diverged and plant_divergence is not None:
+        k, reason = plant_divergence
+        diverged, why = True, f"{reason} at t = {k * h:.3f} s"
+    info = config.get("run_info") or {}
+    cnode = _find_node(config["parameters"], "controller")
+    pnode = _find_node(config["parameters"], "plant")
+    controller = info.get("controller") or (config["parameters"][cnode].get("variant") if cnode else "") or ""
+    profile = info.get("profile") or (Path(config["profile_path"]).stem if config.get("profile_path") else "")
+    duration = info.get("duration_s")
+    if duration is None and pnode and "duration" in config["parameters"][pnode]:
+        plant_p = config["parameters"][pnode]
+        duration = int(round(plant_p["duration"] / h)) * h
+    return BagRun(bag=bag, series=series, h=h, config=config, counts=counts, missing_steps=missing,
+                  diverged=diverged or bool(info.get("diverged")), divergence=why or info.get("divergence"),
+                  controller=str(controller), profile=str(profile),
+                  duration_s=float(duration) if duration is not None else None)
+
+
+def _step_size(config: Mapping[str, Any], stamps: list[int]) -> float:
+    pnode = _find_node(config.get("parameters", {}), "plant")
+    if pnode and isinstance(config["parameters"][pnode].get("step_size"), float):
+        return float(config["parameters"][pnode]["step_size"])
+    cnode = _find_node(config.get("parameters", {}), "controller")
+    if cnode and isinstance(config["parameters"][cnode].get("control_period"), float):
+        return float(config["parameters"][cnode]["control_period"])
+    if config.get("profile_yaml"):
+        try:
+            import yaml
+
+            d = yaml.safe_load(config["profile_yaml"])
+            return float(d["plant"]["ros__parameters"]["step_size"])
+        except Exception:  # noqa: BLE001
+            pass
+    if len(stamps) > 1:
+        d = np.diff(np.asarray(stamps, dtype=np.int64))
+        return int(np.median(d)) / 1e9
+    return 0.001
+
+
+def topic_messages(bag: str | Path, topics: Iterable[str] | None = None) -> list[tuple[str, int, bytes]]:
+    """(topic, log time ns, raw CDR) of ``bag`` in log-time order (all topics or the named ones)."""
+    r = open_reader(bag)
+    r.open()
+    try:
+        want = set(topics) if topics else None
+        conns = [c for c in r.connections if want is None or c.topic in want]
+        if not conns:
+            return []
+        return [(c.topic, ts, bytes(raw)) for c, ts, raw in r.messages(connections=conns)]
+    finally:
+        r.close()

@@ -1,0 +1,626 @@
+"""The ``recorder`` node: every SIL run into a rosbag2 (MCAP) bag, raw CDR bytes, nothing dropped.
+
+Run::
+
+    ros2 run quad_rbf_ipid recorder --ros-args -p output_dir:=runs/x/bag -p profile_path:=config/paper.yaml
+    python -m sim_node.bag.recorder --ros-args -p output_dir:=...        # the same, without ros2
+
+Parameters (read-only after start):
+
+``output_dir`` (string, required)  bag directory to create; it must not exist.  ``{stamp}``
+    in it becomes the local time ``YYYYmmdd-HHMMSS`` (``runs/{stamp}-launch/bag``).
+``topics`` (string[])  topics to record, ``NAME`` or ``NAME:pkg/msg/Type``; default
+    :data:`sim_node.bag.DEFAULT_TOPICS`.  Unknown types are taken from the graph.
+``profile_path`` (string)  a profile YAML to store in the bag (``/quadsil/profile`` and
+    custom_data ``quadsil.profile_yaml``).
+``param_nodes`` (string[], default ``[controller, plant]``)  nodes whose full parameter
+    set is read (list_parameters + get_parameters) as soon as they are up and stored
+    (``/quadsil/parameters`` and custom_data ``quadsil.parameters``); later changes are
+    in ``/parameter_events``.
+``run_info`` (string, JSON object)  extra run facts for custom_data ``quadsil.run_info``.
+``compression`` (``zstd`` | ``none``, default zstd)  MCAP chunk compression.
+``chunk_bytes`` (int, 262144), ``chunk_span`` (double, 0.25 s of recorded time),
+``flush_period`` (double, 0.25 s of wall time)  when a chunk is closed and flushed; a
+    SIGKILL loses at most the open chunk (see :mod:`sim_node.bag.storage`).
+``min_free_mb`` (int, 64)  refuse to start (exit 2) with less free space at output_dir.
+``gate_topic`` (string, ``odom``), ``gate_timeout`` (double, 10 s)  the gate topic is
+    subscribed last, once every other recorded data topic has a publisher and is
+    matched (or after gate_timeout): the plant starts when ``odom`` has its
+    ``wait_for_subscribers`` subscriptions, so by then every recorded topic is matched
+    and step 0 of each is recorded.
+``drain_idle`` (double, 0.2 s), ``drain_timeout`` (double, 2 s)  after SIGINT/SIGTERM
+    keep taking messages already delivered until none arrived for drain_idle (at most
+    drain_timeout), then close the bag.  A second signal closes at once.
+
+QoS: data topics RELIABLE + KEEP_ALL (reliability adapted to the publishers found, as
+``ros2 bag record`` does: best-effort only if a publisher is best-effort), so a slow
+recorder makes the lockstep wait instead of losing messages; ``/parameter_events`` with
+``qos_profile_parameter_events``; ``/rosout`` with rcl's rosout profile (RELIABLE,
+TRANSIENT_LOCAL, depth 1000).  Subscriptions are raw (bytes): the recorder never
+deserializes; stamps are read from the CDR (see :mod:`sim_node.bag`).
+
+Exit codes: 0 bag closed; 2 output_dir unusable (exists, not creatable, not writable,
+too little free space, bad parameter) with a message naming the path; 1 a write error
+during the run (the bag is closed as far as possible and ``quadsil bag-recover`` repairs
+the rest).  The ``quadsil run`` orchestration starts it through
+:func:`recorder_process_spec`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import shutil
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+from sim_node.bag import (
+    CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RUN_INFO, DEFAULT_TOPICS, KNOWN_TYPES, PARAMETERS_TOPIC,
+    PROFILE_TOPIC,
+)
+
+RUN_INFO_TOPIC = "/quadsil/run_info"
+AUX_TOPICS = ("parameter_events", "rosout")
+WALL_STAMP_NS = 10**17          # stamps above this (1973-03-03) are wall clock, below: sim time
+EXIT_OK, EXIT_WRITE_ERROR, EXIT_USAGE = 0, 1, 2
+GATE_SETTLE_S = 0.05
+
+
+class RecorderSetupError(Exception):
+    """Unusable configuration or output directory (exit code 2)."""
+
+
+def recorder_process_spec(
+    out_dir: str | os.PathLike,
+    profile_path: str | os.PathLike | None = None,
+    *,
+    topics: Sequence[str] | None = None,
+    run_info: dict[str, Any] | None = None,
+    namespace: str | None = None,
+    extra_params: dict[str, Any] | None = None,
+    python: str | None = None,
+) -> tuple[list[str], dict[str, str]]:
+    """argv and environment additions to start the recorder as a process.
+
+    ``subprocess.Popen(argv, env={**os.environ, **env})``.  The process prints
+    ``recorder: recording to DIR`` on stderr when its bag is open, and a summary line
+    when it closed it; stop it with SIGINT and wait (it drains, closes the bag, exits 0).
+    """
+    params: dict[str, Any] = {"output_dir": str(out_dir)}
+    if profile_path:
+        params["profile_path"] = str(profile_path)
+    if topics is not None:
+        params["topics"] = list(topics)
+    if run_info:
+        params["run_info"] = json.dumps(run_info, sort_keys=True)
+    params.update(extra_params or {})
+    argv = [python or sys.executable, "-m", "sim_node.bag.recorder", "--ros-args"]
+    if namespace:
+        argv += ["-r", f"__ns:={namespace}"]
+    for k, v in params.items():
+        argv += ["-p", f"{k}:={_ros_arg_value(v)}"]
+    return argv, {"PYTHONUNBUFFERED": "1"}
+
+
+def new_run_dir(root: str | os.PathLike = "runs", controller: str = "run", *, now: float | None = None) -> Path:
+    """Create and return ``root/<YYYYmmdd-HHMMSS>-<controller>/`` (``-2``, ``-3`` ... if taken).
+
+    ``quadsil run`` layout: ``RUN/bag/`` (the recorder's output_dir), ``RUN/report/``
+    (``quadsil report RUN/bag``), plus whatever the orchestration writes itself.
+    """
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(now))
+    base = Path(root) / f"{stamp}-{controller}"
+    d, n = base, 1
+    while True:
+        try:
+            d.mkdir(parents=True)
+            return d
+        except FileExistsError:
+            n += 1
+            d = base.with_name(f"{base.name}-{n}")
+
+
+def wait_recorder_started(proc, bag: str | os.PathLike, timeout: float = 20.0) -> int | None:
+    """Wait until the recorder process has created its bag (None) or exited (its exit code).
+
+    Raises TimeoutError if neither happens within ``timeout``.  The bag existing means the
+    output checks passed and the recorder is subscribing; the plant's wait for
+    ``wait_for_subscribers`` = 2 does the rest.
+    """
+    end = time.monotonic() + timeout
+    bag = Path(bag)
+    while time.monotonic() < end:
+        code = proc.poll()
+        if code is not None:
+            return code
+        if bag.is_dir() and any(bag.glob("*.mcap")):
+            return None
+        time.sleep(0.02)
+    raise TimeoutError(f"recorder did not start within {timeout:g} s")
+
+
+def stop_recorder(proc, bag: str | os.PathLike | None = None, timeout: float = 30.0) -> int:
+    """SIGINT the recorder, wait for it to close the bag; escalate (SIGTERM, SIGKILL + recovery) if it hangs.
+
+    Returns the recorder's exit code (-9 if it had to be killed; the bag is then recovered).
+    """
+    import subprocess
+
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    code = proc.returncode
+    if bag is not None and code != 0:
+        from sim_node.bag.recover import RecoverError, needs_recovery, recover
+
+        if Path(bag).is_dir() and needs_recovery(bag):
+            try:
+                print(f"recorder: {recover(bag).describe()}", file=sys.stderr)
+            except RecoverError as exc:
+                print(f"recorder: bag not recoverable: {exc}", file=sys.stderr)
+    return code
+
+
+def _ros_arg_value(v: Any) -> str:
+    """A ``-p name:=value`` value that rcl's YAML parser reads back with the right type."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_ros_arg_value(x) for x in v) + "]"
+    return json.dumps(str(v))         # a double-quoted YAML string (paths like "123" stay strings)
+
+
+# --------------------------------------------------------------------------- output checks
+def prepare_output(out_dir: str | os.PathLike, min_free_mb: int) -> Path:
+    """Check that ``out_dir`` can become a bag; create its parents.  Raises RecorderSetupError."""
+    if not str(out_dir):
+        raise RecorderSetupError("parameter output_dir is required (the bag directory to create)")
+    if "{stamp}" in str(out_dir):                 # e.g. runs/{stamp}-launch/bag (a launch file default)
+        out_dir = str(out_dir).replace("{stamp}", time.strftime("%Y%m%d-%H%M%S"))
+    path = Path(out_dir).expanduser()
+    if path.exists() or path.is_symlink():
+        raise RecorderSetupError(f"{path}: exists already (the recorder creates a new bag directory)")
+    parent = path.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RecorderSetupError(f"{path}: cannot create parent directory {parent}: {exc.strerror or exc}") from None
+    if not parent.is_dir():
+        raise RecorderSetupError(f"{path}: parent {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise RecorderSetupError(f"{path}: parent directory {parent} is not writable")
+    free = shutil.disk_usage(parent).free
+    if free < int(min_free_mb) * 2**20:
+        raise RecorderSetupError(
+            f"{path}: only {free / 2**20:.1f} MiB free on {parent} (min_free_mb = {int(min_free_mb)})")
+    return path
+
+
+def _msg_class(msgtype: str):
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def _known_type(topic: str) -> str | None:
+    return KNOWN_TYPES.get(topic.lstrip("/"))
+
+
+def _qos_to_rosbags(q) -> list:
+    """rclpy QoSProfile -> [rosbags Qos] for metadata offered_qos_profiles."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    def dur(d) -> QosTime:
+        ns = d.nanoseconds if hasattr(d, "nanoseconds") else 0
+        if ns <= 0 or ns >= 2**63 - 1:
+            return QosTime(sec=9223372036, nsec=854775807)
+        return QosTime(sec=ns // 10**9, nsec=ns % 10**9)
+
+    def enum(cls, v, default):
+        try:
+            return cls(int(v))
+        except (ValueError, TypeError):
+            return default
+
+    return [Qos(
+        history=enum(QosHistory, q.history, QosHistory.KEEP_LAST),
+        depth=int(q.depth),
+        reliability=enum(QosReliability, q.reliability, QosReliability.RELIABLE),
+        durability=enum(QosDurability, q.durability, QosDurability.VOLATILE),
+        deadline=dur(q.deadline), lifespan=dur(q.lifespan),
+        liveliness=enum(QosLiveliness, q.liveliness, QosLiveliness.AUTOMATIC),
+        liveliness_lease_duration=dur(q.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(q.avoid_ros_namespace_conventions),
+    )]
+
+
+class _Topic:
+    __slots__ = ("given", "name", "msgtype", "aux", "gate", "sub", "conn", "count", "stamped")
+
+    def __init__(self, given: str, msgtype: str | None, aux: bool, gate: bool) -> None:
+        self.given, self.msgtype, self.aux, self.gate = given, msgtype, aux, gate
+        self.name = given
+        self.sub = None
+        self.conn = None
+        self.count = 0
+        self.stamped = False
+
+
+class Recorder:
+    """The recorder: a node named ``recorder`` plus a :class:`~sim_node.bag.storage.BagWriter`."""
+
+    def __init__(self, context=None) -> None:
+        import rclpy
+        from rcl_interfaces.msg import ParameterDescriptor
+        from rclpy.clock import Clock, ClockType
+
+        self.node = rclpy.create_node("recorder", context=context)
+        node = self.node
+        decl = lambda n, v, d="": node.declare_parameter(n, v, ParameterDescriptor(read_only=True, description=d))
+        p_out = decl("output_dir", "", "bag directory to create (must not exist)")
+        p_topics = decl("topics", list(DEFAULT_TOPICS), "topics to record: NAME or NAME:pkg/msg/Type")
+        p_prof = decl("profile_path", "", "profile YAML stored in the bag")
+        p_pnodes = decl("param_nodes", ["controller", "plant"], "nodes whose parameters are stored")
+        p_info = decl("run_info", "", "JSON object stored as custom_data quadsil.run_info")
+        p_comp = decl("compression", "zstd", "MCAP chunk compression: zstd | none")
+        p_cb = decl("chunk_bytes", 256 * 1024, "close a chunk at this size [bytes]")
+        p_cs = decl("chunk_span", 0.25, "close a chunk spanning this much recorded time [s]")
+        p_fp = decl("flush_period", 0.25, "close a chunk open this long [s wall]")
+        p_free = decl("min_free_mb", 64, "free space required at start [MiB]")
+        p_gate = decl("gate_topic", "odom", "subscribed last, when the other data topics are matched")
+        p_gt = decl("gate_timeout", 10.0, "subscribe the gate topic after this long anyway [s]")
+        self.drain_idle = float(decl("drain_idle", 0.2, "drain: stop after this long without messages [s]").value)
+        self.drain_timeout = float(decl("drain_timeout", 2.0, "drain: at most this long [s]").value)
+
+        compression = p_comp.value
+        if compression not in ("zstd", "none"):
+            raise RecorderSetupError(f"compression must be 'zstd' or 'none', not {compression!r}")
+        self.path = prepare_output(p_out.value, p_free.value)
+        self.profile_path = p_prof.value
+        profile_text = None
+        if self.profile_path:
+            try:
+                profile_text = Path(self.profile_path).read_text()
+            except OSError as exc:
+                raise RecorderSetupError(f"profile_path {self.profile_path}: {exc.strerror or exc}") from None
+        run_info: dict[str, Any] = {}
+        if p_info.value:
+            try:
+                run_info = dict(json.loads(p_info.value))
+            except (ValueError, TypeError) as exc:
+                raise RecorderSetupError(f"run_info must be a JSON object: {exc}") from None
+
+        from sim_node.bag.storage import BagWriter, first_field_is_stamp, serialize_string
+
+        self._serialize_string = serialize_string
+        self._first_field_is_stamp = first_field_is_stamp
+        self.writer = BagWriter(self.path, compression=compression, chunk_bytes=p_cb.value,
+                                chunk_span_s=p_cs.value, flush_period_s=p_fp.value)
+        try:
+            self.writer.open()
+        except Exception as exc:  # noqa: BLE001 - any failure to create the bag is a setup error
+            msg = getattr(exc, "strerror", None) or str(exc)
+            self._cleanup_failed_open()
+            raise RecorderSetupError(f"{self.path}: cannot create the bag: {msg}") from None
+
+        self._now = 0                 # latest sim stamp received [ns]
+        self._string_conns: dict[str, Any] = {}
+        self.topics: list[_Topic] = []
+        gate = p_gate.value.lstrip("/")
+        for spec in p_topics.value:
+            name, _, typ = spec.partition(":")
+            name = name.strip()
+            if not name:
+                continue
+            typ = typ.strip() or _known_type(name)
+            short = name.lstrip("/")
+            self.topics.append(_Topic(name, typ, aux=short in AUX_TOPICS, gate=(short == gate)))
+        self._gate_deadline = time.monotonic() + float(p_gt.value)
+        self._gate_open = not any(t.gate for t in self.topics)
+        self._matched_since: float | None = None
+        self._started = time.monotonic()
+
+        # run info, profile: written first, flushed at once (they survive a kill)
+        info = {
+            "recorder": "sim_node.bag.recorder", "started_wall_ns": time.time_ns(), "host_pid": os.getpid(),
+            "topics": list(p_topics.value), "compression": compression,
+            "chunk_bytes": int(p_cb.value), "chunk_span_s": float(p_cs.value), "flush_period_s": float(p_fp.value),
+            "namespace": node.get_namespace(), **run_info,
+        }
+        self.writer.set_custom_data(CD_RUN_INFO, json.dumps(info, sort_keys=True))
+        self._write_string(RUN_INFO_TOPIC, json.dumps(info, sort_keys=True))
+        if profile_text is not None:
+            self.writer.set_custom_data(CD_PROFILE_PATH, str(self.profile_path))
+            self.writer.set_custom_data(CD_PROFILE_YAML, profile_text)
+            self._write_string(PROFILE_TOPIC, profile_text)
+        self.writer.flush()
+
+        # parameter snapshot clients
+        from rcl_interfaces.srv import GetParameters, ListParameters
+
+        self._params: dict[str, dict[str, Any]] = {}
+        self._param_clients = {}
+        for pn in p_pnodes.value:
+            if not pn:
+                continue
+            self._param_clients[pn] = {
+                "list": node.create_client(ListParameters, f"{pn}/list_parameters"),
+                "get": node.create_client(GetParameters, f"{pn}/get_parameters"),
+                "state": "wait",
+            }
+
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._subscribe_ready()
+        self._poll_timer = node.create_timer(0.02, self._poll, clock=steady)
+        self._flush_timer = node.create_timer(0.05, self.writer.tick, clock=steady)
+
+    # ------------------------------------------------------------------ subscriptions
+    def _cleanup_failed_open(self) -> None:
+        try:
+            if self.path.is_dir() and not any(self.path.iterdir()):
+                self.path.rmdir()
+        except OSError:
+            pass
+
+    def _write_string(self, topic: str, text: str) -> None:
+        """Write a std_msgs/String on one of the recorder's own topics, stamped with the current sim time."""
+        conn = self._string_conns.get(topic)
+        if conn is None:
+            from sim_node.bag.storage import qos_for_metadata
+
+            conn = self._string_conns[topic] = self.writer.add(
+                topic, "std_msgs/msg/String", qos_for_metadata(keep_all=False, depth=1, transient_local=True))
+        self.writer.write(conn, self._now, self._serialize_string(text))
+
+    def _subscribe_ready(self) -> None:
+        """Subscribe every topic that can be subscribed now (see the gate rule)."""
+        node = self.node
+        pending_data = False
+        for t in self.topics:
+            if t.sub is not None or t.gate:
+                continue
+            if t.aux:
+                self._subscribe(t, None)
+                continue
+            pubs = node.get_publishers_info_by_topic(node.resolve_topic_name(t.given))
+            if not pubs:
+                pending_data = True
+                continue
+            if t.msgtype is None:
+                t.msgtype = pubs[0].topic_type
+            self._subscribe(t, pubs)
+        if not self._gate_open:
+            others = [t for t in self.topics if not t.aux and not t.gate and t.sub is not False]
+            matched = not pending_data and all(t.sub is not None and t.sub.get_publisher_count() > 0 for t in others)
+            now = time.monotonic()
+            if not matched:
+                self._matched_since = None
+            elif self._matched_since is None:
+                self._matched_since = now
+            # open the gate once everything else has been matched for GATE_SETTLE_S (the remote writers
+            # learn about our readers at about the same time), or at gate_timeout
+            if (matched and now - self._matched_since >= GATE_SETTLE_S) or now > self._gate_deadline:
+                if not matched:
+                    missing = [t.given for t in others if t.sub is None or t.sub.get_publisher_count() == 0]
+                    node.get_logger().warning(f"gate_timeout: subscribing {[t.given for t in self.topics if t.gate]} "
+                                              f"without publishers on {missing}")
+                for t in self.topics:
+                    if t.gate and t.sub is None:
+                        pubs = node.get_publishers_info_by_topic(node.resolve_topic_name(t.given))
+                        if t.msgtype is None and pubs:
+                            t.msgtype = pubs[0].topic_type
+                        if t.msgtype is not None:
+                            self._subscribe(t, pubs)
+                self._gate_open = all(t.sub is not None for t in self.topics if t.gate)
+
+    def _subscribe(self, t: _Topic, pubs) -> None:
+        from rclpy.duration import Duration
+        from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                               qos_profile_parameter_events)
+
+        short = t.given.lstrip("/")
+        if short == "parameter_events":
+            qos = qos_profile_parameter_events
+        elif short == "rosout":
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL, lifespan=Duration(seconds=10))
+        else:
+            best_effort = bool(pubs) and any(
+                p.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for p in pubs)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                             reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+        offered = _qos_to_rosbags(pubs[0].qos_profile) if pubs else _qos_to_rosbags(qos)
+        t.name = self.node.resolve_topic_name(t.given)
+        try:
+            t.stamped = self._first_field_is_stamp(t.msgtype)
+            t.conn = self.writer.add(t.name, t.msgtype, offered)
+            cls = _msg_class(t.msgtype)
+        except (KeyError, ImportError, AttributeError, ValueError) as exc:
+            self.node.get_logger().error(f"cannot record {t.name} ({t.msgtype}): {exc}")
+            t.gate = False
+            t.sub = False  # type: ignore[assignment]
+            return
+        t.sub = self.node.create_subscription(cls, t.name, self._callback(t), qos, raw=True)
+
+    def _callback(self, t: _Topic):
+        write = self.writer.write
+        conn = t.conn
+        from sim_node.bag.storage import cdr_stamp_ns
+
+        if t.stamped and not t.aux:
+            def cb(data: bytes) -> None:         # data topics: their stamp (sim time t_k)
+                ts = cdr_stamp_ns(data)
+                if ts > self._now:
+                    self._now = ts
+                write(conn, ts, data)
+        elif t.stamped:
+            def cb(data: bytes) -> None:         # rosout, parameter events: own stamp if on the sim base
+                ts = cdr_stamp_ns(data)
+                if (ts >= WALL_STAMP_NS) != (self._now >= WALL_STAMP_NS):
+                    ts = self._now
+                write(conn, ts, data)
+        else:
+            def cb(data: bytes) -> None:         # un-stamped: current sim time
+                write(conn, self._now, data)
+        return cb
+
+    # ------------------------------------------------------------------ periodic work
+    def _poll(self) -> None:
+        if not self._gate_open or any(t.sub is None for t in self.topics):
+            self._subscribe_ready()
+        for name, c in self._param_clients.items():
+            if c["state"] == "wait" and c["list"].service_is_ready() and c["get"].service_is_ready():
+                c["state"] = "listing"
+                from rcl_interfaces.srv import ListParameters
+
+                fut = c["list"].call_async(ListParameters.Request(depth=0))
+                fut.add_done_callback(lambda f, name=name: self._on_list(name, f))
+        if (self._gate_open and all(t.sub is not None for t in self.topics)
+                and all(c["state"] == "done" for c in self._param_clients.values())):
+            self._poll_timer.cancel()
+
+    def _on_list(self, name: str, fut) -> None:
+        from rcl_interfaces.srv import GetParameters
+
+        res = fut.result()
+        c = self._param_clients[name]
+        if res is None:
+            c["state"] = "wait"
+            return
+        names = list(res.result.names)
+        c["names"] = names
+        c["state"] = "getting"
+        f2 = c["get"].call_async(GetParameters.Request(names=names))
+        f2.add_done_callback(lambda f, name=name: self._on_get(name, f))
+
+    def _on_get(self, name: str, fut) -> None:
+        from rclpy.parameter import parameter_value_to_python
+
+        res = fut.result()
+        c = self._param_clients[name]
+        if res is None:
+            c["state"] = "wait"
+            return
+        values = {}
+        for n, v in zip(c["names"], res.values):
+            val = parameter_value_to_python(v)
+            if not isinstance(val, (str, bytes, bool, int, float)) and val is not None:
+                val = list(val)
+            values[n] = val
+        full = self.node.resolve_topic_name(name) if not name.startswith("/") else name
+        self._params[full] = values
+        c["state"] = "done"
+        self._write_string(PARAMETERS_TOPIC, json.dumps(
+            {"node": full, "stamp_ns": self._now, "parameters": values}, sort_keys=True, default=str))
+        self.writer.set_custom_data(CD_PARAMETERS, json.dumps(self._params, sort_keys=True, default=str))
+        self.writer.flush()
+
+    # ------------------------------------------------------------------ close
+    def summary(self) -> str:
+        w = self.writer
+        counts = {c.topic: w.counts[c.id] for c in w.connections}
+        wall = time.monotonic() - self._started
+        return (f"recorder: wrote {w.message_count} messages to {self.path} in {wall:.1f} s: "
+                + ", ".join(f"{k} {v}" for k, v in counts.items()))
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+def _spin(rec: Recorder, executor, stop: dict) -> None:
+    """Spin until a signal, then drain what was already delivered (see ``drain_*``)."""
+    last_n, last_change, drain_start = -1, 0.0, None
+    spin_once = executor.spin_once
+    while True:
+        spin_once(timeout_sec=0.05)
+        if stop["n"]:
+            now = time.monotonic()
+            n = rec.writer.message_count
+            if drain_start is None:
+                drain_start, last_change, last_n = now, now, n
+            elif n != last_n:
+                last_change, last_n = now, n
+            if (stop["n"] > 1 or now - last_change >= rec.drain_idle
+                    or now - drain_start >= rec.drain_timeout):
+                return
+
+
+def main(argv: list[str] | None = None) -> int:
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    args = sys.argv if argv is None else argv
+    stop = {"n": 0}
+
+    def on_signal(signum, frame) -> None:  # noqa: ARG001
+        stop["n"] += 1
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    rec = None
+    code = EXIT_OK
+    try:
+        try:
+            rec = Recorder()
+        except RecorderSetupError as exc:
+            print(f"recorder: error: {exc}", file=sys.stderr, flush=True)
+            return EXIT_USAGE
+        except Exception as exc:  # noqa: BLE001 - parameter type errors from rclpy etc.
+            if type(exc).__name__ in ("InvalidParameterTypeException", "ParameterException",
+                                      "InvalidParameterValueException"):
+                print(f"recorder: error: {exc}", file=sys.stderr, flush=True)
+                return EXIT_USAGE
+            raise
+        print(f"recorder: recording to {rec.path}", file=sys.stderr, flush=True)
+        executor = EventsExecutor()
+        executor.add_node(rec.node)
+        try:
+            _spin(rec, executor, stop)
+        except OSError as exc:
+            print(f"recorder: error: writing {rec.path} failed: {exc}; run `quadsil bag-recover {rec.path}`",
+                  file=sys.stderr, flush=True)
+            code = EXIT_WRITE_ERROR
+        try:
+            rec.close()
+        except OSError as exc:
+            print(f"recorder: error: closing {rec.path} failed: {exc}; run `quadsil bag-recover {rec.path}`",
+                  file=sys.stderr, flush=True)
+            code = EXIT_WRITE_ERROR
+        else:
+            print(rec.summary(), file=sys.stderr, flush=True)
+        try:
+            executor.shutdown()
+        except Exception:  # noqa: BLE001
+            pass
+        return code
+    finally:
+        if rec is not None:
+            try:
+                rec.node.destroy_node()
+            except Exception:  # noqa: BLE001
+                pass
+        try:
+            rclpy.try_shutdown()
+        except Exception:  # noqa: BLE001
+            pass
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,290 @@
+"""``quadsil report``: SPEC §8 metrics and the paper's figures, from bags only.
+
+:func:`make_report` reads one bag (or two, to compare, e.g. proposed vs PID)
+with :func:`sim_node.bag.reader.read_run`, computes the metrics with the same
+function as the live run (:func:`sim_node.runner.metrics_from_series`), and
+writes into ``out``::
+
+    metrics.json      one bag: the run's metrics (same schema as quadsil sim);
+                      two bags: {label_a: metrics, label_b: metrics}
+    report.md         tables (format_table / format_comparison), run facts,
+                      parameter changes, and the figures below embedded
+    trajectory_3d.png     3D trajectory vs reference (paper Fig. 4)
+    position.png          x, y, z tracking and errors (Figs. 5-7)
+    attitude.png          phi vs phi_d, theta vs theta_d, psi vs psi_r, errors (Figs. 8-10)
+    inputs.png            U_z, U_phi, U_theta, U_psi (Fig. 11)
+    internals.png         dH, eps, eps_f, rho per controlled axis
+    rbf_weights.png       RBF weights W per axis
+
+With two bags every figure overlays both runs (reference drawn once).
+Errors are reference minus actual, as in the metrics.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from quad_rbf_ipid import CONTROL_AXES
+from quad_rbf_ipid.metrics import format_comparison, format_table
+
+FIGURES = ("trajectory_3d", "position", "attitude", "inputs", "internals", "rbf_weights")
+STYLES = ({"color": "tab:blue", "ls": "-"}, {"color": "tab:red", "ls": "--"})
+REF_STYLE = {"color": "black", "ls": ":", "lw": 1.2}
+
+
+@dataclass
+class Report:
+    out: Path
+    labels: list[str]
+    metrics: list[dict[str, Any]]
+    figures: list[Path] = field(default_factory=list)
+    text: str = ""
+
+
+def _labels(runs, labels: Sequence[str] | None) -> list[str]:
+    if labels:
+        return list(labels)
+    out = [r.controller or r.bag.name for r in runs]
+    if len(out) == 2 and out[0] == out[1]:
+        out = [f"{o} ({r.bag.parent.name}/{r.bag.name})" for o, r in zip(out, runs)]
+    return out
+
+
+def make_report(bags: Sequence[str | Path], out: str | Path, *, labels: Sequence[str] | None = None,
+                plots: bool = True) -> Report:
+    """Metrics + plots of one bag, or of two bags compared.  Returns what was written."""
+    from sim_node.bag.reader import read_run
+
+    if not 1 <= len(bags) <= 2:
+        raise ValueError("report takes one bag, or two to compare")
+    runs = [read_run(b) for b in bags]
+    names = _labels(runs, labels)
+    metrics = [r.metrics() for r in runs]
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if len(runs) == 1:
+        doc: Any = metrics[0]
+    else:
+        doc = {names[0]: metrics[0], names[1]: metrics[1]}
+    (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
+    rep = Report(out=out, labels=names, metrics=metrics)
+    if plots:
+        rep.figures = plot_runs(runs, names, out)
+    rep.text = _markdown(runs, names, metrics, rep.figures)
+    (out / "report.md").write_text(rep.text)
+    return rep
+
+
+def tables(metrics: Sequence[dict[str, Any]]) -> str:
+    """The text printed by ``quadsil report``: the table(s) and, for two runs, the comparisons."""
+    parts = [format_table(m) for m in metrics]
+    if len(metrics) == 2:
+        parts.append(format_comparison(metrics[0], metrics[1], "rmse"))
+        parts.append(format_comparison(metrics[0], metrics[1], "rmse_after_3s"))
+    return "\n\n".join(parts)
+
+
+def _markdown(runs, names, metrics, figures: Sequence[Path]) -> str:
+    title = " vs ".join(names)
+    lines = [f"# Run report: {title}", ""]
+    for name, r in zip(names, runs):
+        lines += [f"## {name}", "",
+                  f"* bag: `{r.bag}`",
+                  f"* controller: `{r.controller or '-'}`, profile: `{r.profile or '-'}`",
+                  f"* steps: {r.steps} (h = {r.h:g} s, {r.steps * r.h:g} s of sim time)"
+                  + (f", missing steps: {len(r.missing_steps)}" if r.missing_steps else ""),
+                  "* messages: " + ", ".join(f"`{k}` {v}" for k, v in r.counts.items()), ""]
+        if r.diverged:
+            lines += [f"**Diverged:** {r.divergence}", ""]
+        changes = [c for c in r.config.get("changes", []) if c["kind"] != "new"]
+        if changes:
+            lines += ["Parameter changes during the run:", "", "| t [s] | node | parameter | value |",
+                      "|---:|---|---|---|"]
+            lines += [f"| {c['t']:.3f} | `{c['node']}` | `{c['name']}` | `{c['value']}` |" for c in changes]
+            lines.append("")
+    lines += ["## Metrics (SPEC §8)", "", "```", tables(metrics), "```", ""]
+    if figures:
+        lines += ["## Figures", ""]
+        captions = {
+            "trajectory_3d": "3D trajectory vs reference (paper Fig. 4)",
+            "position": "Position tracking and errors (Figs. 5-7)",
+            "attitude": "Attitude tracking and errors (Figs. 8-10)",
+            "inputs": "Control inputs (Fig. 11)",
+            "internals": "RBF output dH, robust term eps, filtered eps_f, adaptive rho",
+            "rbf_weights": "RBF weights W",
+        }
+        for f in figures:
+            lines += [f"### {captions.get(f.stem, f.stem)}", "", f"![{f.stem}]({f.name})", ""]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- plots
+MAX_POINTS = 5000      # per plotted line (every k-th sample; the metrics use all of them)
+
+
+class _Thin:
+    """A run with its series thinned to at most MAX_POINTS samples, for plotting."""
+
+    def __init__(self, run) -> None:
+        n = run.steps
+        k = max(1, -(-n // MAX_POINTS))
+        self.series = {key: v[::k] for key, v in run.series.items()}
+        self.steps = len(self.series["t"])
+
+
+def plot_runs(runs, names: Sequence[str], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    runs = [_Thin(r) for r in runs]
+    made = []
+    for fn in (_fig_3d, _fig_position, _fig_attitude, _fig_inputs, _fig_internals, _fig_weights):
+        fig, stem = fn(plt, runs, names)
+        if fig is None:
+            continue
+        path = out / f"{stem}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        made.append(path)
+    return made
+
+
+def _longest(runs):
+    return max(runs, key=lambda r: r.steps)
+
+
+def _prefix_equal(a: np.ndarray, b: np.ndarray) -> bool:
+    n = min(len(a), len(b))
+    return bool(np.array_equal(a[:n], b[:n], equal_nan=True))
+
+
+def _legend(ax) -> None:
+    h, l = ax.get_legend_handles_labels()
+    if h:
+        ax.legend(fontsize=7, loc="upper right")
+
+
+def _fig_3d(plt, runs, names):
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(111, projection="3d")
+    r0 = _longest(runs).series
+    ax.plot(r0["ref"][:, 0], r0["ref"][:, 1], r0["ref"][:, 2], label="reference", **REF_STYLE)
+    for run, name, st in zip(runs, names, STYLES):
+        s = run.series["state"]
+        ax.plot(s[:, 0], s[:, 1], s[:, 2], label=name, lw=1.0, **st)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title("3D trajectory")
+    _legend(ax)
+    fig.tight_layout()
+    return fig, "trajectory_3d"
+
+
+def _tracking(plt, runs, names, rows, title, stem):
+    """rows: (label, unit, actual(series) -> array, reference(series) -> array)."""
+    fig, axes = plt.subplots(len(rows), 2, figsize=(11, 2.4 * len(rows)), sharex=True, squeeze=False)
+    for i, (lab, unit, act, ref) in enumerate(rows):
+        a_tr, a_er = axes[i]
+        s0 = _longest(runs).series
+        a_tr.plot(s0["t"], ref(s0), label=f"{lab} reference", **REF_STYLE)
+        for run, name, st in zip(runs, names, STYLES):
+            s = run.series
+            a_tr.plot(s["t"], act(s), label=name, lw=1.0, **st)
+            a_er.plot(s["t"], ref(s) - act(s), label=name, lw=1.0, **st)
+            if len(runs) > 1 and not _prefix_equal(ref(s), ref(s0)):
+                a_tr.plot(s["t"], ref(s), lw=0.8, color=st["color"], ls=":", label=f"{lab} ref ({name})")
+        a_tr.set_ylabel(f"{lab} [{unit}]")
+        a_er.set_ylabel(f"e_{lab} [{unit}]")
+        a_er.axhline(0.0, color="grey", lw=0.5)
+        _legend(a_tr)
+        _legend(a_er)
+    axes[-1][0].set_xlabel("t [s]")
+    axes[-1][1].set_xlabel("t [s]")
+    axes[0][0].set_title(f"{title}: tracking")
+    axes[0][1].set_title(f"{title}: error (reference - actual)")
+    fig.tight_layout()
+    return fig, stem
+
+
+def _fig_position(plt, runs, names):
+    rows = [(ax, "m", (lambda s, i=i: s["state"][:, i]), (lambda s, i=i: s["ref"][:, i]))
+            for i, ax in enumerate(("x", "y", "z"))]
+    return _tracking(plt, runs, names, rows, "Position", "position")
+
+
+def _fig_attitude(plt, runs, names):
+    rows = [
+        ("phi", "rad", lambda s: s["state"][:, 3], lambda s: s["x_d"][:, 1]),
+        ("theta", "rad", lambda s: s["state"][:, 4], lambda s: s["x_d"][:, 2]),
+        ("psi", "rad", lambda s: s["state"][:, 5], lambda s: s["ref"][:, 9]),
+    ]
+    return _tracking(plt, runs, names, rows, "Attitude", "attitude")
+
+
+def _fig_inputs(plt, runs, names):
+    fig, axes = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
+    units = ("N", "N·m", "N·m", "N·m")
+    for i, (ax, lab) in enumerate(zip(axes, ("U_z", "U_phi", "U_theta", "U_psi"))):
+        for run, name, st in zip(runs, names, STYLES):
+            s = run.series
+            ax.plot(s["t"], s["u"][:, i], label=name, lw=0.8, **st)
+        ax.set_ylabel(f"{lab} [{units[i]}]")
+        _legend(ax)
+    axes[0].set_title("Control inputs (applied, after saturation)")
+    axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    return fig, "inputs"
+
+
+def _fig_internals(plt, runs, names):
+    keys = ("dH", "eps", "eps_f", "rho")
+    if not all(k in runs[0].series for k in keys):
+        return None, "internals"
+    fig, axes = plt.subplots(4, 4, figsize=(13, 9), sharex=True)
+    for j, k in enumerate(keys):
+        for i, a in enumerate(CONTROL_AXES):
+            ax = axes[i][j]
+            for run, name, st in zip(runs, names, STYLES):
+                s = run.series
+                ax.plot(s["t"], s[k][:, i], label=name, lw=0.8, **st)
+            if i == 0:
+                ax.set_title(k)
+            if j == 0:
+                ax.set_ylabel(a)
+            if i == 0 and j == 0:
+                _legend(ax)
+    for j in range(4):
+        axes[-1][j].set_xlabel("t [s]")
+    fig.suptitle("RBF output and robust term")
+    fig.tight_layout()
+    return fig, "internals"
+
+
+def _fig_weights(plt, runs, names):
+    W0 = runs[0].series.get("W")
+    if W0 is None or W0.ndim != 3 or W0.shape[2] == 0:
+        return None, "rbf_weights"
+    fig, axes = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
+    for i, a in enumerate(CONTROL_AXES):
+        ax = axes[i]
+        for run, name, st in zip(runs, names, STYLES):
+            s = run.series
+            W = s["W"]
+            for j in range(W.shape[2]):
+                ax.plot(s["t"], W[:, i, j], lw=0.8, color=st["color"], ls=st["ls"],
+                        alpha=0.4 + 0.6 * (j + 1) / W.shape[2], label=f"{name} W{j}" if len(runs) == 1 else
+                        (name if j == 0 else None))
+        ax.set_ylabel(f"W ({a})")
+        _legend(ax)
+    axes[0].set_title("RBF weights")
+    axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    return fig, "rbf_weights"

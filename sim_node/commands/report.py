@@ -1,0 +1,55 @@
+"""``quadsil report BAG [BAG_B] [--out DIR]``: SPEC §8 metrics and the paper's figures from bags."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "report", help="metrics table and plots from a recorded bag (or two, compared)",
+        description="Read a run's bag (rosbag2, MCAP) and compute the SPEC §8 metrics exactly as the live run "
+        "did; write metrics.json, the paper's figures (PNG) and report.md into --out.  With two bags "
+        "(e.g. proposed and pid) print one comparison table and overlay both runs in every figure.  A bag "
+        "left by a killed recorder is recovered first (see `quadsil bag-recover`).")
+    p.add_argument("bags", nargs="+", metavar="BAG", help="bag directory (one, or two to compare)")
+    p.add_argument("--out", default=None,
+                   help="output folder (default: BAG/../report; for two bags runs/<A>/bag, runs/<B>/bag: "
+                   "runs/compare-<A>-vs-<B>)")
+    p.add_argument("--labels", nargs=2, default=None, metavar=("A", "B"), help="run names for a comparison")
+    p.add_argument("--no-plots", action="store_true", help="tables and metrics.json only")
+    p.set_defaults(func=main)
+
+
+def default_out(bags: list[Path]) -> Path:
+    if len(bags) == 1:
+        return bags[0].resolve().parent / "report"
+    a, b = (x.resolve() for x in bags)
+    run = lambda p: p.parent if p.name == "bag" else p  # noqa: E731  (runs/<run>/bag -> runs/<run>)
+    return run(a).parent / f"compare-{run(a).name}-vs-{run(b).name}"
+
+
+def main(args: argparse.Namespace) -> int:
+    from sim_node.bag.recover import RecoverError
+    from sim_node.bag.report import make_report, tables
+
+    bags = [Path(b) for b in args.bags]
+    if len(bags) > 2:
+        print("quadsil report: error: give one bag, or two to compare", file=sys.stderr)
+        return 2
+    for b in bags:
+        if not b.is_dir():
+            print(f"quadsil report: error: {b}: no such bag directory", file=sys.stderr)
+            return 2
+    out = Path(args.out) if args.out else default_out(bags)
+    try:
+        rep = make_report(bags, out, labels=args.labels, plots=not args.no_plots)
+    except (RecoverError, ValueError) as exc:
+        print(f"quadsil report: error: {exc}", file=sys.stderr)
+        return 1
+    print(tables(rep.metrics))
+    print(f"\nwrote {out}/ (report.md, metrics.json" + (f", {len(rep.figures)} figures" if rep.figures else "")
+          + ")", file=sys.stderr)
+    return 0

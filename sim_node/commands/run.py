@@ -1,0 +1,128 @@
+"""``quadsil run``: plant and controller as ROS 2 nodes over DDS (two processes, or composed)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from quad_rbf_ipid.metrics import format_comparison, format_table
+from sim_node.commands.common import add_run_options
+
+COMPARE = ("proposed", "pid")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run", help="SIL run over ROS 2 (plant and controller nodes, Fast DDS)",
+        description="Start the plant and controller nodes (separate processes, or one process with "
+        "--composed) on an isolated ROS_DOMAIN_ID, run the scenario, stop everything and print the "
+        "SPEC §8 metrics table.  Every run is recorded (rosbag2, MCAP) and reported: the run folder "
+        "(--out, default runs/<timestamp>-<controller>/) gets bag/, report/ (report.md, metrics.json, "
+        "plots, from the bag alone), samples.npz, summary.json, metrics.json and logs/.")
+    add_run_options(p)
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                   help="lockstep: deterministic, one step per command (default); realtime: wall-clock 1 kHz")
+    p.add_argument("--composed", action="store_true", help="both nodes in one process on one EventsExecutor")
+    p.add_argument("--domain-id", type=int, default=None,
+                   help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one in 100-199)")
+    p.add_argument("--real-time-factor", type=float, default=None,
+                   help="lockstep pacing: 1.0 = real time, 0 = as fast as possible (default: the profile's)")
+    p.add_argument("--compare", action="store_true", help="run proposed and pid, print both and their ratios")
+    p.add_argument("--quiet", action="store_true", help="print only the tables")
+    p.add_argument("--no-record", action="store_true", help="no bag (and so no report)")
+    p.add_argument("--no-report", action="store_true", help="record, but do not write report/ (plots take ~5 s)")
+    p.add_argument("--runs-dir", default="runs", help="where run folders go when --out is not given (default: runs)")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from sim_node.sil import run_sil
+
+    names = COMPARE if args.compare else (args.controller,)
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        print("quadsil run: error: --domain-id must be in 0..232", file=sys.stderr)
+        return 2
+    say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr))
+    from sim_node.bag.recorder import new_run_dir
+
+    record = not args.no_record
+    results = []
+    reports = []
+    for name in names:
+        if args.out:
+            out = Path(args.out) / (name or "run") if args.compare else Path(args.out)
+        else:
+            out = new_run_dir(args.runs_dir, name or _profile_variant(args.profile))
+        r = run_sil(args.profile, name, args.duration, args.mode, out, composed=args.composed,
+                    domain_id=args.domain_id, real_time_factor=args.real_time_factor, log=say, record=record)
+        results.append(r)
+        if r.bag is not None and r.bag.is_dir() and not args.no_report:
+            reports.append(_report([r.bag], r.out_dir / "report", say))
+        s = r.summary or {}
+        if s:
+            rate = s.get("steps_per_s")
+            say(f"{r.controller}: {s.get('steps')}/{s.get('steps_planned')} samples in {s.get('wall_s', 0):.2f} s"
+                + (f" ({rate:,.0f} steps/s)" if rate else "")
+                + f", missed commands {s.get('missed_commands')}; output {r.out_dir}")
+            rt = s.get("realtime")
+            if rt and rt.get("rate_hz"):
+                say(f"{r.controller}: realtime {rt['rate_hz']:.1f} Hz, period jitter p50 {rt['jitter_p50_us']:.0f} us, "
+                    f"p99 {rt['jitter_p99_us']:.0f} us, max {rt['jitter_max_us']:.0f} us")
+        if r.diverged:
+            say(f"{r.controller}: DIVERGED ({s.get('divergence')}) at t = {s.get('divergence_time'):.3f} s; "
+                f"kept {s.get('steps')} samples")
+        if not r.ok:
+            print(f"quadsil run: {r.controller}: process exit codes {r.exit_codes}; logs in {r.out_dir / 'logs'}",
+                  file=sys.stderr)
+            for log in r.logs.values():
+                if log.is_file():
+                    tail = log.read_text(errors="replace").splitlines()[-8:]
+                    print(f"--- {log.name}\n" + "\n".join(tail), file=sys.stderr)
+    for r in results:
+        if r.metrics:
+            print(format_table(r.metrics))
+            print()
+    if args.compare and all(r.metrics for r in results):
+        a, b = results[0].metrics, results[1].metrics
+        print(format_comparison(a, b, "rmse"))
+        print()
+        print(format_comparison(a, b, "rmse_after_3s"))
+        if args.out:
+            (Path(args.out) / "comparison.json").write_text(json.dumps({"proposed": a, "pid": b}, indent=2) + "\n")
+    if args.compare and record and not args.no_report and all(r.bag is not None and r.bag.is_dir() for r in results):
+        from sim_node.commands.report import default_out
+
+        bags = [r.bag for r in results]
+        reports.append(_report(bags, Path(args.out) / "compare" if args.out else default_out(bags), say))
+    for r in results:
+        print(f"run folder: {r.out_dir}" + (f"  (bag: {r.bag})" if r.bag is not None else ""), file=sys.stderr)
+    for rep in reports:
+        if rep is not None:
+            print(f"report: {rep / 'report.md'}", file=sys.stderr)
+    codes = [r.exit_code() for r in results]
+    if any(c == 2 for c in codes):
+        return 2
+    if any(c not in (0, 3) for c in codes):
+        return max(c for c in codes if c not in (0, 3))
+    return 3 if any(c == 3 for c in codes) else 0
+
+
+def _profile_variant(profile: str) -> str:
+    from sim_node.plant_config import load
+
+    return load(profile).controller().variant
+
+
+def _report(bags: list[Path], out: Path, say) -> Path | None:
+    """``quadsil report`` of the run's bag(s) into ``out``; None (and a note) if it failed."""
+    from sim_node.bag.report import make_report
+
+    try:
+        make_report(bags, out)
+    except Exception as exc:  # noqa: BLE001 - the run itself succeeded; say why there is no report
+        print(f"quadsil run: no report for {', '.join(map(str, bags))}: {exc}", file=sys.stderr)
+        return None
+    say(f"report: {out}/ (report.md, metrics.json, plots)")
+    return out

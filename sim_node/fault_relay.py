@@ -1,0 +1,114 @@
+"""Fault-injection relay node: republishes a topic with drops, delay and duplicates.
+
+Insert it between plant and controller with remapping, e.g. the controller
+subscribes ``odom_faulty`` (``--ros-args -r odom:=odom_faulty``) while the
+relay reads ``odom`` and writes ``odom_faulty``.  Messages are relayed as
+serialized bytes (no deserialization), so any type works.
+
+Parameters: ``input``, ``output`` (topics), ``type`` (e.g.
+``nav_msgs/msg/Odometry``), ``drop`` and ``duplicate`` (probabilities),
+``delay`` [s], ``seed``, ``summary_path`` (JSON counts at exit).
+"""
+
+from __future__ import annotations
+
+import argparse
+import heapq
+import importlib
+import json
+import sys
+import time
+
+from sim_node.faults import FaultInjector, LinkFaults
+
+
+def _msg_class(type_name: str):
+    pkg, _, name = type_name.replace("/msg/", "/").partition("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def main(argv: list[str] | None = None) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    argv = sys.argv if argv is None else argv
+    from rclpy.utilities import remove_ros_args
+
+    argparse.ArgumentParser(
+        prog="fault_relay", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    ).parse_args(remove_ros_args(argv)[1:])
+
+    class FaultRelay(Node):
+        def __init__(self) -> None:
+            super().__init__("fault_relay")
+            p = {
+                "input": self.declare_parameter("input", "odom").value,
+                "output": self.declare_parameter("output", "odom_faulty").value,
+                "type": self.declare_parameter("type", "nav_msgs/msg/Odometry").value,
+                "drop": self.declare_parameter("drop", 0.0).value,
+                "delay": self.declare_parameter("delay", 0.0).value,
+                "duplicate": self.declare_parameter("duplicate", 0.0).value,
+                "seed": self.declare_parameter("seed", 0).value,
+            }
+            self.summary_path = self.declare_parameter("summary_path", "").value
+            self.params = p
+            self.injector = FaultInjector(LinkFaults(p["drop"], p["delay"], p["duplicate"]), p["seed"])
+            cls = _msg_class(p["type"])
+            # Best-effort in (matches any publisher), reliable out (matches any subscriber).
+            self.pub = self.create_publisher(cls, p["output"], QoSProfile(depth=100))
+            self.sub = self.create_subscription(
+                cls, p["input"], self.on_msg,
+                QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
+            self.queue: list[tuple[float, int, bytes]] = []
+            self.seq = 0
+            self.published = 0
+            self.timer = self.create_timer(0.0005, self.flush)
+            self.get_logger().info(
+                f"relaying {p['input']} -> {p['output']} ({p['type']}): drop {p['drop']:.3f}, "
+                f"delay {p['delay'] * 1e3:.2f} ms, duplicate {p['duplicate']:.3f}")
+
+        def on_msg(self, data: bytes) -> None:
+            now = time.monotonic()
+            for t in self.injector.decide(now):
+                self.seq += 1
+                heapq.heappush(self.queue, (t, self.seq, data))
+            self.flush()
+
+        def flush(self) -> None:
+            now = time.monotonic()
+            q = self.queue
+            while q and q[0][0] <= now:
+                _, _, data = heapq.heappop(q)
+                self.pub.publish(data)
+                self.published += 1
+
+        def summary(self) -> dict:
+            return {**self.injector.counts(), "published": self.published, "pending": len(self.queue),
+                    "params": self.params}
+
+    rclpy.init(args=argv)
+    node = FaultRelay()
+    code = 0
+    from rclpy.experimental import EventsExecutor
+
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        s = node.summary()
+        node.get_logger().info(f"relay summary: {s}")
+        if node.summary_path:
+            with open(node.summary_path, "w", encoding="utf-8") as f:
+                json.dump(s, f, indent=2)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,511 @@
+"""ROS 2 node ``plant``: the Eq. 5 quadrotor (RK4, SPEC §1) as the clock authority.
+
+Per sample k (SPEC §10): check divergence; publish ``odom`` (nav_msgs/Odometry,
+REP-105, stamp t_k = k h as integer nanoseconds) and ``/clock`` = t_k; take the
+``rotor_speeds`` command stamped k; recover U and Om with the forward mixer
+(Eq. 40) using the *plant's* mixer parameters; integrate one RK4 step to
+t_{k+1}.  Samples k = 0 .. N-1 are published and N integrations done,
+N = duration / h.
+
+Modes (read-only parameter ``mode``):
+
+* ``lockstep`` (default): after publishing sample k the node spins its
+  executor until the command stamped k arrives (no timers: the controller
+  answers in its subscription callback).  Step 0 may wait up to
+  ``start_timeout`` (discovery), later steps ``command_timeout``; on a timeout
+  the miss is counted and logged (throttled) and the last command is held,
+  or the run stops with ``missing_command_policy = stop``.
+  ``real_time_factor`` > 0 paces the loop (1.0 = real time).
+* ``realtime``: a steady-clock timer at 1/h integrates with the latest command
+  and publishes the next sample; achieved rate and period jitter are measured.
+
+Before step 0 the node waits until ``odom`` has ``wait_for_subscribers``
+subscriptions and ``rotor_speeds`` a publisher; at the end it waits for its
+publishers to be acknowledged.  A diverged state (``divergence_reason``)
+stops the run: the reason and time are logged, exit code 3.  Optional outputs:
+``summary_path`` (run summary JSON) and ``log_path`` (sample log .npz with
+state, applied commands and, from ``controller/reference`` and
+``controller/internals``, the controller signals, in the layout of
+:func:`sim_node.runner.write_run`'s timeseries).
+
+Exit codes: 0 finished (or interrupted by SIGINT/SIGTERM), 1 no controller /
+stopped by the missing-command policy, 2 parameter error, 3 diverged.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from quad_rbf_ipid import mixer as mix
+from quad_rbf_ipid.controller_node import (
+    LazyPublisher, PeriodStats, _ros_args, build_arg_parser, close_executor, init_ros, lockstep_qos, spin_until,
+)
+from quad_rbf_ipid.messages import (
+    REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, encode_clock, internals_labels,
+    split_internals, split_reference, step_index, step_ns,
+)
+from quad_rbf_ipid.profile import ProfileError
+from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback
+from sim_node.plant_config import PLANT_SCHEMA, plant_setup
+from sim_node.runner import divergence_reason
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+#: Plant parameters that may change while running (applied at the next step).
+LIVE_PARAMETERS = frozenset({"real_time_factor", "command_timeout", "missing_command_policy", "ack_timeout"})
+
+try:
+    from rclpy.node import Node as _NodeBase
+except ImportError:  # pragma: no cover
+    _NodeBase = object  # type: ignore[assignment,misc]
+
+
+def percentiles_us(ns_values: list[int]) -> dict[str, float | None]:
+    """p50 / p99 / max / mean of nanosecond samples, in microseconds."""
+    if not ns_values:
+        return {"p50_us": None, "p99_us": None, "max_us": None, "mean_us": None}
+    v = sorted(ns_values)
+    pick = lambda q: v[min(len(v) - 1, int(q * (len(v) - 1) + 0.5))] / 1e3  # noqa: E731
+    return {"p50_us": pick(0.5), "p99_us": pick(0.99), "max_us": v[-1] / 1e3, "mean_us": sum(v) / len(v) / 1e3}
+
+
+class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
+    """The ``plant`` node; :meth:`run` drives the whole scenario on a given executor."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__("plant", **node_kwargs)
+        self.values = declare_schema(self, PLANT_SCHEMA, cross_check=plant_setup)
+        self.setup = plant_setup(self.values)
+        self.dyn = self.setup.make_dynamics()
+        self.h = self.setup.h
+        self.h_ns = step_ns(self.h)
+        self.n_steps = self.setup.steps
+        self.mode = self.values["mode"]
+        self.add_on_set_parameters_callback(make_on_set_callback(
+            PLANT_SCHEMA, lambda: self.values, self._apply_live, self._check_live))
+
+        from nav_msgs.msg import Odometry
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+
+        qos = lockstep_qos()
+        self._odom = OdometryCodec()
+        self._cmd = RotorSpeedsCodec()
+        self.odom_pub = self.create_publisher(Odometry, "odom", qos)
+        self._clock = LazyPublisher(self, Clock, "/clock", qos)
+        self.clock_pub = self._clock.publisher
+        self.log_path = self.values["log_path"]
+        self._ref_rows: dict[int, list[float]] = {}
+        self._int_rows: dict[int, list[float]] = {}
+        self._signal_subs: list[Any] = []
+        if self.log_path:   # created before rotor_speeds, so the controller discovers them first
+            self._ref_codec = LabelledCodec(REFERENCE_LABELS)
+            self._int_codec: LabelledCodec | None = None
+            self._signal_subs = [
+                self.create_subscription(JointState, "controller/reference", self._on_reference, qos, raw=True),
+                self.create_subscription(JointState, "controller/internals", self._on_internals, qos, raw=True)]
+        self.cmd_sub = self.create_subscription(JointState, "rotor_speeds", self._on_cmd, qos, raw=True)
+
+        self._expect = -1            # sample whose command we wait for
+        self._cmd_k = -1             # sample the held command answers
+        self._cmd_w: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        self._t_pub: dict[int, int] | None = {} if self.mode == "realtime" else None
+        self._t_pub_k = 0
+        self.latency_ns: list[int] = []
+        self.missed = 0
+        self.late = 0
+        self.steps = 0               # samples published
+        self.integrations = 0
+        self.wall_s = 0.0
+        self.end_wait_s = 0.0
+        self.divergence: str | None = None
+        self.divergence_time: float | None = None
+        self.stopped: str | None = None
+        self.interrupted = False
+        self.rt_stats = PeriodStats(self.h)
+        self._rows_state: list[tuple[float, ...]] = []
+        self._rows_w: list[tuple[float, float, float, float]] = []
+        self._rows_cmd_k: list[int] = []
+        self.get_logger().info(
+            f"plant ready: mode {self.mode}, h = {self.h:g} s, duration {self.setup.duration:g} s "
+            f"({self.n_steps} samples), real_time_factor {self.values['real_time_factor']:g}, "
+            f"mass {self.values['mass']:g} kg, inertia {format_value(self.values['inertia'])}, "
+            f"disturbance scale {self.values['disturbance.scale']:g}, "
+            f"initial state {format_value(self.values['initial_state'])}")
+
+    # -- parameters ----------------------------------------------------------
+    def _check_live(self, merged: Any) -> None:
+        changed = [k for k, v in merged.items() if k in self.values and v != self.values[k]]
+        fixed = [k for k in changed if k not in LIVE_PARAMETERS]
+        if fixed:
+            raise ProfileError(f"cannot change while running: {', '.join(fixed)} "
+                               f"(live: {', '.join(sorted(LIVE_PARAMETERS))})")
+
+    def _apply_live(self, changes: dict[str, Any]) -> None:
+        self.values = {**self.values, **changes}
+        self.get_logger().info("parameters changed: " + ", ".join(
+            f"{k} = {format_value(v)}" for k, v in changes.items()))
+
+    # -- subscriptions ---------------------------------------------------------
+    def _on_cmd(self, data: bytes) -> None:
+        ns, w = self._cmd.decode_speeds(data)
+        k = step_index(ns, self.h_ns, strict=False)
+        now = time.perf_counter_ns()
+        if self._t_pub is None:                     # lockstep: only the awaited sample counts
+            if k == self._expect:
+                self._cmd_k, self._cmd_w = k, w
+                self.latency_ns.append(now - self._t_pub_k)
+            else:
+                self.late += 1
+        elif k > self._cmd_k:                        # realtime: the newest command wins
+            self._cmd_k, self._cmd_w = k, w
+            t = self._t_pub.pop(k, None)
+            if t is not None:
+                self.latency_ns.append(now - t)
+
+    def _on_reference(self, data: bytes) -> None:
+        ns, v = self._ref_codec.decode_list(data)
+        self._ref_rows[step_index(ns, self.h_ns, strict=False)] = v
+
+    def _on_internals(self, data: bytes) -> None:
+        if self._int_codec is None:                  # learn the number of RBF centres from the labels
+            from quad_rbf_ipid.messages import JointStateCodec
+
+            names = JointStateCodec.decode(data)[1]
+            m = sum(1 for n in names if n.startswith("W_z_"))
+            self._int_codec = LabelledCodec(internals_labels(m))
+            self._n_centers = m
+        ns, v = self._int_codec.decode_list(data)
+        self._int_rows[step_index(ns, self.h_ns, strict=False)] = v
+
+    # -- publishing ------------------------------------------------------------
+    def _publish_sample(self, k: int) -> bool:
+        """Divergence check, then /clock and odom for sample k; False if diverged."""
+        s = self.dyn.state
+        why = divergence_reason(s)
+        if why is not None:
+            self.divergence, self.divergence_time = why, k * self.h
+            self.get_logger().error(f"diverged at t = {k * self.h:.3f} s (k = {k}): {why}; stopping")
+            return False
+        ns = k * self.h_ns
+        data = self._odom.encode(ns, s)
+        self._expect = k
+        self._t_pub_k = t = time.perf_counter_ns()
+        if self._t_pub is not None:
+            self._t_pub[k] = t
+        # odom first: it is on the lockstep critical path; /clock follows with the same t_k
+        self.odom_pub.publish(data)
+        if self._clock.active():
+            self._clock.publish(encode_clock(ns))
+        self.steps = k + 1
+        return True
+
+    def _integrate(self, w: tuple[float, float, float, float]) -> None:
+        """Forward mixer (Eq. 40) with the plant's parameters, then one RK4 step."""
+        if self.log_path:
+            self._rows_state.append(self.dyn.state)
+            self._rows_w.append(w)
+            self._rows_cmd_k.append(self._cmd_k)
+        uz, up, ut, us, om = mix.forward(self.setup.mixer, w)
+        self.dyn.step((uz, up, ut, us), om)
+        self.integrations += 1
+
+    # -- the run ----------------------------------------------------------------
+    def wait_for_peers(self, executor: Any) -> bool:
+        """Block (spinning) until odom has wait_for_subscribers readers and rotor_speeds a writer."""
+        import rclpy
+
+        need = self.values["wait_for_subscribers"]
+        if need <= 0:
+            return True
+        end = time.monotonic() + self.values["start_timeout"]
+        while rclpy.ok():
+            n_sub, n_pub = self.odom_pub.get_subscription_count(), self.cmd_sub.get_publisher_count()
+            # with a sample log, also wait (at most half the start timeout) for controller/* writers
+            signals = (all(s.get_publisher_count() >= 1 for s in self._signal_subs)
+                       or time.monotonic() > end - 0.5 * self.values["start_timeout"])
+            if n_sub >= need and n_pub >= 1 and signals:
+                self._clock.refresh()
+                self.get_logger().info(
+                    f"peers matched: odom has {n_sub} subscriptions, rotor_speeds {n_pub} publisher(s), "
+                    f"/clock {self.clock_pub.get_subscription_count()} subscriptions; starting")
+                return True
+            if time.monotonic() > end:
+                self.get_logger().error(
+                    f"no controller after {self.values['start_timeout']:g} s: odom has {n_sub}/{need} "
+                    f"subscriptions, rotor_speeds {n_pub}/1 publishers")
+                self.stopped = "start_timeout"
+                return False
+            executor.spin_once(timeout_sec=0.01)
+        return False
+
+    def run(self, executor: Any) -> int:
+        """The whole scenario; returns the exit code (see module docstring)."""
+        try:
+            if self.wait_for_peers(executor):
+                t0 = time.perf_counter()
+                try:
+                    if self.mode == "lockstep":
+                        self._run_lockstep(executor)
+                    else:
+                        self._run_realtime(executor)
+                finally:
+                    self.wall_s = time.perf_counter() - t0
+                t1 = time.perf_counter()
+                self._wait_for_signals(executor)
+                self._wait_acked()
+                self.end_wait_s = time.perf_counter() - t1
+        except KeyboardInterrupt:
+            self.interrupted = True
+        except Exception as exc:  # noqa: BLE001
+            from rclpy.executors import ExternalShutdownException
+
+            if not isinstance(exc, ExternalShutdownException):
+                raise
+            self.interrupted = True
+        return self.finish()
+
+    def _run_lockstep(self, executor: Any) -> None:
+        import rclpy
+
+        spin_once = executor.spin_once
+        t_wall0 = time.monotonic()
+        for k in range(self.n_steps):
+            rtf = self.values["real_time_factor"]
+            if rtf > 0.0:
+                delay = t_wall0 + k * self.h / rtf - time.monotonic()
+                if delay > 0.0:
+                    time.sleep(delay)
+            if not self._publish_sample(k):
+                return
+            if self._cmd_k != k:
+                timeout = self.values["start_timeout"] if k == 0 else self.values["command_timeout"]
+                deadline = time.monotonic() + timeout
+                while self._cmd_k != k:
+                    remaining = deadline - time.monotonic()
+                    if remaining <= 0.0 or not rclpy.ok():
+                        break
+                    spin_once(timeout_sec=remaining if remaining < 0.1 else 0.1)
+                if self._cmd_k != k:
+                    if not rclpy.ok():
+                        raise KeyboardInterrupt
+                    self.missed += 1
+                    self.get_logger().warning(
+                        f"no command for k = {k} (t = {k * self.h:.3f} s) within {timeout:g} s; "
+                        f"{self.missed} missed so far; policy {self.values['missing_command_policy']}",
+                        throttle_duration_sec=1.0)
+                    if self.values["missing_command_policy"] == "stop":
+                        self.stopped = f"missing command at t = {k * self.h:.3f} s"
+                        return
+            self._integrate(self._cmd_w)
+
+    def _run_realtime(self, executor: Any) -> None:
+        from rclpy.clock import Clock, ClockType
+
+        self._tick_j = 0
+        self._rt_done = False
+        timer = self.create_timer(self.h, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        try:
+            spin_until(executor, lambda: self._rt_done, 0.05)
+        finally:
+            timer.cancel()
+            self.destroy_timer(timer)
+
+    def _on_tick(self) -> None:
+        """Realtime tick j: integrate sample j-1 with the latest command, publish sample j."""
+        if self._rt_done:
+            return
+        self.rt_stats.tick(time.perf_counter_ns())
+        j = self._tick_j
+        if j > 0:
+            if self._cmd_k != j - 1:
+                self.missed += 1                      # command for j-1 not (yet) here: latest is held
+            self._integrate(self._cmd_w)
+        if j >= self.n_steps or not self._publish_sample(j):
+            self._rt_done = True
+            return
+        self._tick_j = j + 1
+
+    def _wait_for_signals(self, executor: Any, timeout_s: float = 2.0) -> None:
+        """With a sample log: spin until the controller signals of every published sample arrived."""
+        if not self.log_path or not self.steps:
+            return
+        import rclpy
+
+        end = time.monotonic() + timeout_s
+        while rclpy.ok() and time.monotonic() < end:
+            if len(self._ref_rows) >= self.steps and len(self._int_rows) >= self.steps:
+                return
+            executor.spin_once(timeout_sec=0.01)
+
+    def _wait_acked(self) -> None:
+        """Wait for the subscribers to acknowledge everything (reliable QoS).
+
+        Shortcut: in lockstep with a single odom subscriber and no missed
+        command, that subscriber has provably received every sample (each
+        command answers its sample), so only /clock is waited for.  (Fast DDS
+        acknowledges on its periodic heartbeat, which can take seconds.)
+        """
+        from rclpy.duration import Duration
+
+        t = self.values["ack_timeout"]
+        pubs = [self.odom_pub, self.clock_pub]
+        if (self.mode == "lockstep" and not self.missed and self.integrations == self.steps
+                and self.odom_pub.get_subscription_count() <= 1):
+            pubs = [self.clock_pub]
+        for pub in pubs:
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(t * 1e9))):
+                self.get_logger().warning(f"{pub.topic_name}: not all samples acknowledged within {t:g} s")
+
+    # -- results ------------------------------------------------------------------
+    def exit_code(self) -> int:
+        if self.divergence:
+            return EXIT_DIVERGED
+        if self.stopped:
+            return EXIT_FAIL
+        return EXIT_OK
+
+    def summary(self) -> dict[str, Any]:
+        """Run summary (also written to ``summary_path``)."""
+        st = self.rt_stats.summary()
+        return {
+            "node": "plant", "mode": self.mode, "h": self.h, "duration_s": self.setup.duration,
+            "steps_planned": self.n_steps, "steps": self.steps, "integrations": self.integrations,
+            "missed_commands": self.missed, "late_commands": self.late,
+            "wall_s": self.wall_s, "end_wait_s": self.end_wait_s, "steps_per_s": self.integrations / self.wall_s if self.wall_s > 0 else None,
+            "realtime": ({"rate_hz": st["rate_hz"], "jitter_p50_us": st["jitter_p50_us"],
+                          "jitter_p99_us": st["jitter_p99_us"], "jitter_max_us": st["jitter_max_us"],
+                          "ticks": self.rt_stats.count} if self.mode == "realtime" else None),
+            "latency": percentiles_us(self.latency_ns),
+            "diverged": self.divergence is not None, "divergence": self.divergence,
+            "divergence_time": self.divergence_time, "stopped": self.stopped, "interrupted": self.interrupted,
+            "exit_code": self.exit_code(), "log_path": self.log_path or None,
+        }
+
+    def write_log(self, path: str) -> None:
+        """Sample log .npz (runner timeseries layout): t, state, rotor_speeds, command_k and,
+        when received, ref, x_d, x_d_dot, x_d_dd, u, u_raw, e, e_dot, dH, eps, eps_f, rho, W."""
+        import numpy as np
+
+        n = len(self._rows_state)
+        out: dict[str, Any] = {
+            "t": np.arange(n, dtype=float) * self.h,
+            "state": np.asarray(self._rows_state, dtype=float).reshape(n, 12),
+            "rotor_speeds": np.asarray(self._rows_w, dtype=float).reshape(n, 4),
+            "command_k": np.asarray(self._rows_cmd_k, dtype=np.int64),
+        }
+        if self._ref_rows:
+            rows = [self._ref_rows.get(k, [float("nan")] * len(REFERENCE_LABELS)) for k in range(n)]
+            parts = [split_reference(r) for r in rows]
+            for key in ("ref", "x_d", "x_d_dot", "x_d_dd"):
+                out[key] = np.asarray([p[key] for p in parts], dtype=float).reshape(n, -1)
+        if self._int_rows and self._int_codec is not None:
+            m = self._n_centers
+            width = len(self._int_codec.names)
+            rows = [self._int_rows.get(k, [float("nan")] * width) for k in range(n)]
+            parts = [split_internals(r, m) for r in rows]
+            for key in ("u", "u_raw", "e", "e_dot", "dH", "eps", "eps_f", "rho"):
+                out[key] = np.asarray([p[key] for p in parts], dtype=float).reshape(n, 4)
+            out["W"] = np.asarray([p["W"] for p in parts], dtype=float).reshape(n, 4, m)
+        missing = sum(1 for k in range(n) if k not in self._int_rows) if self._int_rows else None
+        if missing:
+            self.get_logger().warning(f"sample log: controller signals missing for {missing} samples (NaN)")
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, **out)
+
+    def finish(self) -> int:
+        """Log the outcome, write summary and sample log; return the exit code."""
+        s = self.summary()
+        rate = f"{s['steps_per_s']:,.0f} steps/s" if s["steps_per_s"] else "-"
+        lat = s["latency"]
+        msg = (f"plant done: {self.steps}/{self.n_steps} samples, {self.integrations} integrations in "
+               f"{self.wall_s:.2f} s ({rate}); missed commands {self.missed}, late {self.late}")
+        if lat["p50_us"] is not None:
+            msg += f"; latency p50 {lat['p50_us']:.0f} us p99 {lat['p99_us']:.0f} us"
+        if s["realtime"] and s["realtime"]["rate_hz"]:
+            r = s["realtime"]
+            msg += (f"; realtime rate {r['rate_hz']:.1f} Hz, jitter p50 {r['jitter_p50_us']:.0f} us "
+                    f"p99 {r['jitter_p99_us']:.0f} us max {r['jitter_max_us']:.0f} us")
+        if self.divergence:
+            msg += f"; DIVERGED at t = {self.divergence_time:.3f} s: {self.divergence}"
+        if self.stopped:
+            msg += f"; stopped: {self.stopped}"
+        if self.interrupted:
+            msg += "; interrupted"
+        self.get_logger().info(msg)
+        if self.log_path:
+            self.write_log(self.log_path)
+        path = self.values["summary_path"]
+        if path:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            Path(path).write_text(json.dumps(s, indent=2) + "\n")
+        return self.exit_code()
+
+
+HELP_EPILOG = """\
+topics (relative names; remap with --ros-args -r):
+  odom                   out  nav_msgs/msg/Odometry (frame odom ENU, child base_link FLU, body twist),
+                              stamp t_k = k h
+  /clock                 out  rosgraph_msgs/msg/Clock t_k (the plant is the clock authority; published
+                              while /clock has subscribers, re-checked every 100 samples)
+  rotor_speeds           in   sensor_msgs/msg/JointState rotor_1..rotor_4, velocity [rad/s], stamp = t_k
+  controller/reference   in   (only with log_path) labelled vectors for the sample log
+  controller/internals   in
+  QoS: RELIABLE, KEEP_ALL, VOLATILE
+
+parameters (--ros-args --params-file config/paper.yaml, -p name:=value):
+{params}
+
+exit codes: 0 done (or SIGINT/SIGTERM), 1 no controller / stopped on a missing command,
+            2 parameter error, 3 diverged
+"""
+
+
+def _params_help() -> str:
+    lines = []
+    for name, s in PLANT_SCHEMA.items():
+        flag = " (read-only)" if s.read_only else ""
+        lines.append(f"  {name:<30} {s.type:<12} default {format_value(s.default)}{flag}\n"
+                     f"  {'':<30} {s.description}; {s.expected()}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``plant`` executable: ``python -m sim_node.plant_node [--ros-args ...]``."""
+    argv = list(sys.argv if argv is None else [sys.argv[0], *argv])
+    _, plain = _ros_args(argv)
+    build_arg_parser("plant", "Quadrotor plant node: Eq. 5 with RK4, clock authority (SPEC §1-3, §10).",
+                     HELP_EPILOG.format(params=_params_help())).parse_args(plain[1:])
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+
+    init_ros(argv)
+    node = executor = None
+    code = EXIT_OK
+    try:
+        try:
+            node = PlantNode()
+        except ProfileError as exc:
+            print(f"plant: parameter error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        executor = EventsExecutor()
+        executor.add_node(node)
+        code = node.run(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        if node is not None:
+            node.interrupted = True
+            code = node.finish()
+    finally:
+        if node is not None:
+            close_executor(executor, [node])
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return EXIT_OK if node is not None and node.interrupted else code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,476 @@
+"""Software-in-the-loop orchestration without the launch system.
+
+:func:`run_sil` starts the ``plant`` and ``controller`` nodes as separate
+processes (``python -m sim_node.plant_node`` / ``python -m
+quad_rbf_ipid.controller_node`` with ``--ros-args --params-file <profile>``
+plus ``-p`` overrides), or both nodes in one process on one EventsExecutor
+(``composed=True``, like component composition: ``python -m sim_node.sil``),
+waits for the plant to finish, stops the other processes with SIGINT and
+collects every exit code.  No process outlives the call, whatever happens
+(plant failure, timeout, Ctrl-C or SIGTERM of the caller): survivors get
+SIGINT, then SIGTERM, then SIGKILL.
+
+Isolation: a fresh ``ROS_DOMAIN_ID`` (unless one is given or already set) and
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``.
+
+Extensible: ``extra_processes`` is a list of :class:`ProcessSpec` started
+before the plant (and before the controller), e.g. the bag recorder::
+
+    rec = ProcessSpec("recorder", python_module("sim_node.bag.recorder",
+                      "--ros-args", "-p", f"output_dir:={out}/bag"), odom_subscriber=True)
+    run_sil("paper", "proposed", 20.0, "lockstep", out, extra_processes=[rec])
+
+Every ``odom_subscriber`` adds one to the plant's ``wait_for_subscribers``.
+
+Metrics (SPEC §8): the plant writes its own sample log (``log_path`` =
+``OUT/samples.npz``: state, applied commands and the controller signals it
+receives on ``controller/reference`` and ``controller/internals``), from
+which :func:`sim_node.runner.metrics_from_series` computes ``metrics.json``.
+
+Output folder::
+
+    OUT/samples.npz      sample log (runner timeseries layout + rotor_speeds, command_k)
+    OUT/summary.json     the plant's run summary (steps, missed commands, rates, latency)
+    OUT/metrics.json     SPEC §8 metrics
+    OUT/sil.json         what ran: profile, variant, mode, domain id, exit codes
+    OUT/logs/NAME.log    stdout + stderr of each process
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from quad_rbf_ipid.laws.controller import VARIANTS
+from quad_rbf_ipid.profile import ProfileError
+from sim_node.plant_config import MODES, PLANT_SCHEMA, load, plant_from_profile
+
+#: Domain ids chosen by run_sil when none is given (tests use their own ranges below 100).
+AUTO_DOMAIN_RANGE = (100, 200)
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+
+
+@dataclass
+class ProcessSpec:
+    """One extra process of a SIL run.
+
+    name: label (log file ``logs/NAME.log``, key of the exit codes);
+    argv: full command line; odom_subscriber: it subscribes ``odom`` (the
+    plant then waits for it before step 0); env: extra environment;
+    stop_timeout: seconds to wait after SIGINT before escalating.
+    """
+
+    name: str
+    argv: list[str]
+    odom_subscriber: bool = False
+    env: dict[str, str] | None = None
+    stop_timeout: float = 10.0
+
+
+@dataclass
+class SilResult:
+    """Outcome of :func:`run_sil`."""
+
+    out_dir: Path
+    profile: str
+    controller: str
+    mode: str
+    composed: bool
+    domain_id: int
+    exit_codes: dict[str, int | None] = field(default_factory=dict)
+    summary: dict[str, Any] | None = None
+    series: dict[str, np.ndarray] | None = None
+    metrics: dict[str, Any] | None = None
+    wall_s: float = 0.0
+    logs: dict[str, Path] = field(default_factory=dict)
+    bag: Path | None = None
+
+    @property
+    def plant_exit(self) -> int | None:
+        return self.exit_codes.get("plant", self.exit_codes.get("composed"))
+
+    @property
+    def diverged(self) -> bool:
+        return bool(self.summary and self.summary.get("diverged"))
+
+    @property
+    def ok(self) -> bool:
+        """Every process exited 0, or the plant reported a divergence (3) and the rest 0."""
+        codes = dict(self.exit_codes)
+        main = codes.pop("plant", None) if "plant" in codes else codes.pop("composed", None)
+        return main in (EXIT_OK, EXIT_DIVERGED) and all(c == 0 for c in codes.values())
+
+    def exit_code(self) -> int:
+        """quadsil exit code: 3 diverged, 1 any process failed, 2 bad usage (parameters, bag path), 0 ok."""
+        if self.exit_codes.get("recorder") == EXIT_USAGE:
+            return EXIT_USAGE
+        if not self.ok:
+            return EXIT_FAIL if self.plant_exit != EXIT_USAGE else EXIT_USAGE
+        return EXIT_DIVERGED if self.diverged else EXIT_OK
+
+
+def python_module(module: str, *args: str) -> list[str]:
+    """``[python, -m, module, *args]`` with this interpreter."""
+    return [sys.executable, "-m", module, *args]
+
+
+def recorder_spec(output_dir: str | Path, profile_path: str | Path | None = None,
+                  run_info: Mapping[str, Any] | None = None, **params: Any) -> ProcessSpec:
+    """The bag recorder as an extra process (``sim_node.bag.recorder``), started before the nodes.
+
+    ``params``: more recorder parameters (name -> value, e.g. ``compression="none"``).
+    """
+    from sim_node.bag.recorder import recorder_process_spec
+
+    argv, env = recorder_process_spec(output_dir, profile_path, run_info=dict(run_info or {}), extra_params=params)
+    # SIGINT: the recorder drains what is already delivered (<= 2 s) and closes the bag
+    return ProcessSpec("recorder", argv, odom_subscriber=True, env=env, stop_timeout=30.0)
+
+
+def ros_value_text(v: Any) -> str:
+    """A value as ``-p name:=VALUE`` text (ROS parses it as YAML; doubles keep their point)."""
+    import yaml
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(ros_value_text(x) for x in v) + "]"
+    s = str(v)
+    return s if s and yaml.safe_load(s) == s else json.dumps(s)
+
+
+def param_args(values: Mapping[str, Any]) -> list[str]:
+    """``{'duration': 3.0}`` -> ``['-p', 'duration:=3.0']``."""
+    out: list[str] = []
+    for k, v in values.items():
+        out += ["-p", f"{k}:={ros_value_text(v)}"]
+    return out
+
+
+def pick_domain_id(domain_id: int | None = None) -> int:
+    """The given id, else $ROS_DOMAIN_ID, else a random one in AUTO_DOMAIN_RANGE."""
+    if domain_id is not None:
+        return int(domain_id)
+    env = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if env:
+        return int(env)
+    rng = random.Random(os.getpid() * 1_000_003 + time.monotonic_ns())
+    return rng.randrange(*AUTO_DOMAIN_RANGE)
+
+
+def child_env(domain_id: int, extra: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment for the nodes: isolated domain, localhost discovery, this source tree first."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env["PYTHONUNBUFFERED"] = "1"
+    env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    # the children import the very package this process runs
+    root = str(Path(__file__).resolve().parent.parent)
+    pp = env.get("PYTHONPATH", "")
+    if root not in pp.split(os.pathsep):
+        env["PYTHONPATH"] = root + (os.pathsep + pp if pp else "")
+    if extra:
+        env.update(extra)
+    return env
+
+
+class _Children:
+    """Started processes; :meth:`stop_all` leaves none behind."""
+
+    def __init__(self) -> None:
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.stop_timeouts: dict[str, float] = {}
+        self._files: list[Any] = []
+
+    def start(self, name: str, argv: Sequence[str], env: Mapping[str, str], log: Path, stop_timeout: float) -> None:
+        f = open(log, "wb")
+        self._files.append(f)
+        self.procs[name] = subprocess.Popen(list(argv), env=dict(env), stdout=f, stderr=subprocess.STDOUT,
+                                            stdin=subprocess.DEVNULL)
+        self.stop_timeouts[name] = stop_timeout
+
+    def stop(self, name: str) -> int | None:
+        """SIGINT, wait stop_timeout; SIGTERM, wait 3 s; SIGKILL. Returns the exit code."""
+        p = self.procs[name]
+        for sig, wait in ((signal.SIGINT, self.stop_timeouts[name]), (signal.SIGTERM, 3.0), (signal.SIGKILL, 5.0)):
+            if p.poll() is not None:
+                break
+            try:
+                p.send_signal(sig)
+            except ProcessLookupError:
+                break
+            try:
+                p.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        return p.poll()
+
+    def stop_all(self) -> None:
+        for name in list(self.procs):
+            self.stop(name)
+        for f in self._files:
+            f.close()
+        self._files.clear()
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def run_sil(
+    profile: str = "paper",
+    controller: str | None = None,
+    duration: float | None = None,
+    mode: str = "lockstep",
+    out_dir: str | Path | None = None,
+    *,
+    extra_processes: Sequence[ProcessSpec] = (),
+    composed: bool = False,
+    domain_id: int | None = None,
+    real_time_factor: float | None = None,
+    controller_overrides: Mapping[str, Any] | None = None,
+    plant_overrides: Mapping[str, Any] | None = None,
+    timeout: float | None = None,
+    sample_log: bool = True,
+    log: Callable[[str], None] | None = None,
+    record: bool = False,
+) -> SilResult:
+    """Run one SIL scenario (see the module docstring) and compute its metrics.
+
+    profile: name or YAML path; controller: variant (default: the profile's);
+    duration [s] (default: the profile's); mode: lockstep | realtime;
+    out_dir: output folder (default: a new temporary folder);
+    extra_processes: started before the nodes; composed: both nodes in one
+    process; domain_id: ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or a random
+    one); real_time_factor: lockstep pacing (0 = as fast as possible);
+    controller_overrides / plant_overrides: more parameters (name -> value);
+    timeout [s]: wall-clock limit for the plant (default: generous, from the
+    duration); sample_log: the plant writes samples.npz (needed for the
+    metrics; off for pure speed runs); record: also run the bag recorder into
+    ``OUT/bag`` (started first, stopped right after the plant, before the
+    controller).  Raises ProfileError for a bad profile or option.
+    """
+    say = log or (lambda s: None)
+    if mode not in MODES:
+        raise ProfileError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+    if controller is not None and controller not in VARIANTS:
+        raise ProfileError(f"unknown controller {controller!r}; expected one of {', '.join(VARIANTS)}")
+    prof = load(profile)
+    variant = controller or prof.controller().variant
+    plant = plant_from_profile(prof)
+    dur = float(plant.duration if duration is None else duration)
+    out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="quadsil-"))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "logs").mkdir(exist_ok=True)
+    samples, summary_path = out / "samples.npz", out / "summary.json"
+    for stale in (samples, summary_path, out / "metrics.json"):
+        stale.unlink(missing_ok=True)
+    dom = pick_domain_id(domain_id)
+
+    if record:
+        bag = out / "bag"
+        if bag.exists():
+            raise ProfileError(f"{bag}: exists already (the recorder creates a new bag; use a new --out)")
+        extra_processes = [recorder_spec(bag, prof.path, {
+            "controller": variant, "profile": prof.name, "duration_s": int(round(dur / plant.h)) * plant.h,
+            "mode": mode, "composed": composed}), *extra_processes]
+    plant_params: dict[str, Any] = {
+        "mode": mode, "duration": dur, "summary_path": str(summary_path), "log_path": str(samples) if sample_log else "",
+        "wait_for_subscribers": 1 + sum(1 for p in extra_processes if p.odom_subscriber),
+    }
+    if real_time_factor is not None:
+        plant_params["real_time_factor"] = float(real_time_factor)
+    plant_params.update(plant_overrides or {})
+    ctl_params: dict[str, Any] = {"variant": variant, "mode": mode, "publish_internals": True}
+    ctl_params.update(controller_overrides or {})
+    for name in plant_params:
+        if name not in PLANT_SCHEMA:
+            raise ProfileError(f"unknown plant parameter {name!r}")
+    params_file = str(prof.path)
+
+    res = SilResult(out_dir=out, profile=prof.name, controller=variant, mode=mode, composed=composed, domain_id=dom)
+    if record:
+        res.bag = out / "bag"
+    env = child_env(dom)
+    children = _Children()
+    if timeout is None:
+        rtf = float(plant_params.get("real_time_factor", 0.0) or 0.0)
+        timeout = 120.0 + dur * (10.0 if mode == "lockstep" and rtf == 0.0 else 3.0 / max(rtf, 1e-3) + 2.0)
+    old_term = None
+    try:
+        old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    except ValueError:  # not in the main thread
+        old_term = None
+    t0 = time.monotonic()
+    try:
+        for spec in extra_processes:
+            res.logs[spec.name] = out / "logs" / f"{spec.name}.log"
+            children.start(spec.name, spec.argv, {**env, **(spec.env or {})}, res.logs[spec.name], spec.stop_timeout)
+        if res.bag is not None:
+            from sim_node.bag.recorder import wait_recorder_started
+
+            code = wait_recorder_started(children.procs["recorder"], res.bag)
+            if code is not None:                 # e.g. 2: output directory unusable (message in its log)
+                res.exit_codes["recorder"] = code
+                say(f"sil: the recorder exited with {code} before the run; see {res.logs['recorder']}")
+                return res
+        ros = ["--ros-args", "--params-file", params_file]
+        if composed:
+            overrides = out / "overrides.yaml"
+            _write_overrides(overrides, {"plant": plant_params, "controller": ctl_params})
+            main_name = "composed"
+            argv = python_module("sim_node.sil", *ros, "--params-file", str(overrides))
+        else:
+            main_name = "plant"
+            res.logs["controller"] = out / "logs" / "controller.log"
+            children.start("controller", python_module("quad_rbf_ipid.controller_node", *ros, *param_args(ctl_params)),
+                           env, res.logs["controller"], 10.0)
+            argv = python_module("sim_node.plant_node", *ros, *param_args(plant_params))
+        res.logs[main_name] = out / "logs" / f"{main_name}.log"
+        say(f"sil: {prof.name}/{variant}, {mode}{' (composed)' if composed else ''}, {dur:g} s, "
+            f"ROS_DOMAIN_ID={dom}, output {out}")
+        children.start(main_name, argv, env, res.logs[main_name], 10.0)
+        try:
+            children.procs[main_name].wait(timeout)
+        except subprocess.TimeoutExpired:
+            say(f"sil: {main_name} did not finish within {timeout:.0f} s; stopping everything")
+        # the main process first, then the others in start order: the recorder (an extra process)
+        # before the controller, whose reliable writers must live until the recorder has drained
+        res.exit_codes[main_name] = children.stop(main_name)
+        for name in children.procs:
+            if name != main_name:
+                res.exit_codes[name] = children.stop(name)
+    finally:
+        children.stop_all()
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+    res.wall_s = time.monotonic() - t0
+    if res.bag is not None and res.bag.is_dir():
+        from sim_node.bag.recover import RecoverError, ensure_readable
+
+        try:                                     # a recorder that had to be killed: repair its bag
+            ensure_readable(res.bag)
+        except RecoverError as exc:
+            say(f"sil: bag {res.bag} not recoverable: {exc}")
+    if summary_path.is_file():
+        res.summary = json.loads(summary_path.read_text())
+    if samples.is_file():
+        with np.load(samples) as z:
+            res.series = {k: z[k] for k in z.files}
+        res.metrics = metrics_of(res.series, plant.h, variant, prof.name, res.summary, int(round(dur / plant.h)))
+        if res.metrics is not None:
+            (out / "metrics.json").write_text(json.dumps(res.metrics, indent=2) + "\n")
+    (out / "sil.json").write_text(json.dumps({
+        "profile": prof.name, "profile_path": params_file, "controller": variant, "mode": mode, "composed": composed,
+        "duration_s": dur, "domain_id": dom, "exit_codes": res.exit_codes, "wall_s": res.wall_s,
+        "plant_parameters": plant_params, "controller_parameters": ctl_params,
+        "extra_processes": [{"name": p.name, "argv": p.argv} for p in extra_processes],
+    }, indent=2) + "\n")
+    return res
+
+
+def metrics_of(series: Mapping[str, np.ndarray], h: float, variant: str, profile: str,
+               summary: Mapping[str, Any] | None, steps_planned: int) -> dict[str, Any] | None:
+    """SPEC §8 metrics from a plant sample log (None without the controller signals)."""
+    from sim_node.runner import metrics_from_series
+
+    if not all(k in series for k in ("state", "ref", "x_d", "u")) or series["state"].shape[0] == 0:
+        return None
+    diverged = bool(summary and summary.get("diverged"))
+    div = None
+    if diverged:
+        div = f"{summary['divergence']} at t = {summary['divergence_time']:.3f} s"
+    from sim_node.bag.reader import state_as_received
+
+    # the state as the controller received it (odom round trip, ~1e-16 from the plant's own):
+    # exactly what a bag of the run holds, so `quadsil report BAG` reproduces these metrics bit for bit
+    series = {**series, "state": state_as_received(series["state"])}
+    m = metrics_from_series(series, h=h, controller=variant, profile=profile, duration_s=steps_planned * h,
+                            diverged=diverged, divergence=div)
+    m["source"] = "sil"
+    if summary:
+        m["sil"] = {k: summary.get(k) for k in ("mode", "steps_per_s", "missed_commands", "latency", "realtime")}
+    return m
+
+
+def _write_overrides(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> None:
+    import yaml
+
+    data = {node: {"ros__parameters": {k: (list(v) if isinstance(v, tuple) else v) for k, v in p.items()}}
+            for node, p in sections.items()}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+
+
+# -- composed: both nodes in one process --------------------------------------------
+
+def composed_main(argv: list[str] | None = None) -> int:
+    """``python -m sim_node.sil --ros-args --params-file ...``: plant + controller on one EventsExecutor.
+
+    Like component composition: both nodes read their sections of the same
+    parameter files; the plant's run loop spins the shared executor, so the
+    controller answers inside it.  Exit code: the plant's.
+    """
+    from quad_rbf_ipid.controller_node import ControllerNode, _ros_args, build_arg_parser, close_executor, init_ros
+
+    argv = list(sys.argv if argv is None else [sys.argv[0], *argv])
+    _, plain = _ros_args(argv)
+    build_arg_parser("sim_node.sil", "plant and controller nodes composed in one process",
+                     "parameters: as for the plant and controller nodes (per-node sections of the "
+                     "--params-file YAML)").parse_args(plain[1:])
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+
+    from sim_node.plant_node import PlantNode
+
+    init_ros(argv)
+    nodes: list[Any] = []
+    plant = executor = None
+    code = EXIT_OK
+    try:
+        try:
+            ctl = ControllerNode()
+            nodes.append(ctl)
+            plant = PlantNode()
+            nodes.append(plant)
+        except ProfileError as exc:
+            print(f"composed: parameter error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        executor = EventsExecutor()
+        for n in nodes:
+            executor.add_node(n)
+        code = plant.run(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        if plant is not None:
+            plant.interrupted = True
+            code = plant.finish()
+    finally:
+        for n in nodes:
+            if hasattr(n, "report"):
+                n.get_logger().info(n.report())
+        close_executor(executor, nodes)
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown()
+    return EXIT_OK if plant is not None and plant.interrupted else code
+
+
+if __name__ == "__main__":
+    sys.exit(composed_main())

@@ -1,0 +1,111 @@
+"""Shared pytest fixtures and helpers for tests that talk ROS 2 over DDS.
+
+Isolation: every DDS test runs on its own ``ROS_DOMAIN_ID`` with
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, so parallel test runs (and other
+sessions on the machine) never discover each other.  Domain ids are handed
+out per test from a counter mixed with the pid, within a range per test file
+family:
+
+* ``ros_env`` (this file): 10–39, used by test_nodes.py;
+* other test files may pick their own ranges (the bag tests build their own
+  environments); keep the ranges disjoint.  ``run_sil`` without a domain id
+  uses 100–199.
+
+Helpers: :func:`run_module` (run ``python -m MODULE`` to completion) and
+:func:`start_module` (start it in the background, output to a log file), both
+with the environment of the ``ros_env`` fixture.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+#: Domain ids for the ``ros_env`` fixture: [lo, hi).
+DOMAIN_RANGE = (10, 40)
+_counter = itertools.count()
+
+
+def next_domain_id(lo: int = DOMAIN_RANGE[0], hi: int = DOMAIN_RANGE[1]) -> int:
+    """A domain id in [lo, hi) from a per-process counter mixed with the pid."""
+    n = hi - lo
+    return lo + (os.getpid() * 7 + next(_counter)) % n
+
+
+def package_root() -> str:
+    """Folder holding the ``quad_rbf_ipid`` package this test process imports (source or installed)."""
+    try:
+        import quad_rbf_ipid
+
+        return str(Path(quad_rbf_ipid.__file__).resolve().parent.parent)
+    except ImportError:  # pragma: no cover
+        return str(REPO)
+
+
+def make_ros_env(domain_id: int) -> dict[str, str]:
+    """Environment for child processes: isolated domain, localhost discovery, same package."""
+    env = dict(os.environ)
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    root = package_root()
+    pp = env.get("PYTHONPATH", "")
+    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1",
+               RCUTILS_COLORIZED_OUTPUT="0",
+               PYTHONPATH=root + (os.pathsep + pp if pp and root not in pp.split(os.pathsep) else ""))
+    return env
+
+
+@pytest.fixture
+def ros_env(monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
+    """A unique ROS_DOMAIN_ID (10–39) for this test, set in os.environ and returned as a child env."""
+    env = make_ros_env(next_domain_id())
+    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "PYTHONPATH"):
+        monkeypatch.setenv(k, env[k])
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+    return env
+
+
+def run_module(module: str, *args: str, env: Mapping[str, str], timeout: float = 60.0,
+               cwd: str | Path | None = None) -> subprocess.CompletedProcess:
+    """``python -m module args...`` to completion (captured text output)."""
+    return subprocess.run([sys.executable, "-m", module, *args], env=dict(env), capture_output=True, text=True,
+                          timeout=timeout, cwd=cwd or REPO, stdin=subprocess.DEVNULL)
+
+
+def start_module(module: str, *args: str, env: Mapping[str, str], log: str | Path,
+                 cwd: str | Path | None = None) -> subprocess.Popen:
+    """Start ``python -m module args...`` in the background; stdout+stderr go to ``log``."""
+    f = open(log, "wb")
+    try:
+        return subprocess.Popen([sys.executable, "-m", module, *args], env=dict(env), stdout=f,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, cwd=cwd or REPO)
+    finally:
+        f.close()
+
+
+def stop_process(p: subprocess.Popen, timeout: float = 10.0) -> int | None:
+    """Stop a started process for good (SIGINT, then SIGKILL); returns its exit code."""
+    import signal
+
+    if p.poll() is None:
+        p.send_signal(signal.SIGINT)
+        try:
+            p.wait(timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
+    return p.returncode
+
+
+def ros_args(*items: str | Sequence[str]) -> list[str]:
+    """Flatten arguments (convenience for building --ros-args lists)."""
+    out: list[str] = []
+    for it in items:
+        out.extend([it] if isinstance(it, str) else it)
+    return out

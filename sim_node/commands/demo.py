@@ -1,0 +1,34 @@
+"""``quadsil demo``: the main job, run by ``make demo``.
+
+The paper's spiral scenario (profile ``paper``) over ROS 2: plant and
+controller as separate processes on Fast DDS, lockstep, recorded to rosbag2
+MCAP bags by the recorder, for the proposed controller and the PID baseline;
+prints both SPEC §8 metric tables and their per-axis ratios, writes a
+comparison report with the paper's plots, and says where everything is.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="the paper's spiral over ROS 2: proposed vs PID, recorded, with report",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--profile", default="paper", help="profile (default: paper)")
+    p.add_argument("--duration", type=float, default=None, help="scenario length [s] (default: the profile's, 20 s)")
+    p.add_argument("--runs-dir", default="runs", help="where run folders are created (default: runs/)")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from sim_node.cli import main as quadsil
+
+    argv = ["run", "--compare", "--profile", args.profile, "--runs-dir", args.runs_dir]
+    if args.duration is not None:
+        argv += ["--duration", str(args.duration)]
+    print(f"quadsil demo: quadsil {' '.join(argv)}", flush=True)
+    code = quadsil(argv)
+    if code == 3:
+        print("quadsil demo: a run diverged (see above); its bag and report were kept.")
+    return code

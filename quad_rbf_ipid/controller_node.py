@@ -44,8 +44,8 @@ from typing import Any, Sequence
 from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.controller import Controller
 from quad_rbf_ipid.messages import (
-    REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, internals_labels, internals_values,
-    reference_values, step_index, step_ns,
+    REFERENCE_LABELS, LabelledCodec, MalformedMessage, OdometryCodec, RotorSpeedsCodec, decode_stamp,
+    internals_labels, internals_values, reference_values, step_index, step_ns,
 )
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback
@@ -177,6 +177,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.safe_outputs = 0
         self.stale_ticks = 0
         self.skipped_samples = 0
+        self.malformed = 0                      # odometry samples skipped as unusable
         self._last_k: int | None = None
         self._last_cmd: bytes | None = None
         self._psi: float | None = None
@@ -257,8 +258,30 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.ref_pub.refresh()
         self.int_pub.refresh()
 
+    def _skip_malformed(self, data: bytes, exc: MalformedMessage) -> None:
+        """Count and log an unusable odometry sample; the law is not stepped (its state stays clean).
+
+        In lockstep the plant waits for an answer to that stamp: it gets the
+        last valid command again, re-stamped (nothing before the first one).
+        """
+        self.malformed += 1
+        self.get_logger().warning(
+            f"skipping malformed odometry ({exc}); {self.malformed} so far, holding the last valid command",
+            throttle_duration_sec=1.0)
+        if self.mode != "lockstep" or self._last_k is None:
+            return
+        try:
+            ns = decode_stamp(data)
+        except Exception:  # noqa: BLE001 - no readable stamp: nothing to answer
+            return
+        self.cmd_pub.publish(self._cmd.encode_speeds(ns, self.law.rotor_speeds))
+
     def _on_odom_lockstep(self, data: bytes) -> None:
-        ns, k, state = self._decode(data)
+        try:
+            ns, k, state = self._decode(data)
+        except MalformedMessage as exc:
+            self._skip_malformed(data, exc)
+            return
         last = self._last_k
         if last is not None and k == last and self._last_cmd is not None:
             self.duplicates += 1
@@ -286,7 +309,11 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         if self._received != self._used:
             self.skipped_samples += self._received - self._used - 1
             self._used = self._received
-            ns, k, state = self._decode(data)
+            try:
+                ns, k, state = self._decode(data)
+            except MalformedMessage as exc:
+                self._skip_malformed(data, exc)
+                return
             if self._last_k is not None and k <= self._last_k:
                 return
             self._step(k, ns, state)
@@ -304,7 +331,8 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
     def report(self) -> str:
         """Counts for the shutdown log."""
         s = (f"controller done: {self.steps} steps, {self.param_changes} parameter changes, "
-             f"{self.duplicates} repeated samples, {self.resets} resets")
+             f"{self.duplicates} repeated samples, {self.resets} resets, "
+             f"{self.malformed} malformed odometry samples skipped")
         if self.mode == "realtime":
             st = self.rt_stats.summary()
             rate = st["rate_hz"]

@@ -396,6 +396,40 @@ def encode_clock(ns: int) -> bytes:
     return CDR_LE_HEADER + _STAMP.pack(*ns_to_stamp(ns))
 
 
+class MalformedMessage(ValueError):
+    """A message that cannot be used: undecodable bytes, non-finite numbers, a bad quaternion..."""
+
+
+#: |‖q‖ - 1| above this makes an orientation unusable (a zero or garbage quaternion).
+QUATERNION_NORM_TOLERANCE = 1e-3
+
+
+def odometry_problem(position: Sequence[float], orientation: Sequence[float], linear: Sequence[float],
+                     angular: Sequence[float]) -> str | None:
+    """Why these Odometry numbers are unusable, or None (non-finite field, non-unit quaternion)."""
+    for name, vals in (("position", position), ("orientation", orientation), ("twist.linear", linear),
+                       ("twist.angular", angular)):
+        for v in vals:
+            if not math.isfinite(v):
+                return f"non-finite {name} ({', '.join(f'{x:g}' for x in vals)})"
+    n = math.sqrt(sum(q * q for q in orientation))
+    if abs(n - 1.0) > QUATERNION_NORM_TOLERANCE:
+        return f"orientation quaternion has norm {n:g}, not 1"
+    return None
+
+
+def rotor_command_problem(w: Sequence[float], limit: float) -> str | None:
+    """Why rotor speeds [rad/s] are unusable (non-finite, or |w_i| beyond ``limit``), or None."""
+    if len(w) != 4:
+        return f"expected 4 rotor speeds, got {len(w)}"
+    for i, v in enumerate(w):
+        if not math.isfinite(v):
+            return f"rotor_{i + 1} speed is {v}"
+        if abs(v) > limit:
+            return f"rotor_{i + 1} speed {v:g} rad/s is beyond the limit ±{limit:g} rad/s"
+    return None
+
+
 class OdometryCodec:
     """``nav_msgs/msg/Odometry`` <-> (stamp [ns], SPEC §1 state) as CDR bytes.
 
@@ -443,15 +477,27 @@ class OdometryCodec:
                 OdomFields(pose[0:3], pose[3:7], twist[0:3], twist[3:6]))
 
     def decode(self, buf: bytes | memoryview, psi_near: float | None = None) -> tuple[int, tuple[float, ...]]:
-        """Serialized Odometry -> (stamp [ns], SPEC §1 state)."""
+        """Serialized Odometry -> (stamp [ns], SPEC §1 state).
+
+        Raises :class:`MalformedMessage` for undecodable bytes, non-finite
+        numbers or a non-unit quaternion (see :func:`odometry_problem`).
+        """
         end = self._end
         if len(buf) >= self.size and buf[1] == 1 and buf[12:end] == self._strings:
             # fast path: this codec's own frame ids, so the layout is fixed
             sec, nsec = _STAMP.unpack_from(buf, 4)
             v = self._body.unpack_from(buf, end)
-            return sec * NS_PER_S + nsec, odom_fields_to_state(v[0:3], v[3:7], v[7:10], v[10:13], psi_near)
-        ns, _, _, f = self.decode_fields(buf)
-        return ns, odom_fields_to_state(f.position, f.orientation, f.linear, f.angular, psi_near)
+            ns, pos, quat, lin, ang = sec * NS_PER_S + nsec, v[0:3], v[3:7], v[7:10], v[10:13]
+        else:
+            try:
+                ns, _, _, f = self.decode_fields(buf)
+            except (ValueError, struct.error, UnicodeDecodeError, IndexError) as exc:
+                raise MalformedMessage(f"undecodable Odometry ({exc})") from None
+            pos, quat, lin, ang = f.position, f.orientation, f.linear, f.angular
+        why = odometry_problem(pos, quat, lin, ang)
+        if why is not None:
+            raise MalformedMessage(why)
+        return ns, odom_fields_to_state(pos, quat, lin, ang, psi_near)
 
 
 class JointStateCodec:

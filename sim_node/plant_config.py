@@ -54,6 +54,8 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("disturbance.attitude_as_torque", BOOL, _DP.attitude_as_torque,
        "printed form: attitude disturbances are torques inside the bracket of Eq. 5"),
     # node-only parameters (plant_node)
+    _P("rotor_speed_limit", DOUBLE, 1.0e4, "rotor commands with |w_i| beyond this [rad/s] (or non-finite) are "
+       "rejected and the last valid command is held", 1.0, 1e6),
     _P("wait_for_subscribers", INTEGER, 1, "before step 0, wait until `odom` has this many subscriptions "
        "(1 = controller; 2 with a recorder)", 0, 64, read_only=True),
     _P("ack_timeout", DOUBLE, 5.0, "at the end, wait this long [s] for subscribers to acknowledge", 0.0, 600.0),

@@ -35,6 +35,7 @@ stopped by the missing-command policy, 2 parameter error, 3 diverged.
 from __future__ import annotations
 
 import json
+import struct
 import sys
 import time
 from pathlib import Path
@@ -45,8 +46,8 @@ from quad_rbf_ipid.controller_node import (
     LazyPublisher, PeriodStats, _ros_args, build_arg_parser, close_executor, init_ros, lockstep_qos, spin_until,
 )
 from quad_rbf_ipid.messages import (
-    REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, encode_clock, internals_labels,
-    split_internals, split_reference, step_index, step_ns,
+    REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, decode_stamp, encode_clock, internals_labels,
+    rotor_command_problem, split_internals, split_reference, step_index, step_ns,
 )
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback
@@ -117,6 +118,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.latency_ns: list[int] = []
         self.missed = 0
         self.late = 0
+        self.rejected = 0            # malformed rotor commands (held the last valid one)
         self.steps = 0               # samples published
         self.integrations = 0
         self.wall_s = 0.0
@@ -151,7 +153,25 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
 
     # -- subscriptions ---------------------------------------------------------
     def _on_cmd(self, data: bytes) -> None:
-        ns, w = self._cmd.decode_speeds(data)
+        try:
+            ns, w = self._cmd.decode_speeds(data)
+            why = rotor_command_problem(w, self.values["rotor_speed_limit"])
+        except (ValueError, struct.error, UnicodeDecodeError, IndexError) as exc:
+            why = f"unusable rotor_speeds ({exc})"
+            try:
+                ns = decode_stamp(data)
+            except (ValueError, struct.error):
+                ns = None
+        if why is not None:
+            # Rejected: counted, logged, the last valid command stays in force.  In
+            # lockstep a rejected answer to the awaited sample releases the step
+            # with the held command instead of waiting for command_timeout.
+            self.rejected += 1
+            self.get_logger().warning(f"rejecting rotor command: {why}; {self.rejected} so far, "
+                                      f"holding the last valid command", throttle_duration_sec=1.0)
+            if ns is not None and self._t_pub is None and step_index(ns, self.h_ns, strict=False) == self._expect:
+                self._cmd_k = self._expect
+            return
         k = step_index(ns, self.h_ns, strict=False)
         now = time.perf_counter_ns()
         if self._t_pub is None:                     # lockstep: only the awaited sample counts
@@ -374,7 +394,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         return {
             "node": "plant", "mode": self.mode, "h": self.h, "duration_s": self.setup.duration,
             "steps_planned": self.n_steps, "steps": self.steps, "integrations": self.integrations,
-            "missed_commands": self.missed, "late_commands": self.late,
+            "missed_commands": self.missed, "late_commands": self.late, "rejected_commands": self.rejected,
             "wall_s": self.wall_s, "end_wait_s": self.end_wait_s, "steps_per_s": self.integrations / self.wall_s if self.wall_s > 0 else None,
             "realtime": ({"rate_hz": st["rate_hz"], "jitter_p50_us": st["jitter_p50_us"],
                           "jitter_p99_us": st["jitter_p99_us"], "jitter_max_us": st["jitter_max_us"],

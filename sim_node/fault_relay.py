@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
             self.queue: list[tuple[float, int, bytes]] = []
             self.seq = 0
             self.published = 0
-            self.timer = self.create_timer(0.0005, self.flush)
+            self.timer = self.create_timer(0.0005, self.flush) if p["delay"] > 0.0 else None
             self.get_logger().info(
                 f"relaying {p['input']} -> {p['output']} ({p['type']}): drop {p['drop']:.3f}, "
                 f"delay {p['delay'] * 1e3:.2f} ms, duplicate {p['duplicate']:.3f}")
@@ -88,15 +88,16 @@ def main(argv: list[str] | None = None) -> int:
             return {**self.injector.counts(), "published": self.published, "pending": len(self.queue),
                     "params": self.params}
 
-    rclpy.init(args=argv)
-    node = FaultRelay()
-    code = 0
     from rclpy.experimental import EventsExecutor
 
+    from quad_rbf_ipid.controller_node import close_executor, init_ros, spin_until
+
+    init_ros(argv)          # SIGINT/SIGTERM -> KeyboardInterrupt, so the summary gets written
+    node = FaultRelay()
     executor = EventsExecutor()
     executor.add_node(node)
     try:
-        executor.spin()
+        spin_until(executor, period_s=0.0005)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -105,9 +106,10 @@ def main(argv: list[str] | None = None) -> int:
         if node.summary_path:
             with open(node.summary_path, "w", encoding="utf-8") as f:
                 json.dump(s, f, indent=2)
+        close_executor(executor, [node])
         node.destroy_node()
         rclpy.try_shutdown()
-    return code
+    return 0
 
 
 if __name__ == "__main__":

@@ -251,6 +251,7 @@ def run_sil(
     sample_log: bool = True,
     log: Callable[[str], None] | None = None,
     record: bool = False,
+    controller_remaps: Sequence[str] = (),
 ) -> SilResult:
     """Run one SIL scenario (see the module docstring) and compute its metrics.
 
@@ -265,9 +266,13 @@ def run_sil(
     duration); sample_log: the plant writes samples.npz (needed for the
     metrics; off for pure speed runs); record: also run the bag recorder into
     ``OUT/bag`` (started first, stopped right after the plant, before the
-    controller).  Raises ProfileError for a bad profile or option.
+    controller).  ``controller_remaps``: ROS remapping rules for the controller
+    process (``odom:=odom_faulty`` puts a fault relay in front of it; not with
+    ``composed``).  Raises ProfileError for a bad profile or option.
     """
     say = log or (lambda s: None)
+    if composed and controller_remaps:
+        raise ProfileError("controller remaps need two processes; drop --composed")
     if mode not in MODES:
         raise ProfileError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
     if controller is not None and controller not in VARIANTS:
@@ -340,7 +345,9 @@ def run_sil(
         else:
             main_name = "plant"
             res.logs["controller"] = out / "logs" / "controller.log"
-            children.start("controller", python_module("quad_rbf_ipid.controller_node", *ros, *param_args(ctl_params)),
+            remaps = [a for r in controller_remaps for a in ("-r", r)]
+            children.start("controller", python_module("quad_rbf_ipid.controller_node", *ros, *param_args(ctl_params),
+                                                       *remaps),
                            env, res.logs["controller"], 10.0)
             argv = python_module("sim_node.plant_node", *ros, *param_args(plant_params))
         res.logs[main_name] = out / "logs" / f"{main_name}.log"
@@ -402,6 +409,14 @@ def metrics_of(series: Mapping[str, np.ndarray], h: float, variant: str, profile
     # the state as the controller received it (odom round trip, ~1e-16 from the plant's own):
     # exactly what a bag of the run holds, so `quadsil report BAG` reproduces these metrics bit for bit
     series = {**series, "state": state_as_received(series["state"])}
+    # realtime: samples the controller did not answer have no reference (NaN rows); they are
+    # left out, as they are in a bag of the run (the controller never published them)
+    answered = ~np.isnan(series["x_d"]).any(axis=1) & ~np.isnan(series["u"]).any(axis=1)
+    if not answered.all():
+        series = {k: (v[answered] if hasattr(v, "shape") and v.shape[:1] == answered.shape else v)
+                  for k, v in series.items()}
+        if series["state"].shape[0] == 0:
+            return None
     m = metrics_from_series(series, h=h, controller=variant, profile=profile, duration_s=steps_planned * h,
                             diverged=diverged, divergence=div)
     m["source"] = "sil"

@@ -185,6 +185,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         # realtime state
         self._latest: bytes | None = None
         self._latest_wall = 0
+        self._in_safe = False                   # watchdog: publishing the safe output
         self._received = 0
         self._used = 0
         self.rt_stats = PeriodStats(self.h)
@@ -307,6 +308,9 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         if data is None:
             return
         if self._received != self._used:
+            if self._in_safe:
+                self._in_safe = False
+                self.get_logger().info(f"odometry is back: leaving the safe output ({self.safe_outputs} published)")
             self.skipped_samples += self._received - self._used - 1
             self._used = self._received
             try:
@@ -321,7 +325,8 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             self.safe_outputs += 1
             ns = (self._last_k or 0) * self.h_ns
             self.cmd_pub.publish(self._cmd.encode_speeds(ns, self._safe_w))
-            if self.safe_outputs == 1:
+            if not self._in_safe:
+                self._in_safe = True
                 self.get_logger().warning(
                     f"no odometry for {self.values['watchdog_timeout']:g} s: publishing the safe output "
                     f"(hover thrust, no torque)")

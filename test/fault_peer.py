@@ -101,6 +101,33 @@ def play_controller(node, ex, data, out: str) -> None:
     np.savez(out, state=s)
 
 
+def play_stale(node, ex, data, out: str) -> None:
+    """Publish odometry at ~1 kHz with a gap (``gap`` = [start, end) sample indices, wall-clock
+    paced); record every command with its receive time [s since start] and stamp."""
+    states, gap = data["state"], [int(v) for v in data["gap"]]
+    codec, cmd = OdometryCodec(), RotorSpeedsCodec()
+    rows: list[tuple] = []
+    t0 = [0.0]
+
+    def on_cmd(b: bytes) -> None:
+        ns, w = cmd.decode_speeds(b)
+        rows.append((time.monotonic() - t0[0], ns / 1e9, *w))
+
+    pub = node.create_publisher(Odometry, "odom", lockstep_qos())
+    node.create_subscription(JointState, "rotor_speeds", on_cmd, lockstep_qos(), raw=True)
+    wait_match(ex, lambda: pub.get_subscription_count() >= 1)
+    t0[0] = time.monotonic()
+    for k, s in enumerate(states):
+        while time.monotonic() - t0[0] < k * 0.001:
+            ex.spin_once(timeout_sec=0.0002)
+        if not gap[0] <= k < gap[1]:
+            pub.publish(codec.encode(k * H_NS, tuple(float(v) for v in s)))
+    end = time.monotonic() + 0.2
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.01)
+    np.savez(out, rows=np.array(rows))
+
+
 def wait_match(ex, cond, timeout: float = 30.0) -> None:
     end = time.monotonic() + timeout
     while not cond() and time.monotonic() < end:
@@ -116,7 +143,7 @@ def main() -> int:
     ex = EventsExecutor()
     ex.add_node(node)
     try:
-        (play_plant if role == "plant" else play_controller)(node, ex, data, out)
+        {"plant": play_plant, "controller": play_controller, "stale": play_stale}[role](node, ex, data, out)
     finally:
         close_executor(ex, [node])
         rclpy.try_shutdown()

@@ -116,3 +116,71 @@ def test_plant_rejects_malformed_commands_and_holds_the_last_valid_one(tmp_path,
     np.testing.assert_array_equal(used[good], w[good])
     assert np.all(np.isfinite(np.load(samples)["state"]))
     assert "rejecting rotor command" in plant.stderr + plant.stdout
+
+
+def test_realtime_watchdog_switches_to_safe_output_and_recovers(tmp_path, headless):
+    """Stale odometry in realtime mode: after watchdog_timeout the controller publishes the safe
+    output (hover thrust, no torque: four equal rotor speeds), and steps again when odometry returns."""
+    env = _env()
+    np.savez(tmp_path / "in.npz", state=headless.series["state"], gap=np.array([100, 200]))
+    ctl = subprocess.Popen(
+        [sys.executable, "-m", "quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER,
+         "-p", "mode:=realtime", "-p", "publish_internals:=false", "-p", "watchdog_timeout:=0.02"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
+    try:
+        peer = subprocess.run([sys.executable, PEER, "stale", str(tmp_path / "in.npz"), str(tmp_path / "out.npz")],
+                              env=env, capture_output=True, text=True, timeout=120)
+    finally:
+        code, log = _stop(ctl)
+    assert peer.returncode == 0, peer.stderr[-2000:]
+    assert code == 0, log[-2000:]
+    rows = np.load(tmp_path / "out.npz")["rows"]
+    t_rx, stamp, w = rows[:, 0], rows[:, 1], rows[:, 2:]
+    equal = np.ptp(w, axis=1) < 1e-9
+    hover = np.sqrt(0.5 * 9.81 / (4 * 1.8e-4))
+    # during the gap (after the watchdog fired): the safe output, stamped with the last sample answered
+    safe = equal & (np.abs(w[:, 0] - hover) < 1e-6) & (t_rx < 0.29)   # (the stream ends at 0.3 s)
+    assert safe.sum() >= 30
+    assert np.all(stamp[safe] < 0.1)
+    assert np.all((t_rx[safe] > 0.1) & (t_rx[safe] < 0.26))
+    # afterwards: the law again, on the new samples
+    after = (stamp >= 0.2) & (t_rx < 0.29)
+    assert after.sum() >= 50 and not safe[after].any()
+    assert "publishing the safe output" in log and "odometry is back" in log
+
+
+def test_bad_configuration_fails_at_start_with_exit_2(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("controller:\n  ros__parameters:\n    ipid:\n      kp: [8.0, 8.0]\n")
+    env = _env()
+    node = subprocess.run([sys.executable, "-m", "quad_rbf_ipid.controller_node", "--ros-args", "--params-file",
+                           str(bad)], env=env, capture_output=True, text=True, timeout=60)
+    assert node.returncode == 2
+    assert "ipid.kp" in node.stderr + node.stdout and "wrong length" in node.stderr + node.stdout
+    run = subprocess.run([sys.executable, "-m", "sim_node.cli", "run", "--profile", str(bad), "--duration", "1",
+                          "--out", str(tmp_path / "run")], env=env, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2
+    assert str(bad) in run.stderr and "controller.ipid.kp" in run.stderr and "expected" in run.stderr
+    assert not (tmp_path / "run" / "logs").exists()          # no node was started
+
+
+def test_link_faults_keep_the_realtime_loop_bounded(tmp_path):
+    """5 % dropped odometry through the fault relay, realtime mode: bounded, near the baseline.
+
+    (The 2 ms-delay cases are reported by ``quadsil faults``, not asserted: whether the TDE loop
+    survives depends on the machine's extra latency on top of the injected delay.)"""
+    from sim_node.commands.faults import SCENARIOS, run_scenarios
+
+    old = dict(SCENARIOS)
+    SCENARIOS.clear()
+    SCENARIOS.update({"baseline (relay, no faults)": (0.0, 0.0, 0.0), "5 % drops": (0.05, 0.0, 0.0)})
+    try:
+        rows = run_scenarios("tuned", "proposed", 4.0, tmp_path, say=lambda s: None)
+    finally:
+        SCENARIOS.clear()
+        SCENARIOS.update(old)
+    base, faulty = rows
+    assert base["bounded"] and faulty["bounded"]
+    assert base["odom_dropped"] == 0 and faulty["odom_dropped"] > 100
+    for ax in ("x", "y", "z"):
+        assert faulty["rmse_after_3s"][ax] < 5 * base["rmse_after_3s"][ax] + 0.01

@@ -25,9 +25,10 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections import deque
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -96,8 +97,21 @@ def simulate(
     steps: int | None = None,
     controller_name: str = "",
     profile_name: str = "",
+    noise: Callable[[], Sequence[float]] | None = None,
+    delay_steps: int = 0,
+    monitor: Callable[[int, dict[str, list]], bool] | None = None,
+    check_every: int = 1000,
 ) -> RunResult:
-    """Run plant + controller for ``steps`` samples (default duration/h), SPEC §10."""
+    """Run plant + controller for ``steps`` samples (default duration/h), SPEC §10.
+
+    Hooks for robustness studies (:mod:`sim_node.variations`), all off by
+    default: ``noise()`` gives 12 offsets added to the state the controller
+    sees (the log keeps the true state); ``delay_steps`` holds the rotor
+    speeds that many samples before they reach the plant (rotors at rest
+    until then); ``monitor(k, cols)``, called every ``check_every`` samples
+    with the columns logged so far, may stop the run early by returning True
+    (``metrics["stopped"]`` is then the sample count; not a divergence).
+    """
     if abs(plant.h - cparams.h) > 1e-15:
         raise ValueError(f"plant step_size {plant.h} s differs from controller control_period {cparams.h} s")
     n = plant.steps if steps is None else int(steps)
@@ -114,6 +128,8 @@ def simulate(
     a_e, a_ed, a_u, a_ur, a_w = ap["e"], ap["e_dot"], ap["u"], ap["u_raw"], ap["rotor_speeds"]
     a_dh, a_eps, a_epsf, a_rho, a_W = ap["dH"], ap["eps"], ap["eps_f"], ap["rho"], ap["W"]
     diverged, reason, t_div = False, None, None
+    stopped = None
+    fifo: deque = deque([(0.0, 0.0, 0.0, 0.0)] * int(delay_steps))
     t0 = time.perf_counter()
     for k in range(n):
         s = dyn.state
@@ -122,7 +138,10 @@ def simulate(
         if why is not None:
             diverged, reason, t_div = True, why, t
             break
-        w = ctl.step(t, s)
+        if monitor is not None and k and k % check_every == 0 and monitor(k, cols):
+            stopped = k
+            break
+        w = ctl.step(t, s) if noise is None else ctl.step(t, tuple([a + b for a, b in zip(s, noise())]))
         a_state(s)
         a_ref(ctl.ref)
         a_xd(ctl.x_d)
@@ -138,6 +157,9 @@ def simulate(
         a_epsf(ctl.eps_f)
         a_rho(tuple(ctl.robust.rho))
         a_W([tuple(x) for x in ctl.rbf.W])
+        if delay_steps:
+            fifo.append(w)
+            w = fifo.popleft()
         uz, up, ut, us, om = forward(pmix, w)
         dyn.step((uz, up, ut, us), om)
     wall = time.perf_counter() - t0
@@ -155,6 +177,8 @@ def simulate(
         series, h=h, controller=controller_name or cparams.variant, profile=profile_name,
         duration_s=n * h, diverged=diverged, divergence=(f"{reason} at t = {t_div:.3f} s" if diverged else None),
     )
+    if stopped is not None:
+        metrics["stopped"] = stopped
     return RunResult(
         controller=controller_name or cparams.variant, profile=profile_name, h=h, steps_planned=n,
         series=series, metrics=metrics, diverged=diverged,

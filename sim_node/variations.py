@@ -29,17 +29,14 @@ Generator per run index: run i's variation depends only on ``(seed, i)``.
 from __future__ import annotations
 
 import math
-import time
-from collections import deque
 from dataclasses import asdict, dataclass, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from quad_rbf_ipid import mixer as mix
-from quad_rbf_ipid.laws.controller import Controller, ControllerParams
+from quad_rbf_ipid.laws.controller import ControllerParams
 from sim_node.plant_config import PlantSetup
-from sim_node.runner import RunResult, _jsonable, divergence_reason, metrics_from_series
+from sim_node.runner import RunResult, _jsonable, simulate
 
 #: Noise samples drawn per Generator call (both the single-run and the batch path).
 NOISE_BLOCK = 1000
@@ -205,89 +202,16 @@ def simulate_variation(
     sample count; the run is not marked diverged).
     """
     var = variation or NOMINAL
-    plant = var.apply(plant)
-    if abs(plant.h - cparams.h) > 1e-15:
-        raise ValueError(f"plant step_size {plant.h} s differs from controller control_period {cparams.h} s")
-    n = plant.steps if steps is None else int(steps)
-    dyn = plant.make_dynamics()
-    ctl = Controller(cparams)
-    pmix = plant.mixer
-    forward = mix.forward
-    h = plant.h
     noise = NoiseStream(var.noise_std, var.noise_seed) if var.has_noise else None
-    delay = int(var.delay_steps)
-    fifo: deque = deque([(0.0, 0.0, 0.0, 0.0)] * delay)
-    cols: dict[str, list] = {k: [] for k in (
-        "state", "ref", "x_d", "x_d_dot", "x_d_dd", "e", "e_dot", "u", "u_raw", "rotor_speeds",
-        "dH", "eps", "eps_f", "rho", "W")}
-    ap = {k: v.append for k, v in cols.items()}
-    a_state, a_ref, a_xd, a_xd1, a_xd2 = ap["state"], ap["ref"], ap["x_d"], ap["x_d_dot"], ap["x_d_dd"]
-    a_e, a_ed, a_u, a_ur, a_w = ap["e"], ap["e_dot"], ap["u"], ap["u_raw"], ap["rotor_speeds"]
-    a_dh, a_eps, a_epsf, a_rho, a_W = ap["dH"], ap["eps"], ap["eps_f"], ap["rho"], ap["W"]
-    diverged, reason, t_div = False, None, None
-    stopped = None
-    t0 = time.perf_counter()
-    for k in range(n):
-        s = dyn.state
-        t = k * h
-        why = divergence_reason(s)
-        if why is not None:
-            diverged, reason, t_div = True, why, t
-            break
-        if monitor is not None and k and k % check_every == 0 and monitor(k, cols):
-            stopped = k
-            break
-        if noise is None:
-            w = ctl.step(t, s)
-        else:
-            nz = noise.next()
-            w = ctl.step(t, tuple([a + b for a, b in zip(s, nz)]))
-        a_state(s)
-        a_ref(ctl.ref)
-        a_xd(ctl.x_d)
-        a_xd1(ctl.x_d_dot)
-        a_xd2(ctl.x_d_dd)
-        a_e(ctl.e)
-        a_ed(ctl.e_dot)
-        a_u(ctl.u)
-        a_ur(ctl.u_raw)
-        a_w(w)
-        a_dh(ctl.dH)
-        a_eps(ctl.eps)
-        a_epsf(ctl.eps_f)
-        a_rho(tuple(ctl.robust.rho))
-        a_W([tuple(x) for x in ctl.rbf.W])
-        if delay:
-            fifo.append(w)
-            w = fifo.popleft()
-        uz, up, ut, us, om = forward(pmix, w)
-        dyn.step((uz, up, ut, us), om)
-    wall = time.perf_counter() - t0
-    m = len(cparams.rbf_centers)
-    k_done = len(cols["state"])
-    series = {"t": np.arange(k_done, dtype=float) * h}
-    shapes = {"state": 12, "ref": 12, "W": None}
-    for key, rows in cols.items():
-        width = shapes.get(key, 4)
-        if key == "W":
-            series[key] = np.asarray(rows, dtype=float).reshape(k_done, 4, m)
-        else:
-            series[key] = np.asarray(rows, dtype=float).reshape(k_done, width)
-    metrics = metrics_from_series(
-        series, h=h, controller=controller_name or cparams.variant, profile=profile_name,
-        duration_s=n * h, diverged=diverged, divergence=(f"{reason} at t = {t_div:.3f} s" if diverged else None),
+    r = simulate(
+        var.apply(plant), cparams, steps=steps, controller_name=controller_name, profile_name=profile_name,
+        noise=noise.next if noise is not None else None, delay_steps=int(var.delay_steps),
+        monitor=monitor, check_every=check_every,
     )
-    if stopped is not None:
-        metrics["stopped"] = stopped
     if variation is not None:
-        metrics["variation"] = var.to_dict()
-    return RunResult(
-        controller=controller_name or cparams.variant, profile=profile_name, h=h, steps_planned=n,
-        series=series, metrics=metrics, diverged=diverged,
-        divergence=reason, divergence_time=t_div, wall_s=wall,
-        params={"controller": _jsonable(asdict(cparams)), "plant": _jsonable(asdict(plant)),
-                "variation": var.to_dict()},
-    )
+        r.metrics["variation"] = var.to_dict()
+    r.params["variation"] = var.to_dict()
+    return r
 
 
 def rmse_vector(metrics: dict[str, Any], key: str = "rmse") -> list[float | None]:

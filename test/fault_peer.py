@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 
 from quad_rbf_ipid.controller_node import close_executor, lockstep_qos
 from quad_rbf_ipid.messages import (
-    JointStateCodec, OdometryCodec, RotorSpeedsCodec, decode_stamp, step_index, step_ns,
+    JointStateCodec, OdometryCodec, RotorSpeedsCodec, step_index, step_ns,
 )
 
 H_NS = step_ns(0.001)

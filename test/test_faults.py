@@ -184,3 +184,48 @@ def test_link_faults_keep_the_realtime_loop_bounded(tmp_path):
     assert base["odom_dropped"] == 0 and faulty["odom_dropped"] > 100
     for ax in ("x", "y", "z"):
         assert faulty["rmse_after_3s"][ax] < 5 * base["rmse_after_3s"][ax] + 0.01
+
+
+def test_controller_killed_and_restarted_mid_run(tmp_path):
+    """Lockstep: the plant waits (command_timeout), counts the missed steps and holds the last
+    command; a restarted controller picks up from the current state and the run completes."""
+    import time
+
+    from conftest import start_module, stop_process
+
+    env = _env()
+    plog, clog1, clog2 = tmp_path / "plant.log", tmp_path / "ctl1.log", tmp_path / "ctl2.log"
+    summary, samples = tmp_path / "summary.json", tmp_path / "samples.npz"
+    ctl = start_module("quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER, env=env, log=clog1)
+    plant = start_module("sim_node.plant_node", "--ros-args", "--params-file", PAPER, "-p", "duration:=4.0",
+                         "-p", "real_time_factor:=1.0", "-p", "command_timeout:=0.02", "-p", f"summary_path:={summary}",
+                         "-p", f"log_path:={samples}", env=env, log=plog)
+    ctl2 = None
+    try:
+        end = time.monotonic() + 60
+        while "peers matched" not in (plog.read_text() if plog.exists() else "") and time.monotonic() < end:
+            time.sleep(0.05)
+        time.sleep(1.0)
+        ctl.kill()                       # SIGKILL: no goodbye
+        ctl.wait(10)
+        time.sleep(0.5)
+        ctl2 = start_module("quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER, env=env, log=clog2)
+        assert plant.wait(90) == 0
+    finally:
+        stop_process(plant)
+        stop_process(ctl)
+        if ctl2 is not None:
+            stop_process(ctl2)
+    s = json.loads(summary.read_text())
+    assert s["steps"] == s["steps_planned"] and not s["diverged"]
+    assert s["missed_commands"] > 10                       # the gap, waited for and counted
+    z = np.load(samples)
+    k = z["command_k"]
+    held = np.nonzero(k != np.arange(k.size))[0]           # steps integrated with a held command
+    assert held.size == s["missed_commands"]
+    assert np.all(np.diff(held) == 1) and held[0] > 500    # one contiguous gap after ~1 s
+    assert np.all(k[held] == held[0] - 1)                  # the last command before the kill, held
+    after = np.arange(held[-1] + 1, k.size)
+    assert after.size > 500 and np.all(k[after] == after)  # the restarted controller answers every step
+    assert "controller ready" in clog2.read_text()
+    assert "no command for k" in plog.read_text()

@@ -59,6 +59,8 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("wait_for_subscribers", INTEGER, 1, "before step 0, wait until `odom` has this many subscriptions "
        "(1 = controller; 2 with a recorder)", 0, 64, read_only=True),
     _P("ack_timeout", DOUBLE, 5.0, "at the end, wait this long [s] for subscribers to acknowledge", 0.0, 600.0),
+    _P("run_dir", STRING, "", "if set, summary_path and log_path must lie inside this folder ('' = anywhere)",
+       read_only=True),
     _P("summary_path", STRING, "", "write a run summary JSON here at exit ('' = none)", read_only=True),
     _P("log_path", STRING, "", "write the sample log (.npz: state, commands, controller signals) here "
        "('' = none)", read_only=True),

@@ -51,6 +51,7 @@ from quad_rbf_ipid.messages import (
 )
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback
+from sim_node.paths import check_inside
 from sim_node.plant_config import PLANT_SCHEMA, plant_setup
 from sim_node.runner import divergence_reason
 
@@ -98,6 +99,12 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.odom_pub = self.create_publisher(Odometry, "odom", qos)
         self._clock = LazyPublisher(self, Clock, "/clock", qos)
         self.clock_pub = self._clock.publisher
+        for key in ("log_path", "summary_path"):
+            if self.values[key]:
+                try:
+                    check_inside(self.values[key], self.values["run_dir"], key)
+                except ValueError as exc:
+                    raise ProfileError(str(exc), key=key) from None
         self.log_path = self.values["log_path"]
         self._ref_rows: dict[int, list[float]] = {}
         self._int_rows: dict[int, list[float]] = {}

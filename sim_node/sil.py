@@ -295,9 +295,10 @@ def run_sil(
             raise ProfileError(f"{bag}: exists already (the recorder creates a new bag; use a new --out)")
         extra_processes = [recorder_spec(bag, prof.path, {
             "controller": variant, "profile": prof.name, "duration_s": int(round(dur / plant.h)) * plant.h,
-            "mode": mode, "composed": composed}), *extra_processes]
+            "mode": mode, "composed": composed}, run_dir=str(out)), *extra_processes]
     plant_params: dict[str, Any] = {
         "mode": mode, "duration": dur, "summary_path": str(summary_path), "log_path": str(samples) if sample_log else "",
+        "run_dir": str(out),         # output paths may not leave the run folder
         "wait_for_subscribers": 1 + sum(1 for p in extra_processes if p.odom_subscriber),
     }
     if real_time_factor is not None:

@@ -58,6 +58,7 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
+from sim_node.paths import check_inside
 from sim_node.bag import (
     CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RUN_INFO, DEFAULT_TOPICS, KNOWN_TYPES, PARAMETERS_TOPIC,
     PROFILE_TOPIC,
@@ -288,6 +289,11 @@ class Recorder:
         compression = p_comp.value
         if compression not in ("zstd", "none"):
             raise RecorderSetupError(f"compression must be 'zstd' or 'none', not {compression!r}")
+        p_run = decl("run_dir", "", "if set, output_dir must lie inside this folder ('' = anywhere)")
+        try:
+            check_inside(p_out.value, p_run.value, "output_dir")
+        except ValueError as exc:
+            raise RecorderSetupError(str(exc)) from None
         self.path = prepare_output(p_out.value, p_free.value)
         self.profile_path = p_prof.value
         profile_text = None

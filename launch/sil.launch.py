@@ -44,12 +44,13 @@ def generate_launch_description():
                               description='proposed | pid | ipid | ipid_rbf | robust_unfiltered'),
         DeclareLaunchArgument('mode', default_value='lockstep', description='lockstep | realtime'),
         DeclareLaunchArgument('record', default_value='true', description='start the bag recorder'),
-        DeclareLaunchArgument('output_dir', default_value='sil_bag', description='recorder output folder'),
+        DeclareLaunchArgument('output_dir', default_value='runs/{stamp}-launch/bag',
+                              description='bag directory to create ({stamp} = start time; must not exist)'),
     ]
 
     recorder = Node(
         package=PACKAGE, executable='recorder', name='recorder', output='screen',
-        parameters=[{'output_dir': output_dir}],
+        parameters=[{'output_dir': output_dir, 'profile_path': profile}],
         condition=IfCondition(record),
     )
     controller = Node(

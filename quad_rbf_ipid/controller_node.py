@@ -49,6 +49,7 @@ from quad_rbf_ipid.messages import (
 )
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback
+from quad_rbf_ipid.timing_stats import DurationHistogram
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 #: Parameters shown in the start-up summary.
@@ -114,20 +115,23 @@ class LazyPublisher:
 
 
 class PeriodStats:
-    """Achieved rate and period jitter |dt - period| of a periodic callback (wall clock)."""
+    """Achieved rate and period jitter |dt - period| of a periodic callback (wall clock).
+
+    Memory is bounded (a fixed 1 µs histogram), so hour-long realtime runs do not grow.
+    """
 
     def __init__(self, period_s: float) -> None:
         self.period_ns = int(round(period_s * 1e9))
         self.last: int | None = None
         self.first: int | None = None
         self.count = 0
-        self.jitter_ns: list[int] = []
+        self.jitter = DurationHistogram()
 
     def tick(self, now_ns: int) -> None:
         if self.last is None:
             self.first = now_ns
         else:
-            self.jitter_ns.append(abs(now_ns - self.last - self.period_ns))
+            self.jitter.add(abs(now_ns - self.last - self.period_ns))
         self.last = now_ns
         self.count += 1
 
@@ -135,10 +139,9 @@ class PeriodStats:
         """rate_hz, jitter p50/p99/max [us] (None before two ticks)."""
         if self.count < 2 or self.first is None or self.last is None:
             return {"rate_hz": None, "jitter_p50_us": None, "jitter_p99_us": None, "jitter_max_us": None}
-        j = sorted(self.jitter_ns)
-        pick = lambda q: j[min(len(j) - 1, int(q * (len(j) - 1) + 0.5))] / 1e3  # noqa: E731
+        j = self.jitter.summary()
         return {"rate_hz": (self.count - 1) / ((self.last - self.first) / 1e9),
-                "jitter_p50_us": pick(0.5), "jitter_p99_us": pick(0.99), "jitter_max_us": j[-1] / 1e3}
+                "jitter_p50_us": j["p50_us"], "jitter_p99_us": j["p99_us"], "jitter_max_us": j["max_us"]}
 
 
 class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]

@@ -7,7 +7,8 @@ serialized bytes (no deserialization), so any type works.
 
 Parameters: ``input``, ``output`` (topics), ``type`` (e.g.
 ``nav_msgs/msg/Odometry``), ``drop`` and ``duplicate`` (probabilities),
-``delay`` [s], ``seed``, ``summary_path`` (JSON counts at exit).
+``delay`` [s], ``corrupt`` (probability of truncating a message to its
+first 40 bytes: stamp readable, body not), ``seed``, ``summary_path`` (JSON counts at exit).
 """
 
 from __future__ import annotations
@@ -50,11 +51,12 @@ def main(argv: list[str] | None = None) -> int:
                 "drop": self.declare_parameter("drop", 0.0).value,
                 "delay": self.declare_parameter("delay", 0.0).value,
                 "duplicate": self.declare_parameter("duplicate", 0.0).value,
+                "corrupt": self.declare_parameter("corrupt", 0.0).value,
                 "seed": self.declare_parameter("seed", 0).value,
             }
             self.summary_path = self.declare_parameter("summary_path", "").value
             self.params = p
-            self.injector = FaultInjector(LinkFaults(p["drop"], p["delay"], p["duplicate"]), p["seed"])
+            self.injector = FaultInjector(LinkFaults(p["drop"], p["delay"], p["duplicate"], p["corrupt"]), p["seed"])
             cls = _msg_class(p["type"])
             # Best-effort in (matches any publisher), reliable out (matches any subscriber).
             self.pub = self.create_publisher(cls, p["output"], QoSProfile(depth=100))
@@ -71,7 +73,10 @@ def main(argv: list[str] | None = None) -> int:
 
         def on_msg(self, data: bytes) -> None:
             now = time.monotonic()
-            for t in self.injector.decide(now):
+            times = self.injector.decide(now)
+            if times and self.injector.corrupts():
+                data = data[:40]          # header and stamp survive, the body does not
+            for t in times:
                 self.seq += 1
                 heapq.heappush(self.queue, (t, self.seq, data))
             self.flush()

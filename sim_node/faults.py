@@ -18,9 +18,10 @@ class LinkFaults:
     drop: float = 0.0
     delay: float = 0.0
     duplicate: float = 0.0
+    corrupt: float = 0.0        # probability a message is truncated (undecodable bytes)
 
     def __post_init__(self) -> None:
-        for name in ("drop", "duplicate"):
+        for name in ("drop", "duplicate", "corrupt"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"{name} probability must be in [0, 1], got {v}")
@@ -37,6 +38,7 @@ class FaultInjector:
     received: int = 0
     dropped: int = 0
     duplicated: int = 0
+    corrupted: int = 0
 
     def __post_init__(self) -> None:
         self._rng = random.Random(self.seed)
@@ -54,5 +56,13 @@ class FaultInjector:
             out.append(now + f.delay)
         return out
 
+    def corrupts(self) -> bool:
+        """Whether the next message is to be corrupted (drawn after :meth:`decide`)."""
+        if self.faults.corrupt > 0.0 and self._rng.random() < self.faults.corrupt:
+            self.corrupted += 1
+            return True
+        return False
+
     def counts(self) -> dict[str, int]:
-        return {"received": self.received, "dropped": self.dropped, "duplicated": self.duplicated}
+        return {"received": self.received, "dropped": self.dropped, "duplicated": self.duplicated,
+                "corrupted": self.corrupted}

@@ -51,6 +51,7 @@ from quad_rbf_ipid.messages import (
 )
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback
+from quad_rbf_ipid.timing_stats import DurationHistogram
 from sim_node.paths import check_inside
 from sim_node.plant_config import PLANT_SCHEMA, plant_setup
 from sim_node.runner import divergence_reason
@@ -63,15 +64,6 @@ try:
     from rclpy.node import Node as _NodeBase
 except ImportError:  # pragma: no cover
     _NodeBase = object  # type: ignore[assignment,misc]
-
-
-def percentiles_us(ns_values: list[int]) -> dict[str, float | None]:
-    """p50 / p99 / max / mean of nanosecond samples, in microseconds."""
-    if not ns_values:
-        return {"p50_us": None, "p99_us": None, "max_us": None, "mean_us": None}
-    v = sorted(ns_values)
-    pick = lambda q: v[min(len(v) - 1, int(q * (len(v) - 1) + 0.5))] / 1e3  # noqa: E731
-    return {"p50_us": pick(0.5), "p99_us": pick(0.99), "max_us": v[-1] / 1e3, "mean_us": sum(v) / len(v) / 1e3}
 
 
 class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
@@ -122,7 +114,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         self._cmd_w: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         self._t_pub: dict[int, int] | None = {} if self.mode == "realtime" else None
         self._t_pub_k = 0
-        self.latency_ns: list[int] = []
+        self.latency = DurationHistogram()   # odometry publish -> command receive
         self.missed = 0
         self.late = 0
         self.rejected = 0            # malformed rotor commands (held the last valid one)
@@ -184,14 +176,14 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         if self._t_pub is None:                     # lockstep: only the awaited sample counts
             if k == self._expect:
                 self._cmd_k, self._cmd_w = k, w
-                self.latency_ns.append(now - self._t_pub_k)
+                self.latency.add(now - self._t_pub_k)
             else:
                 self.late += 1
         elif k > self._cmd_k:                        # realtime: the newest command wins
             self._cmd_k, self._cmd_w = k, w
             t = self._t_pub.pop(k, None)
             if t is not None:
-                self.latency_ns.append(now - t)
+                self.latency.add(now - t)
 
     def _on_reference(self, data: bytes) -> None:
         ns, v = self._ref_codec.decode_list(data)
@@ -223,6 +215,9 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         self._t_pub_k = t = time.perf_counter_ns()
         if self._t_pub is not None:
             self._t_pub[k] = t
+            if len(self._t_pub) > 1000:       # samples never answered (realtime skips): forget them
+                for old in [j for j in self._t_pub if j < k - 500]:
+                    del self._t_pub[old]
         # odom first: it is on the lockstep critical path; /clock follows with the same t_k
         self.odom_pub.publish(data)
         if self._clock.active():
@@ -406,7 +401,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             "realtime": ({"rate_hz": st["rate_hz"], "jitter_p50_us": st["jitter_p50_us"],
                           "jitter_p99_us": st["jitter_p99_us"], "jitter_max_us": st["jitter_max_us"],
                           "ticks": self.rt_stats.count} if self.mode == "realtime" else None),
-            "latency": percentiles_us(self.latency_ns),
+            "latency": self.latency.summary(),
             "diverged": self.divergence is not None, "divergence": self.divergence,
             "divergence_time": self.divergence_time, "stopped": self.stopped, "interrupted": self.interrupted,
             "exit_code": self.exit_code(), "log_path": self.log_path or None,

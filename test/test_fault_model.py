@@ -8,7 +8,8 @@ from sim_node.faults import FaultInjector, LinkFaults
 def test_no_faults_passes_everything_unchanged():
     f = FaultInjector(LinkFaults())
     assert all(f.decide(t * 0.001) == [t * 0.001] for t in range(1000))
-    assert f.counts() == {"received": 1000, "dropped": 0, "duplicated": 0}
+    assert f.counts() == {"received": 1000, "dropped": 0, "duplicated": 0, "corrupted": 0}
+    assert not any(f.corrupts() for _ in range(1000))
 
 
 def test_drop_delay_duplicate_rates_and_seed():
@@ -25,3 +26,9 @@ def test_drop_delay_duplicate_rates_and_seed():
 def test_invalid_faults_are_rejected(bad):
     with pytest.raises(ValueError):
         LinkFaults(**bad)
+
+
+def test_corrupt_rate():
+    f = FaultInjector(LinkFaults(corrupt=0.05), seed=1)
+    hits = sum(f.corrupts() for _ in range(20000))
+    assert hits == f.corrupted and 0.04 < hits / 20000 < 0.06

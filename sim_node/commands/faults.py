@@ -25,6 +25,7 @@ SCENARIOS = {
     "2 ms delay": (0.0, 0.002, 0.0),
     "5 % drops + 2 ms delay": (0.05, 0.002, 0.0),
     "5 % duplicates": (0.0, 0.0, 0.05),
+    "5 % malformed (truncated)": (0.0, 0.0, 0.0, 0.05),
 }
 
 
@@ -39,14 +40,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
-def relay_spec(out: Path, drop: float, delay: float, duplicate: float, seed: int):
+def relay_spec(out: Path, drop: float, delay: float, duplicate: float, seed: int, corrupt: float = 0.0):
     from sim_node.sil import ProcessSpec, python_module
 
     return ProcessSpec(
         name="fault_relay",
         argv=python_module("sim_node.fault_relay", "--ros-args", "-p", "input:=odom", "-p", "output:=odom_faulty",
                            "-p", f"drop:={drop}", "-p", f"delay:={delay}", "-p", f"duplicate:={duplicate}",
-                           "-p", f"seed:={seed}", "-p", f"summary_path:={out / 'relay.json'}"),
+                           "-p", f"corrupt:={corrupt}", "-p", f"seed:={seed}",
+                           "-p", f"summary_path:={out / 'relay.json'}"),
         odom_subscriber=False)   # it stands in for the controller on `odom`
 
 
@@ -54,11 +56,12 @@ def run_scenarios(profile: str, controller: str, duration: float, out: Path, see
     from sim_node.sil import run_sil
 
     rows = []
-    for name, (drop, delay, dup) in SCENARIOS.items():
+    for name, (drop, delay, dup, *rest) in SCENARIOS.items():
+        corrupt = rest[0] if rest else 0.0
         d = out / name.split(" (")[0].replace(" ", "_").replace("%", "pct").replace("+", "and")
         d.mkdir(parents=True, exist_ok=True)
         say(f"faults: {name} ...")
-        r = run_sil(profile, controller, duration, "realtime", d, extra_processes=[relay_spec(d, drop, delay, dup, seed)],
+        r = run_sil(profile, controller, duration, "realtime", d, extra_processes=[relay_spec(d, drop, delay, dup, seed, corrupt)],
                     controller_remaps=["odom:=odom_faulty"], record=False)
         relay = json.loads((d / "relay.json").read_text()) if (d / "relay.json").is_file() else {}
         s = r.summary or {}
@@ -66,7 +69,7 @@ def run_scenarios(profile: str, controller: str, duration: float, out: Path, see
         rows.append({
             "fault": name, "drop": drop, "delay_s": delay, "duplicate": dup,
             "odom_sent": relay.get("received"), "odom_dropped": relay.get("dropped"),
-            "odom_duplicated": relay.get("duplicated"),
+            "odom_duplicated": relay.get("duplicated"), "odom_corrupted": relay.get("corrupted"),
             "late_commands": s.get("late_commands"), "missed_commands": s.get("missed_commands"),
             "rate_hz": (s.get("realtime") or {}).get("rate_hz"),
             "bounded": bool(m) and not m.get("diverged", True),
@@ -79,7 +82,7 @@ def run_scenarios(profile: str, controller: str, duration: float, out: Path, see
 
 def format_faults(rows: list[dict]) -> str:
     base = rows[0]["rmse_after_3s"] or {}
-    head = (f"{'fault':<28} {'lost':>6} {'dup':>5} {'late':>5} {'rate Hz':>8} {'bounded':>8} "
+    head = (f"{'fault':<28} {'lost':>6} {'dup':>5} {'bad':>5} {'rate Hz':>8} {'bounded':>8} "
             + " ".join(f"{'e_' + ax + ' (x base)':>16}" for ax in ("x", "y", "z", "psi")))
     lines = ["tracking: RMSE after 3 s, and its ratio to the fault-free baseline", head]
     for r in rows:
@@ -91,7 +94,7 @@ def format_faults(rows: list[dict]) -> str:
         rate = r["rate_hz"]
         lines.append(f"{r['fault']:<28} {r['odom_dropped'] if r['odom_dropped'] is not None else '-':>6} "
                      f"{r['odom_duplicated'] if r['odom_duplicated'] is not None else '-':>5} "
-                     f"{r['late_commands'] if r['late_commands'] is not None else '-':>5} "
+                     f"{r['odom_corrupted'] if r['odom_corrupted'] is not None else '-':>5} "
                      f"{rate if rate is None else f'{rate:.1f}':>8} {str(r['bounded']):>8} " + " ".join(cells))
     return "\n".join(lines)
 

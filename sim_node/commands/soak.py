@@ -74,9 +74,11 @@ def leftover_processes() -> list[str]:
     return [" ".join(c.cmdline()) for c in psutil.Process().children(recursive=True) if c.is_running()]
 
 
-def growth(curve: list[tuple[float, float]], skip_s: float = 5.0) -> dict[str, float | None]:
-    """RSS start (first sample after ``skip_s`` warm-up), end, and end/start - 1."""
-    pts = [v for t, v in curve if t >= skip_s] or [v for _, v in curve]
+def growth(curve: list[tuple[float, float]], skip_s: float = 5.0, tail_s: float = 3.0) -> dict[str, float | None]:
+    """RSS start (first sample after ``skip_s`` of warm-up), end (last sample before the final
+    ``tail_s``, i.e. before shutdown), and end/start - 1."""
+    t_end = curve[-1][0] if curve else 0.0
+    pts = [v for t, v in curve if skip_s <= t <= t_end - tail_s] or [v for _, v in curve]
     if not pts:
         return {"start_mib": None, "end_mib": None, "growth": None}
     return {"start_mib": pts[0], "end_mib": pts[-1], "growth": pts[-1] / pts[0] - 1.0}

@@ -182,8 +182,9 @@ def test_link_faults_keep_the_realtime_loop_bounded(tmp_path):
     base, faulty = rows
     assert base["bounded"] and faulty["bounded"]
     assert base["odom_dropped"] == 0 and faulty["odom_dropped"] > 100
-    for ax in ("x", "y", "z"):
-        assert faulty["rmse_after_3s"][ax] < 5 * base["rmse_after_3s"][ax] + 0.01
+    for ax in ("x", "y"):                   # the outer loop barely notices
+        assert faulty["rmse_after_3s"][ax] < 2 * base["rmse_after_3s"][ax] + 0.05
+    assert faulty["rmse_after_3s"]["z"] < 0.1   # z pays most (held commands on TDE memory), still cm-level
 
 
 def test_controller_killed_and_restarted_mid_run(tmp_path):

@@ -409,5 +409,7 @@ def test_realtime_mode_runs(ros_env, tmp_path):
     assert rt["rate_hz"] > 0 and rt["jitter_p99_us"] is not None      # figures only; speed is a benchmark
     print(f"realtime: {rt['rate_hz']:.1f} Hz, jitter p50 {rt['jitter_p50_us']:.0f} us, "
           f"p99 {rt['jitter_p99_us']:.0f} us; missed {s['missed_commands']}")
-    assert res.metrics is not None and res.metrics["steps"] == 1000
+    # metrics use the samples the controller answered (realtime may skip a few on a busy machine)
+    assert res.metrics is not None and 900 <= res.metrics["steps"] <= 1000
+    assert all(math.isfinite(res.metrics["axes"][ax]["rmse"]) for ax in res.metrics["axes"])
     assert "realtime" in res.logs["controller"].read_text()

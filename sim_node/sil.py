@@ -196,11 +196,14 @@ class _Children:
 
     def __init__(self) -> None:
         self.procs: dict[str, subprocess.Popen] = {}
+        self.specs: dict[str, tuple[list[str], dict[str, str], Path, float]] = {}
         self.stop_timeouts: dict[str, float] = {}
         self._files: list[Any] = []
 
-    def start(self, name: str, argv: Sequence[str], env: Mapping[str, str], log: Path, stop_timeout: float) -> None:
-        f = open(log, "wb")
+    def start(self, name: str, argv: Sequence[str], env: Mapping[str, str], log: Path, stop_timeout: float,
+              append: bool = False) -> None:
+        self.specs[name] = (list(argv), dict(env), log, stop_timeout)
+        f = open(log, "ab" if append else "wb")
         self._files.append(f)
         self.procs[name] = subprocess.Popen(list(argv), env=dict(env), stdout=f, stderr=subprocess.STDOUT,
                                             stdin=subprocess.DEVNULL)
@@ -221,6 +224,11 @@ class _Children:
             except subprocess.TimeoutExpired:
                 continue
         return p.poll()
+
+    def restart(self, name: str) -> None:
+        """Start ``name`` again with its original command line (its log is appended to)."""
+        argv, env, log, stop_timeout = self.specs[name]
+        self.start(name, argv, env, log, stop_timeout, append=True)
 
     def stop_all(self) -> None:
         for name in list(self.procs):
@@ -252,6 +260,7 @@ def run_sil(
     log: Callable[[str], None] | None = None,
     record: bool = False,
     controller_remaps: Sequence[str] = (),
+    events: Sequence[tuple[float, Callable[["_Children"], None]]] = (),
 ) -> SilResult:
     """Run one SIL scenario (see the module docstring) and compute its metrics.
 
@@ -355,8 +364,23 @@ def run_sil(
         say(f"sil: {prof.name}/{variant}, {mode}{' (composed)' if composed else ''}, {dur:g} s, "
             f"ROS_DOMAIN_ID={dom}, output {out}")
         children.start(main_name, argv, env, res.logs[main_name], 10.0)
+        t_main = time.monotonic()
+        pending = sorted(events, key=lambda e: e[0])
         try:
-            children.procs[main_name].wait(timeout)
+            while pending:
+                if children.procs[main_name].poll() is not None:
+                    break
+                at, action = pending[0]
+                delay = t_main + at - time.monotonic()
+                if delay > 0:
+                    try:
+                        children.procs[main_name].wait(min(delay, 0.05))
+                    except subprocess.TimeoutExpired:
+                        pass
+                    continue
+                pending.pop(0)
+                action(children)
+            children.procs[main_name].wait(max(1.0, timeout - (time.monotonic() - t_main)))
         except subprocess.TimeoutExpired:
             say(f"sil: {main_name} did not finish within {timeout:.0f} s; stopping everything")
         # the main process first, then the others in start order: the recorder (an extra process)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import tempfile
 from pathlib import Path
@@ -80,6 +81,61 @@ def run_scenarios(profile: str, controller: str, duration: float, out: Path, see
     return rows
 
 
+def _kill_controller(children) -> None:
+    children.procs["controller"].kill()          # SIGKILL: no chance to say goodbye
+    children.procs["controller"].wait(10)
+
+
+def _pause_plant(children) -> None:
+    children.procs["plant"].send_signal(signal.SIGSTOP)
+
+
+def _resume_plant(children) -> None:
+    children.procs["plant"].send_signal(signal.SIGCONT)
+
+
+#: name -> (mode, events (seconds after the plant starts, action)) for process faults
+PROCESS_SCENARIOS = {
+    "controller SIGKILL + restart": ("lockstep", [(1.5, _kill_controller), (2.0, lambda c: c.restart("controller"))]),
+    "plant paused 0.3 s (stale odom)": ("realtime", [(1.5, _pause_plant), (1.8, _resume_plant)]),
+}
+
+
+def run_process_scenarios(profile: str, controller: str, duration: float, out: Path, say=print) -> list[dict]:
+    """Process faults: what the plant counted, whether the run finished, tracking after 3 s."""
+    from sim_node.sil import run_sil
+
+    rows = []
+    for name, (mode, events) in PROCESS_SCENARIOS.items():
+        d = out / name.split(" (")[0].replace(" ", "_").replace("+", "and").replace(".", "")
+        d.mkdir(parents=True, exist_ok=True)
+        say(f"faults: {name} ...")
+        plant_overrides = {"command_timeout": 0.02} if mode == "lockstep" else None
+        r = run_sil(profile, controller, duration, mode, d, events=events, record=False,
+                    real_time_factor=1.0 if mode == "lockstep" else None, plant_overrides=plant_overrides)
+        s = r.summary or {}
+        m = r.metrics or {}
+        rows.append({
+            "fault": name, "mode": mode, "missed_commands": s.get("missed_commands"),
+            "late_commands": s.get("late_commands"), "steps": s.get("steps"), "steps_planned": s.get("steps_planned"),
+            "bounded": bool(m) and not m.get("diverged", True),
+            "rmse_after_3s": {ax: m["axes"][ax]["rmse_after_3s"] for ax in METRIC_AXES} if m else None,
+            "exit_codes": r.exit_codes,
+        })
+    return rows
+
+
+def format_process_faults(rows: list[dict]) -> str:
+    lines = [f"{'fault':<34} {'mode':<9} {'steps':>11} {'missed':>7} {'bounded':>8} "
+             + " ".join(f"{'e_' + ax:>9}" for ax in ("x", "y", "z", "psi"))]
+    for r in rows:
+        e = r["rmse_after_3s"] or {}
+        lines.append(f"{r['fault']:<34} {r['mode']:<9} {r['steps']}/{r['steps_planned']:<5} "
+                     f"{r['missed_commands'] if r['missed_commands'] is not None else '-':>7} {str(r['bounded']):>8} "
+                     + " ".join("-".rjust(9) if e.get(ax) is None else f"{e[ax]:9.4f}" for ax in ("x", "y", "z", "psi")))
+    return "\n".join(lines)
+
+
 def format_faults(rows: list[dict]) -> str:
     base = rows[0]["rmse_after_3s"] or {}
     head = (f"{'fault':<28} {'lost':>6} {'dup':>5} {'bad':>5} {'rate Hz':>8} {'bounded':>8} "
@@ -104,6 +160,11 @@ def main(args: argparse.Namespace) -> int:
     rows = run_scenarios(args.profile, args.controller, args.duration, out, args.seed,
                          say=lambda s: print(s, file=sys.stderr))
     print(format_faults(rows))
-    (out / "faults.json").write_text(json.dumps(rows, indent=2) + "\n")
+    prows = run_process_scenarios(args.profile, args.controller, args.duration, out,
+                                  say=lambda s: print(s, file=sys.stderr))
+    print()
+    print("process faults (RMSE after 3 s):")
+    print(format_process_faults(prows))
+    (out / "faults.json").write_text(json.dumps({"link": rows, "process": prows}, indent=2, default=str) + "\n")
     print(f"faults: details in {out}/faults.json", file=sys.stderr)
-    return 0 if all(r["bounded"] for r in rows) else 1
+    return 0 if all(r["bounded"] for r in rows + prows) else 1

@@ -47,6 +47,23 @@ def _stop(proc: subprocess.Popen) -> tuple[int, str]:
     return proc.returncode, out
 
 
+def _controller_against_peer(tmp_path: Path, env: dict, role: str, *params: str) -> str:
+    """Run the controller node (paper profile, ``params`` overrides) against ``fault_peer.py ROLE``
+    (in.npz -> out.npz in tmp_path); both must exit 0; returns the controller's log."""
+    extra = [a for p in ("publish_internals:=false", *params) for a in ("-p", p)]
+    ctl = subprocess.Popen(
+        [sys.executable, "-m", "quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER, *extra],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
+    try:
+        peer = subprocess.run([sys.executable, PEER, role, str(tmp_path / "in.npz"), str(tmp_path / "out.npz")],
+                              env=env, capture_output=True, text=True, timeout=120)
+    finally:
+        code, log = _stop(ctl)
+    assert peer.returncode == 0, peer.stderr[-2000:]
+    assert code == 0, log[-2000:]
+    return log
+
+
 def test_controller_skips_malformed_odometry_and_holds_its_command(tmp_path, headless):
     env = _env()
     states = headless.series["state"]
@@ -54,17 +71,7 @@ def test_controller_skips_malformed_odometry_and_holds_its_command(tmp_path, hea
     for k, c in BAD_ODOM.items():
         corrupt[k] = c
     np.savez(tmp_path / "in.npz", state=states, corrupt=corrupt)
-    ctl = subprocess.Popen(
-        [sys.executable, "-m", "quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER,
-         "-p", "publish_internals:=false"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
-    try:
-        peer = subprocess.run([sys.executable, PEER, "plant", str(tmp_path / "in.npz"), str(tmp_path / "out.npz")],
-                              env=env, capture_output=True, text=True, timeout=120)
-    finally:
-        code, log = _stop(ctl)
-    assert peer.returncode == 0, peer.stderr[-2000:]
-    assert code == 0, log[-2000:]
+    log = _controller_against_peer(tmp_path, env, "plant")
     w = np.load(tmp_path / "out.npz")["w"]
 
     # The law sees only the valid samples (decoded as the node decodes them), with t = k h.
@@ -123,17 +130,7 @@ def test_realtime_watchdog_switches_to_safe_output_and_recovers(tmp_path, headle
     output (hover thrust, no torque: four equal rotor speeds), and steps again when odometry returns."""
     env = _env()
     np.savez(tmp_path / "in.npz", state=headless.series["state"], gap=np.array([100, 200]))
-    ctl = subprocess.Popen(
-        [sys.executable, "-m", "quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER,
-         "-p", "mode:=realtime", "-p", "publish_internals:=false", "-p", "watchdog_timeout:=0.02"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
-    try:
-        peer = subprocess.run([sys.executable, PEER, "stale", str(tmp_path / "in.npz"), str(tmp_path / "out.npz")],
-                              env=env, capture_output=True, text=True, timeout=120)
-    finally:
-        code, log = _stop(ctl)
-    assert peer.returncode == 0, peer.stderr[-2000:]
-    assert code == 0, log[-2000:]
+    log = _controller_against_peer(tmp_path, env, "stale", "mode:=realtime", "watchdog_timeout:=0.02")
     rows = np.load(tmp_path / "out.npz")["rows"]
     t_rx, stamp, w = rows[:, 0], rows[:, 1], rows[:, 2:]
     equal = np.ptp(w, axis=1) < 1e-9

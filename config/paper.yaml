@@ -6,6 +6,7 @@ controller:
   ros__parameters:
     variant: proposed               # proposed | pid | ipid | ipid_rbf | robust_unfiltered
     memory: total                   # u(t-h) holds the applied input (SPEC §6)
+    tde_feedback: auto              # u(t-h) source: auto (realtime: the plant's rotor_speeds/applied) | command | applied
     accel_estimate: velocity_difference
     control_period: 0.001           # h [s]
     trajectory:                     # Eq. 41 spiral

@@ -30,6 +30,7 @@ controller:
   ros__parameters:
     variant: proposed
     memory: total
+    tde_feedback: auto
     accel_estimate: velocity_difference
     control_period: 0.001
     trajectory:

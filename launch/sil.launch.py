@@ -11,14 +11,15 @@ default: the package's config/paper.yaml), ``variant`` (controller law),
 subscriptions before step 0: 2 with the recorder, 1 without.  When the plant
 finishes, the whole launch is shut down (the controller and recorder get
 SIGINT and exit cleanly).  `quadsil run` (sim_node.sil) does the same without
-the launch system.
+the launch system.  Unless you set FASTRTPS_DEFAULT_PROFILES_FILE yourself, the
+nodes get the package's config/fastdds_sil.xml (2 s participant lease).
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler, SetEnvironmentVariable
 from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
@@ -69,4 +70,10 @@ def generate_launch_description():
     stop_all = RegisterEventHandler(OnProcessExit(
         target_action=plant, on_exit=[EmitEvent(event=Shutdown(reason='plant finished'))]))
 
-    return LaunchDescription([*args, recorder, controller, plant, stop_all])
+    # short Fast DDS participant lease (config/fastdds_sil.xml): a killed node must not stall the
+    # others for 20 s; a profile file of your own (FASTRTPS_DEFAULT_PROFILES_FILE) wins
+    fastdds = os.path.join(get_package_share_directory(PACKAGE), 'config', 'fastdds_sil.xml')
+    env = ([] if os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE') or not os.path.isfile(fastdds)
+           else [SetEnvironmentVariable('FASTRTPS_DEFAULT_PROFILES_FILE', fastdds)])
+
+    return LaunchDescription([*args, *env, recorder, controller, plant, stop_all])

@@ -24,6 +24,16 @@ Modes (read-only parameter ``mode``):
   ``watchdog_timeout`` it publishes the safe output (level hover thrust
   ``m g``, no torque).  Achieved rate and period jitter are logged at exit.
 
+TDE feedback (``tde_feedback``, SPEC §6): Eq. 29 pairs a_est, measured over
+[t-h, t], with u(t-h).  In lockstep the law's own last output is exactly the
+input the plant held over that interval.  In realtime it is not: odometry
+and commands travel with a delay, and with ~0.8 x nominal M_bar a 2-sample
+mismatch already makes the TDE loop unstable.  There (``auto``) the node
+subscribes ``rotor_speeds/applied``, the plant's report of the speeds it held
+over [t_j, t_j+1), turns them into U with the controller's own mixer model,
+and gives the law the one for j = k-1; when that report is missing the law
+uses its own memory (counted).
+
 Parameters come from ``CONTROLLER_SCHEMA`` (``quad_rbf_ipid.profile``); live
 changes are validated in the on-set callback, staged, and applied with
 :meth:`Controller.set_params` at the next step boundary (never mid-step).
@@ -36,6 +46,7 @@ wire format is the standard one, only the Python (de)serialization is skipped.
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 import time
@@ -52,6 +63,8 @@ from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_c
 from quad_rbf_ipid.timing_stats import DurationHistogram
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+#: Samples of plant-applied input kept for the TDE (2^8 ms at 1 kHz: far beyond any tolerable delay).
+APPLIED_RING = 256
 #: Parameters shown in the start-up summary.
 SUMMARY_KEYS = ("variant", "memory", "accel_estimate", "control_period", "trajectory.type", "ipid.kp", "ipid.ki",
                 "ipid.kd", "ipid.m_bar", "rbf.width", "rbf.gamma", "robust.threshold", "pid.kp", "pid.kd",
@@ -68,6 +81,29 @@ def lockstep_qos() -> Any:
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+#: realtime writers keep this many samples for slow readers (1 s at 1 kHz), then overwrite the oldest
+REALTIME_DEPTH = 1000
+
+
+def writer_qos(mode: str) -> Any:
+    """QoS of the nodes' publishers.
+
+    lockstep: :func:`lockstep_qos` (KEEP_ALL: a slow reader, e.g. the bag
+    recorder, holds the writer back, so nothing is lost).  realtime: RELIABLE
+    KEEP_LAST(:data:`REALTIME_DEPTH`): a reader that falls a second behind, or
+    dies without a goodbye (SIGKILL; DDS notices only after the lease
+    duration), loses its oldest samples instead of blocking the 1 kHz loop
+    (with KEEP_ALL the writer's history fills, publish blocks, then fails).
+    Compatible with the KEEP_ALL subscriptions (history is not matched).
+    """
+    if mode != "realtime":
+        return lockstep_qos()
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=REALTIME_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
 
@@ -166,11 +202,24 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         from nav_msgs.msg import Odometry
         from sensor_msgs.msg import JointState
 
-        self.cmd_pub = self.create_publisher(JointState, "rotor_speeds", qos)
-        self.ref_pub = LazyPublisher(self, JointState, "controller/reference", qos)
-        self.int_pub = LazyPublisher(self, JointState, "controller/internals", qos)
+        wqos = writer_qos(self.mode)
+        self.cmd_pub = self.create_publisher(JointState, "rotor_speeds", wqos)
+        self.ref_pub = LazyPublisher(self, JointState, "controller/reference", wqos)
+        self.int_pub = LazyPublisher(self, JointState, "controller/internals", wqos)
         cb = self._on_odom_lockstep if self.mode == "lockstep" else self._on_odom_realtime
         self.odom_sub = self.create_subscription(Odometry, "odom", cb, qos, raw=True)
+        # TDE feedback (SPEC §6 u(t-h)): the input the plant applied, by sample index
+        fb = self.values["tde_feedback"]
+        self.tde_feedback = ("applied" if self.mode == "realtime" else "command") if fb == "auto" else fb
+        self._applied_k = [-1] * APPLIED_RING
+        self._applied_u: list[Any] = [None] * APPLIED_RING
+        self.applied_used = 0          # steps whose u(t-h) was the plant's applied input
+        self.applied_missing = 0       # ... fell back to the law's own memory (report not here)
+        self.applied_malformed = 0
+        self.applied_sub = None
+        if self.tde_feedback == "applied":
+            self.applied_sub = self.create_subscription(
+                JointState, "rotor_speeds/applied", self._on_applied, qos, raw=True)
 
         # counters
         self.steps = 0
@@ -181,6 +230,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.stale_ticks = 0
         self.skipped_samples = 0
         self.malformed = 0                      # odometry samples skipped as unusable
+        self.publish_errors = 0
         self._last_k: int | None = None
         self._last_cmd: bytes | None = None
         self._psi: float | None = None
@@ -229,18 +279,36 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         """Controller.step for sample k; publish command (+ signals); return the command bytes."""
         if self._staged:
             self._apply_staged()
-        w = self.law.step(k * self.h, state)
+        last = self._last_k
+        samples = k - last if last is not None and 0 < k - last <= APPLIED_RING else 1
+        u_prev = None
+        if self.tde_feedback == "applied" and k > 0:   # (a restarted law picks up the held input: bumpless)
+            u_prev = self._applied_mean(k - samples, k)
+            if u_prev is None:
+                self.applied_missing += 1
+            else:
+                self.applied_used += 1
+        w = self.law.step(k * self.h, state, u_prev, samples)
         cmd = self._cmd.encode_speeds(ns, w)
-        self.cmd_pub.publish(cmd)
+        self._publish(self.cmd_pub, cmd)
         if self.values["publish_internals"]:
             if self.ref_pub.active():
-                self.ref_pub.publish(self._ref.encode_values(ns, reference_values(self.law)))
+                self._publish(self.ref_pub, self._ref.encode_values(ns, reference_values(self.law)))
             if self.int_pub.active():
-                self.int_pub.publish(self._int.encode_values(ns, internals_values(self.law)))
+                self._publish(self.int_pub, self._int.encode_values(ns, internals_values(self.law)))
         self.steps += 1
         self._last_k = k
         self._last_cmd = cmd
         return cmd
+
+    def _publish(self, pub: Any, data: bytes) -> None:
+        """Publish; a middleware failure is counted and logged, never fatal to the loop."""
+        try:
+            pub.publish(data)
+        except Exception as exc:  # noqa: BLE001 - rclpy RCLError (e.g. writer history full)
+            self.publish_errors += 1
+            self.get_logger().error(f"publish failed ({exc}); {self.publish_errors} so far",
+                                    throttle_duration_sec=1.0)
 
     def _decode(self, data: bytes) -> tuple[int, int, tuple[float, ...]]:
         ns, state = self._odom.decode(data, self._psi)
@@ -278,7 +346,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             ns = decode_stamp(data)
         except Exception:  # noqa: BLE001 - no readable stamp: nothing to answer
             return
-        self.cmd_pub.publish(self._cmd.encode_speeds(ns, self.law.rotor_speeds))
+        self._publish(self.cmd_pub, self._cmd.encode_speeds(ns, self.law.rotor_speeds))
 
     def _on_odom_lockstep(self, data: bytes) -> None:
         try:
@@ -289,7 +357,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         last = self._last_k
         if last is not None and k == last and self._last_cmd is not None:
             self.duplicates += 1
-            self.cmd_pub.publish(self._last_cmd)
+            self._publish(self.cmd_pub, self._last_cmd)
             return
         if last is not None and k < last:
             self.get_logger().warning(f"odometry went back in time (k {last} -> {k}): resetting the law")
@@ -297,6 +365,45 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             self.resets += 1
         self._wait_matched()
         self._step(k, ns, state)
+
+    def _applied_mean(self, j0: int, j1: int) -> tuple[float, ...] | None:
+        """Mean plant-applied U over samples [j0, j1) -- the input behind a_est over that span -- or None.
+
+        (Over a gap of missed samples a_est is the mean acceleration, so the TDE
+        pairs it with the mean input.)
+        """
+        ks, us = self._applied_k, self._applied_u
+        if j1 - j0 == 1:
+            slot = j0 % APPLIED_RING
+            return us[slot] if ks[slot] == j0 else None
+        acc = [0.0, 0.0, 0.0, 0.0]
+        for j in range(max(j0, 0), j1):
+            slot = j % APPLIED_RING
+            if ks[slot] != j:
+                return None
+            u = us[slot]
+            acc[0] += u[0]
+            acc[1] += u[1]
+            acc[2] += u[2]
+            acc[3] += u[3]
+        n = j1 - max(j0, 0)
+        return (acc[0] / n, acc[1] / n, acc[2] / n, acc[3] / n)
+
+    def _on_applied(self, data: bytes) -> None:
+        """``rotor_speeds/applied`` stamped t_j: the speeds the plant held over [t_j, t_j+1)."""
+        try:
+            ns, w = self._cmd.decode_speeds(data)
+            if not all(math.isfinite(v) for v in w):
+                raise ValueError("non-finite rotor speed")
+        except Exception as exc:  # noqa: BLE001 - counted and skipped; the law keeps its own memory
+            self.applied_malformed += 1
+            self.get_logger().warning(f"skipping malformed rotor_speeds/applied ({exc}); "
+                                      f"{self.applied_malformed} so far", throttle_duration_sec=1.0)
+            return
+        j = step_index(ns, self.h_ns, strict=False)
+        slot = j % APPLIED_RING
+        self._applied_k[slot] = j
+        self._applied_u[slot] = mix.forward(self.law._mixer, w)[:4]
 
     # -- realtime -------------------------------------------------------------
     def _on_odom_realtime(self, data: bytes) -> None:
@@ -327,7 +434,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         elif now - self._latest_wall > self.values["watchdog_timeout"] * 1e9:
             self.safe_outputs += 1
             ns = (self._last_k or 0) * self.h_ns
-            self.cmd_pub.publish(self._cmd.encode_speeds(ns, self._safe_w))
+            self._publish(self.cmd_pub, self._cmd.encode_speeds(ns, self._safe_w))
             if not self._in_safe:
                 self._in_safe = True
                 self.get_logger().warning(
@@ -340,7 +447,10 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         """Counts for the shutdown log."""
         s = (f"controller done: {self.steps} steps, {self.param_changes} parameter changes, "
              f"{self.duplicates} repeated samples, {self.resets} resets, "
-             f"{self.malformed} malformed odometry samples skipped")
+             f"{self.malformed} malformed odometry samples skipped, {self.publish_errors} failed publishes")
+        if self.tde_feedback == "applied":
+            s += (f"; TDE u(t-h) from rotor_speeds/applied on {self.applied_used} steps, own memory on "
+                  f"{self.applied_missing} (report missing), {self.applied_malformed} malformed reports")
         if self.mode == "realtime":
             st = self.rt_stats.summary()
             rate = st["rate_hz"]
@@ -360,9 +470,11 @@ topics (relative names; remap with --ros-args -r):
                               twist in the body frame; header.stamp = t_k = k h
   rotor_speeds           out  sensor_msgs/msg/JointState: rotor_1..rotor_4, velocity [rad/s],
                               stamp = the odom stamp it answers
+  rotor_speeds/applied   in   JointState rotor_1..rotor_4 [rad/s] the plant held over [t_j, t_j+1),
+                              stamp t_j; subscribed when tde_feedback resolves to applied
   controller/reference   out  JointState labelled vector (x_r ... psi_d_dd), if publish_internals
   controller/internals   out  JointState labelled vector (U_z ... W_psi_4), if publish_internals
-  QoS: RELIABLE, KEEP_ALL, VOLATILE
+  QoS: RELIABLE, VOLATILE; KEEP_ALL (lockstep writers, all readers) or KEEP_LAST 1000 (realtime writers)
 
 parameters (set with --ros-args --params-file config/paper.yaml, -p name:=value, or live):
 {params}
@@ -397,7 +509,29 @@ def spin_until(executor: Any, done: Any = lambda: False, period_s: float = 0.1) 
     import rclpy
 
     while rclpy.ok() and not done():
-        executor.spin_once(timeout_sec=period_s)
+        spin_once(executor, period_s)
+
+
+#: interrupt bookkeeping shared by init_ros's handler and spin_once
+_SIGNAL_STATE = {"in_spin": False, "pending": False}
+
+
+def spin_once(executor: Any, timeout_sec: float) -> None:
+    """``executor.spin_once``; a SIGINT/SIGTERM that arrives meanwhile is raised after it returns.
+
+    A KeyboardInterrupt raised inside a callback would be caught by the
+    executor and logged as a FATAL "Exception in 'timers' callback" before it
+    propagates; deferring it to here keeps a clean Ctrl-C clean.
+    """
+    st = _SIGNAL_STATE
+    st["in_spin"] = True
+    try:
+        executor.spin_once(timeout_sec=timeout_sec)
+    finally:
+        st["in_spin"] = False
+    if st["pending"]:
+        st["pending"] = False
+        raise KeyboardInterrupt
 
 
 def close_executor(executor: Any, nodes: Sequence[Any]) -> None:
@@ -435,6 +569,9 @@ def init_ros(argv: list[str]) -> None:
         # once only: a second signal during the shutdown must not raise again
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if _SIGNAL_STATE["in_spin"]:        # maybe inside a callback: raised by spin_once() after it
+            _SIGNAL_STATE["pending"] = True
+            return
         raise KeyboardInterrupt
 
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)

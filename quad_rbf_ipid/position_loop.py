@@ -34,12 +34,19 @@ class PositionLoop:
     def reset(self) -> None:
         """Forget the derivative history (next step is k = 0)."""
         self._n = 0
+        self._gap = 1                      # periods h between the last two samples
         self._phi1 = self._phi2 = 0.0      # phi_d at k-1, k-2
         self._theta1 = self._theta2 = 0.0
         self.phi_d = self.theta_d = 0.0
 
-    def step(self, ref: tuple[float, ...], state: tuple[float, ...]) -> tuple[float, float, float, float, float, float]:
-        """Return ``(phi_d, phi_d_dot, phi_d_dd, theta_d, theta_d_dot, theta_d_dd)`` for one sample."""
+    def step(self, ref: tuple[float, ...], state: tuple[float, ...],
+             samples: int = 1) -> tuple[float, float, float, float, float, float]:
+        """Return ``(phi_d, phi_d_dot, phi_d_dd, theta_d, theta_d_dot, theta_d_dd)`` for one sample.
+
+        ``samples``: periods h since the previous call (1 normally; more when a
+        realtime controller missed samples), so the differences span the real
+        interval.
+        """
         kp, kd = self.kp, self.kd
         xe = ref[6] + kp * (ref[0] - state[0]) + kd * (ref[3] - state[6])
         ye = ref[7] + kp * (ref[1] - state[1]) + kd * (ref[4] - state[7])
@@ -55,9 +62,10 @@ class PositionLoop:
         theta = (xe * cp + ye * sp) / az
         n = self._n
         h = self.h
+        g1 = self._gap                      # periods between the two previous samples
         if n == 0:
             phid = phidd = thd = thdd = 0.0
-        else:
+        elif samples == 1 and g1 == 1:      # uniform samples: SPEC §5's backward differences
             phid = (phi - self._phi1) / h
             thd = (theta - self._theta1) / h
             if n == 1:
@@ -66,6 +74,17 @@ class PositionLoop:
                 hh = h * h
                 phidd = (phi - 2.0 * self._phi1 + self._phi2) / hh
                 thdd = (theta - 2.0 * self._theta1 + self._theta2) / hh
+        else:                               # missed samples: the same differences on a non-uniform grid
+            d2, d1 = samples * h, g1 * h
+            phid = (phi - self._phi1) / d2
+            thd = (theta - self._theta1) / d2
+            if n == 1:
+                phidd = thdd = 0.0
+            else:
+                c = 2.0 / (d1 + d2)
+                phidd = c * (phid - (self._phi1 - self._phi2) / d1)
+                thdd = c * (thd - (self._theta1 - self._theta2) / d1)
+        self._gap = samples
         self._phi2, self._phi1 = self._phi1, phi
         self._theta2, self._theta1 = self._theta1, theta
         self._n = n + 1

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from quad_rbf_ipid.laws.controller import MEMORIES, VARIANTS, ControllerParams
+from quad_rbf_ipid.laws.controller import MEMORIES, TDE_FEEDBACKS, VARIANTS, ControllerParams
 from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES
 from quad_rbf_ipid.trajectory import TRAJECTORY_TYPES
 
@@ -164,6 +164,10 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
        choices=MEMORIES, field="memory"),
     _P("accel_estimate", STRING, _D.accel_estimate, "TDE acceleration estimate", choices=ACCEL_ESTIMATES,
        field="accel_estimate"),
+    _P("tde_feedback", STRING, _D.tde_feedback, "where Eq. 29's u(t-h) comes from: command (the law's last output, "
+       "SPEC §10) | applied (the input the plant reports on rotor_speeds/applied for [t-h, t]; robust to loop "
+       "delay) | auto (applied in realtime mode, command otherwise)", choices=TDE_FEEDBACKS, read_only=True,
+       field="tde_feedback"),
     _P("control_period", DOUBLE, _D.h, "control period h [s]", 1e-5, 0.1, read_only=True, field="h"),
     _P("trajectory.type", STRING, _D.trajectory_type, "reference: spiral (Eq. 41) | hover | step | figure_eight",
        choices=TRAJECTORY_TYPES, field="trajectory_type"),

@@ -97,6 +97,10 @@ def simulate_batch(
     monitor: BatchMonitor | None = None,
 ) -> list[BatchResult]:
     """Run every case; results in input order (see the module docstring)."""
+    for c in cases:
+        if c.cparams.tde_feedback == "applied":
+            raise ValueError("the batch path implements tde_feedback command/auto only; "
+                             "run tde_feedback: applied cases one by one (runner.simulate, sweep method single)")
     groups: dict[tuple, list[int]] = {}
     for i, c in enumerate(cases):
         groups.setdefault(structure_key(c, steps), []).append(i)

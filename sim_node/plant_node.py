@@ -4,7 +4,8 @@ Per sample k (SPEC §10): check divergence; publish ``odom`` (nav_msgs/Odometry,
 REP-105, stamp t_k = k h as integer nanoseconds) and ``/clock`` = t_k; take the
 ``rotor_speeds`` command stamped k; recover U and Om with the forward mixer
 (Eq. 40) using the *plant's* mixer parameters; integrate one RK4 step to
-t_{k+1}.  Samples k = 0 .. N-1 are published and N integrations done,
+t_{k+1}; report the speeds held over [t_k, t_k+1) on ``rotor_speeds/applied``
+(while read).  Samples k = 0 .. N-1 are published and N integrations done,
 N = duration / h.
 
 Modes (read-only parameter ``mode``):
@@ -43,7 +44,8 @@ from typing import Any
 
 from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.controller_node import (
-    LazyPublisher, PeriodStats, _ros_args, build_arg_parser, close_executor, init_ros, lockstep_qos, spin_until,
+    LazyPublisher, PeriodStats, _ros_args, build_arg_parser, close_executor, init_ros, lockstep_qos, spin_once,
+    spin_until, writer_qos,
 )
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, decode_stamp, encode_clock, internals_labels,
@@ -88,9 +90,12 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         qos = lockstep_qos()
         self._odom = OdometryCodec()
         self._cmd = RotorSpeedsCodec()
-        self.odom_pub = self.create_publisher(Odometry, "odom", qos)
-        self._clock = LazyPublisher(self, Clock, "/clock", qos)
+        wqos = writer_qos(self.mode)         # realtime: a dead reader must not block the loop
+        self.odom_pub = self.create_publisher(Odometry, "odom", wqos)
+        self._clock = LazyPublisher(self, Clock, "/clock", wqos)
         self.clock_pub = self._clock.publisher
+        # what was really applied over [t_k, t_k+1): read by a realtime controller's TDE (tde_feedback)
+        self._applied = LazyPublisher(self, JointState, "rotor_speeds/applied", wqos)
         for key in ("log_path", "summary_path"):
             if self.values[key]:
                 try:
@@ -231,6 +236,8 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             self._rows_state.append(self.dyn.state)
             self._rows_w.append(w)
             self._rows_cmd_k.append(self._cmd_k)
+        if self._applied.active():       # published before odom k+1, so it normally arrives first
+            self._applied.publish(self._cmd.encode_speeds(self.integrations * self.h_ns, w))
         uz, up, ut, us, om = mix.forward(self.setup.mixer, w)
         self.dyn.step((uz, up, ut, us), om)
         self.integrations += 1
@@ -261,7 +268,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
                     f"subscriptions, rotor_speeds {n_pub}/1 publishers")
                 self.stopped = "start_timeout"
                 return False
-            executor.spin_once(timeout_sec=0.01)
+            spin_once(executor, 0.01)
         return False
 
     def run(self, executor: Any) -> int:
@@ -293,7 +300,6 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
     def _run_lockstep(self, executor: Any) -> None:
         import rclpy
 
-        spin_once = executor.spin_once
         t_wall0 = time.monotonic()
         for k in range(self.n_steps):
             rtf = self.values["real_time_factor"]
@@ -310,7 +316,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
                     remaining = deadline - time.monotonic()
                     if remaining <= 0.0 or not rclpy.ok():
                         break
-                    spin_once(timeout_sec=remaining if remaining < 0.1 else 0.1)
+                    spin_once(executor, remaining if remaining < 0.1 else 0.1)
                 if self._cmd_k != k:
                     if not rclpy.ok():
                         raise KeyboardInterrupt
@@ -361,7 +367,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         while rclpy.ok() and time.monotonic() < end:
             if len(self._ref_rows) >= self.steps and len(self._int_rows) >= self.steps:
                 return
-            executor.spin_once(timeout_sec=0.01)
+            spin_once(executor, 0.01)
 
     def _wait_acked(self) -> None:
         """Wait for the subscribers to acknowledge everything (reliable QoS).
@@ -474,9 +480,11 @@ topics (relative names; remap with --ros-args -r):
   /clock                 out  rosgraph_msgs/msg/Clock t_k (the plant is the clock authority; published
                               while /clock has subscribers, re-checked every 100 samples)
   rotor_speeds           in   sensor_msgs/msg/JointState rotor_1..rotor_4, velocity [rad/s], stamp = t_k
+  rotor_speeds/applied   out  JointState rotor_1..rotor_4: the speeds held over [t_k, t_k+1), stamp t_k
+                              (while it has subscribers: a realtime controller's TDE feedback)
   controller/reference   in   (only with log_path) labelled vectors for the sample log
   controller/internals   in
-  QoS: RELIABLE, KEEP_ALL, VOLATILE
+  QoS: RELIABLE, VOLATILE; KEEP_ALL (lockstep writers, all readers) or KEEP_LAST 1000 (realtime writers)
 
 parameters (--ros-args --params-file config/paper.yaml, -p name:=value):
 {params}

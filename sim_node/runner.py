@@ -108,7 +108,8 @@ def simulate(
     default: ``noise()`` gives 12 offsets added to the state the controller
     sees (the log keeps the true state); ``delay_steps`` holds the rotor
     speeds that many samples before they reach the plant (rotors at rest
-    until then); ``monitor(k, cols)``, called every ``check_every`` samples
+    until then; with ``tde_feedback: applied`` the law is told what was
+    really applied, as the realtime plant reports it); ``monitor(k, cols)``, called every ``check_every`` samples
     with the columns logged so far, may stop the run early by returning True
     (``metrics["stopped"]`` is then the sample count; not a divergence).
     """
@@ -130,6 +131,11 @@ def simulate(
     diverged, reason, t_div = False, None, None
     stopped = None
     fifo: deque = deque([(0.0, 0.0, 0.0, 0.0)] * int(delay_steps))
+    # tde_feedback "applied": u(t-h) is the input the plant applied over [t-h, t]
+    # (after the actuation delay), as a realtime plant reports it; "auto" is "command" here.
+    applied = cparams.tde_feedback == "applied"
+    cmix = ctl._mixer
+    u_fed = None
     t0 = time.perf_counter()
     for k in range(n):
         s = dyn.state
@@ -141,7 +147,8 @@ def simulate(
         if monitor is not None and k and k % check_every == 0 and monitor(k, cols):
             stopped = k
             break
-        w = ctl.step(t, s) if noise is None else ctl.step(t, tuple([a + b for a, b in zip(s, noise())]))
+        seen = s if noise is None else tuple([a + b for a, b in zip(s, noise())])
+        w = ctl.step(t, seen) if u_fed is None else ctl.step(t, seen, u_fed)
         a_state(s)
         a_ref(ctl.ref)
         a_xd(ctl.x_d)
@@ -162,6 +169,8 @@ def simulate(
             w = fifo.popleft()
         uz, up, ut, us, om = forward(pmix, w)
         dyn.step((uz, up, ut, us), om)
+        if applied:     # what the controller's nominal mixer makes of the speeds really applied
+            u_fed = forward(cmix, w)[:4]
     wall = time.perf_counter() - t0
     m = len(cparams.rbf_centers)
     k_done = len(cols["state"])

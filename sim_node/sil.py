@@ -173,6 +173,17 @@ def pick_domain_id(domain_id: int | None = None) -> int:
     return rng.randrange(*AUTO_DOMAIN_RANGE)
 
 
+def fastdds_profile() -> str | None:
+    """``config/fastdds_sil.xml`` (source tree or installed share/), or None if neither exists."""
+    from quad_rbf_ipid.profile import config_dirs
+
+    for d in config_dirs():
+        p = Path(d) / "fastdds_sil.xml"
+        if p.is_file():
+            return str(p)
+    return None
+
+
 def child_env(domain_id: int, extra: Mapping[str, str] | None = None) -> dict[str, str]:
     """Environment for the nodes: isolated domain, localhost discovery, this source tree first."""
     env = dict(os.environ)
@@ -181,6 +192,10 @@ def child_env(domain_id: int, extra: Mapping[str, str] | None = None) -> dict[st
     env.pop("ROS_LOCALHOST_ONLY", None)
     env["PYTHONUNBUFFERED"] = "1"
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
+    # short DDS participant lease: a SIGKILLed peer must not stall the loop for 20 s (see the XML)
+    profile = fastdds_profile()
+    if profile is not None:
+        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", profile)
     # the children import the very package this process runs
     root = str(Path(__file__).resolve().parent.parent)
     pp = env.get("PYTHONPATH", "")
@@ -242,6 +257,17 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+#: the plant's log line when its peers are matched and stepping starts (events are timed from it)
+STARTED_LINE = "[plant]: peers matched"
+
+
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text(errors="replace")
+    except OSError:
+        return ""
+
+
 def run_sil(
     profile: str = "paper",
     controller: str | None = None,
@@ -277,7 +303,10 @@ def run_sil(
     ``OUT/bag`` (started first, stopped right after the plant, before the
     controller).  ``controller_remaps``: ROS remapping rules for the controller
     process (``odom:=odom_faulty`` puts a fault relay in front of it; not with
-    ``composed``).  Raises ProfileError for a bad profile or option.
+    ``composed``).  ``events``: ``(seconds, action)`` pairs; ``action(children)``
+    runs that many wall-clock seconds after the plant logged "peers matched"
+    (stepping starts; process start-up time does not count), e.g. a SIGKILL.
+    Raises ProfileError for a bad profile or option.
     """
     say = log or (lambda s: None)
     if composed and controller_remaps:
@@ -366,12 +395,22 @@ def run_sil(
         children.start(main_name, argv, env, res.logs[main_name], 10.0)
         t_main = time.monotonic()
         pending = sorted(events, key=lambda e: e[0])
+        t_run: float | None = None               # when the plant logged "peers matched" (stepping starts)
         try:
             while pending:
                 if children.procs[main_name].poll() is not None:
                     break
+                if t_run is None:
+                    if STARTED_LINE in _read_text(res.logs[main_name]):
+                        t_run = time.monotonic()
+                    else:
+                        try:
+                            children.procs[main_name].wait(0.02)
+                        except subprocess.TimeoutExpired:
+                            pass
+                        continue
                 at, action = pending[0]
-                delay = t_main + at - time.monotonic()
+                delay = t_run + at - time.monotonic()
                 if delay > 0:
                     try:
                         children.procs[main_name].wait(min(delay, 0.05))

@@ -68,7 +68,7 @@ def run_chunk(task: tuple) -> list[dict[str, Any]]:
     method, plant, cparams, spec, seed, indices, steps = task
     variations = [draw_variation(spec, seed, i) for i in indices]
     out = []
-    if method == "batch":
+    if method == "batch" and cparams.tde_feedback != "applied":   # the batch path has only the SPEC memory
         from sim_node.batch import Case, simulate_batch
 
         res = simulate_batch([Case(plant, cparams, v) for v in variations], steps=steps)

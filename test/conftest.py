@@ -58,6 +58,11 @@ def make_ros_env(domain_id: int) -> dict[str, str]:
     env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1",
                RCUTILS_COLORIZED_OUTPUT="0",
                PYTHONPATH=root + (os.pathsep + pp if pp and root not in pp.split(os.pathsep) else ""))
+    from sim_node.sil import fastdds_profile      # the same short DDS lease as quadsil runs
+
+    profile = fastdds_profile()
+    if profile:
+        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", profile)
     return env
 
 

@@ -61,6 +61,7 @@ def _controller_against_peer(tmp_path: Path, env: dict, role: str, *params: str)
         code, log = _stop(ctl)
     assert peer.returncode == 0, peer.stderr[-2000:]
     assert code == 0, log[-2000:]
+    assert "Traceback" not in log and "Exception in" not in log, log[-2000:]   # SIGINT is a clean stop
     return log
 
 
@@ -74,17 +75,19 @@ def test_controller_skips_malformed_odometry_and_holds_its_command(tmp_path, hea
     log = _controller_against_peer(tmp_path, env, "plant")
     w = np.load(tmp_path / "out.npz")["w"]
 
-    # The law sees only the valid samples (decoded as the node decodes them), with t = k h.
+    # The law sees only the valid samples (decoded as the node decodes them), with t = k h; after
+    # a skipped sample its differences span the two periods since the last valid one.
     law = Controller(load("paper").controller())
     codec = OdometryCodec()
     expect = np.full((N, 4), np.nan)
-    last = None
+    last, last_k = None, None
     for k in range(N):
         if k in BAD_ODOM:
             expect[k] = last                  # held (the stamp is still readable in all three)
             continue
         _, s = codec.decode(codec.encode(k * 1_000_000, tuple(states[k])))
-        last = law.step(k * 0.001, s)
+        last = law.step(k * 0.001, s, None, 1 if last_k is None else k - last_k)
+        last_k = k
         expect[k] = last
     np.testing.assert_allclose(w, expect, rtol=1e-7, atol=1e-6)
     for k in BAD_ODOM:
@@ -162,26 +165,49 @@ def test_bad_configuration_fails_at_start_with_exit_2(tmp_path):
 
 
 def test_link_faults_keep_the_realtime_loop_bounded(tmp_path):
-    """5 % dropped odometry through the fault relay, realtime mode: bounded, near the baseline.
-
-    (The 2 ms-delay cases are reported by ``quadsil faults``, not asserted: whether the TDE loop
-    survives depends on the machine's extra latency on top of the injected delay.)"""
+    """Issue #5: in realtime mode, on the paper scenario (paper profile), the loop stays bounded at
+    5 % dropped odometry plus 2 ms delay (fault relay) at little tracking cost; the TDE's u(t-h) is
+    the plant's applied input on (nearly) every step (tde_feedback auto)."""
     from sim_node.commands.faults import SCENARIOS, run_scenarios
 
     old = dict(SCENARIOS)
     SCENARIOS.clear()
-    SCENARIOS.update({"baseline (relay, no faults)": (0.0, 0.0, 0.0), "5 % drops": (0.05, 0.0, 0.0)})
+    SCENARIOS.update({"baseline (relay, no faults)": {}, "5 % drops + 2 ms delay": {"drop": 0.05, "delay": 0.002}})
     try:
-        rows = run_scenarios("tuned", "proposed", 4.0, tmp_path, say=lambda s: None)
+        rows = run_scenarios("paper", "proposed", 5.0, tmp_path, say=lambda s: None)
     finally:
         SCENARIOS.clear()
         SCENARIOS.update(old)
     base, faulty = rows
-    assert base["bounded"] and faulty["bounded"]
+    assert base["bounded"] and faulty["bounded"], (base["exit_codes"], faulty["exit_codes"])
     assert base["odom_dropped"] == 0 and faulty["odom_dropped"] > 100
-    for ax in ("x", "y"):                   # the outer loop barely notices
-        assert faulty["rmse_after_3s"][ax] < 2 * base["rmse_after_3s"][ax] + 0.05
-    assert faulty["rmse_after_3s"]["z"] < 0.1   # z pays most (held commands on TDE memory), still cm-level
+    for r in rows:
+        assert r["tde_applied_steps"] > 0.95 * r["controller_steps"], r
+    for ax in ("x", "y", "z", "psi"):      # the tracking cost of the faults is small
+        assert faulty["rmse_after_3s"][ax] < 1.5 * base["rmse_after_3s"][ax] + 0.01, ax
+
+
+def test_sigkilled_recorder_neither_stalls_the_realtime_loop_nor_loses_the_bag(tmp_path):
+    """Recorder SIGKILLed 2 s into a realtime run: the loop keeps its 1 kHz (with Fast DDS's default
+    20 s participant lease, writers to the dead reader blocked for 2 s at a time: config/fastdds_sil.xml),
+    and the bag, recovered, opens in both readers with at most the last second lost."""
+    from sim_node.commands import faults
+
+    old = dict(faults.PROCESS_SCENARIOS)
+    faults.PROCESS_SCENARIOS.clear()
+    faults.PROCESS_SCENARIOS["recorder SIGKILL"] = ("realtime", [(2.0, faults._kill_recorder)], True)
+    try:
+        (row,) = faults.run_process_scenarios("paper", "proposed", 9.0, tmp_path, say=lambda s: None)
+    finally:
+        faults.PROCESS_SCENARIOS.clear()
+        faults.PROCESS_SCENARIOS.update(old)
+    assert row["bounded"] and row["steps"] == row["steps_planned"]
+    bag = row["bag"]
+    assert bag["readable"] and bag["readers_agree"] and bag["odom_gap_free"], bag
+    assert 0.0 <= bag["lost_s"] <= 1.0 and bag["odom_messages"] > 1000, bag
+    summary = json.loads((tmp_path / "recorder_SIGKILL" / "summary.json").read_text())
+    assert summary["realtime"]["jitter_max_us"] < 500_000, summary["realtime"]     # no 2 s stalls
+    assert summary["realtime"]["rate_hz"] > 980, summary["realtime"]
 
 
 def test_controller_killed_and_restarted_mid_run(tmp_path):

@@ -13,6 +13,12 @@ One :class:`Controller` per vehicle.  Each step (SPEC §10, steps 2–6):
    (after dH and eps_f were read from the weights before the update);
 5. the inverse mixer (Eq. 40) turns U into rotor speeds [rad/s].
 
+Under a loop delay (realtime over a network) the law's own last output is no
+longer the input that produced the measured acceleration; ``step(...,
+u_prev=...)`` then takes the input the plant really applied over
+[t - h, t] (plant time of the measurement), so Eq. 29 pairs a_est with the
+u(t-h) that caused it (``tde_feedback``, SPEC §6 note in the README).
+
 Variants: ``pid`` (baseline, §7), ``ipid`` (Eq. 29 alone), ``ipid_rbf``
 (+ RBF), ``robust_unfiltered`` (+ RBF + eps, no filter), ``proposed``
 (+ RBF + reverse-saturated eps).  Every internal signal is a plain attribute
@@ -34,6 +40,11 @@ from quad_rbf_ipid.trajectory import make_reference
 
 VARIANTS = ("proposed", "pid", "ipid", "ipid_rbf", "robust_unfiltered")
 MEMORIES = ("total", "ipid_only")
+#: Where Eq. 29's u(t-h) comes from: ``command`` = the law's own last applied
+#: output (SPEC §10, exact when the loop has no extra delay); ``applied`` = the
+#: input the plant reports it applied over [t-h, t] (falls back to ``command``
+#: when that report is missing); ``auto`` = ``applied`` in realtime, else ``command``.
+TDE_FEEDBACKS = ("auto", "command", "applied")
 #: (uses RBF, uses robust term, robust term filtered) per I-PID variant.
 _VARIANT_TERMS = {
     "ipid": (False, False, True),
@@ -52,6 +63,7 @@ class ControllerParams:
     variant: str = "proposed"
     memory: str = "total"
     accel_estimate: str = "velocity_difference"
+    tde_feedback: str = "auto"
     h: float = 0.001                                   # control period [s]
     # reference (SPEC §4)
     trajectory_type: str = "spiral"
@@ -110,6 +122,8 @@ class ControllerParams:
             raise ValueError(f"unknown variant {self.variant!r}; expected one of {', '.join(VARIANTS)}")
         if self.memory not in MEMORIES:
             raise ValueError(f"unknown memory {self.memory!r}; expected one of {', '.join(MEMORIES)}")
+        if self.tde_feedback not in TDE_FEEDBACKS:
+            raise ValueError(f"unknown tde_feedback {self.tde_feedback!r}; expected one of {', '.join(TDE_FEEDBACKS)}")
         if self.accel_estimate not in ACCEL_ESTIMATES:
             raise ValueError(f"unknown accel_estimate {self.accel_estimate!r}; expected one of {', '.join(ACCEL_ESTIMATES)}")
 
@@ -181,14 +195,29 @@ class Controller:
         self.dH: list[float] = list(z4)
         self.eps: list[float] = list(z4)
         self.eps_f: list[float] = list(z4)
+        self._extra: list[float] = list(z4)
         self.rotor_speeds: Vec4 = (0.0, 0.0, 0.0, 0.0)
 
     # -- the step ----------------------------------------------------------
-    def step(self, t: float, state: tuple[float, ...]) -> Vec4:
-        """One control step for the state at ``t`` [s]; returns rotor speeds w1..w4 [rad/s]."""
+    def step(self, t: float, state: tuple[float, ...], u_prev: Vec4 | None = None, samples: int = 1) -> Vec4:
+        """One control step for the state at ``t`` [s]; returns rotor speeds w1..w4 [rad/s].
+
+        ``u_prev``: the input (U_z [N], U_phi, U_theta, U_psi [N·m]) the plant
+        applied over [t - h, t], when known; it replaces the TDE memory u(t-h)
+        for this step (``ipid_only``: minus M_bar (dH + eps_f) of the previous
+        step).  ``None``: the law's own memory (SPEC §10).  ``samples``:
+        periods h since the previous stepped sample (> 1 when samples were
+        missed), used by the finite differences.
+        """
+        if u_prev is not None and not self._pid:
+            if self._ipid_only:
+                mb, ex = self.ipid.m_bar, self._extra
+                self.ipid.commit([u_prev[i] - mb[i] * ex[i] for i in range(4)])
+            else:
+                self.ipid.commit(u_prev)
         ref = self.reference(t)
         self.ref = ref
-        phi_d, phi_d1, phi_d2, th_d, th_d1, th_d2 = self.position_loop.step(ref, state)
+        phi_d, phi_d1, phi_d2, th_d, th_d1, th_d2 = self.position_loop.step(ref, state, samples)
         xd = (ref[2], phi_d, th_d, ref[9])
         xd1 = (ref[5], phi_d1, th_d1, ref[10])
         xd2 = (ref[8], phi_d2, th_d2, ref[11])
@@ -197,7 +226,7 @@ class Controller:
         e = (xd[0] - x[0], xd[1] - x[1], xd[2] - x[2], xd[3] - x[3])
         ed = (xd1[0] - v[0], xd1[1] - v[1], xd1[2] - v[2], xd1[3] - v[3])
         self.x_d, self.x_d_dot, self.x_d_dd, self.e, self.e_dot = xd, xd1, xd2, e, ed
-        a_est = self.accel.step(x, v)
+        a_est = self.accel.step(x, v, samples)
         zero = [0.0, 0.0, 0.0, 0.0]
         if self._pid:
             u_raw = self.pid.step(e, ed)
@@ -218,6 +247,7 @@ class Controller:
                 extra = dh
             u_raw = self.ipid.step(e, ed, xd2, a_est, extra)
         self.u_raw, self.dH, self.eps, self.eps_f = u_raw, dh, eps, epsf
+        self._extra = extra
         u = self.u = self._sat.apply((u_raw[0], u_raw[1], u_raw[2], u_raw[3]))
         # TDE memory u(t-h): the applied input, or only its I-PID part.
         if self._ipid_only and not self._pid:

@@ -41,9 +41,15 @@ class AccelerationEstimator:
         self._x1 = [0.0] * self.n
         self._x2 = [0.0] * self.n
 
-    def step(self, x: Sequence[float], x_dot: Sequence[float]) -> list[float]:
-        """Feed the current values and rates of every axis; returns a_est per axis."""
-        k, h, n = self.k, self.h, self.n
+    def step(self, x: Sequence[float], x_dot: Sequence[float], samples: int = 1) -> list[float]:
+        """Feed the current values and rates of every axis; returns a_est per axis.
+
+        ``samples``: periods h since the previous sample (1 normally; more when
+        a realtime controller missed samples), so the difference spans the
+        real interval.
+        """
+        k, n = self.k, self.n
+        h = self.h if samples == 1 else self.h * samples
         if self.method == "velocity_difference":
             a = [0.0] * n if k == 0 else [(x_dot[i] - self._v1[i]) / h for i in range(n)]
         else:

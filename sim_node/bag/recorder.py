@@ -25,7 +25,8 @@ Parameters (read-only after start):
 ``min_free_mb`` (int, 64)  refuse to start (exit 2) with less free space at output_dir.
 ``gate_topic`` (string, ``odom``), ``gate_timeout`` (double, 10 s)  the gate topic is
     subscribed last, once every other recorded data topic has a publisher and is
-    matched (or after gate_timeout): the plant starts when ``odom`` has its
+    matched and the ``param_nodes`` parameters have been read (or after
+    gate_timeout): the plant starts when ``odom`` has its
     ``wait_for_subscribers`` subscriptions, so by then every recorded topic is matched
     and step 0 of each is recorded.
 ``drain_idle`` (double, 0.2 s), ``drain_timeout`` (double, 2 s)  after SIGINT/SIGTERM
@@ -411,6 +412,10 @@ class Recorder:
         if not self._gate_open:
             others = [t for t in self.topics if not t.aux and not t.gate and t.sub is not False]
             matched = not pending_data and all(t.sub is not None and t.sub.get_publisher_count() > 0 for t in others)
+            # ... and the parameter snapshots are in: the plant starts when the gate opens, and a
+            # short run could otherwise end before its parameters were read
+            params_in = all(c["state"] == "done" for c in getattr(self, "_param_clients", {}).values())
+            matched = matched and params_in
             now = time.monotonic()
             if not matched:
                 self._matched_since = None
@@ -421,8 +426,10 @@ class Recorder:
             if (matched and now - self._matched_since >= GATE_SETTLE_S) or now > self._gate_deadline:
                 if not matched:
                     missing = [t.given for t in others if t.sub is None or t.sub.get_publisher_count() == 0]
+                    missing += [f"{n} parameters" for n, c in getattr(self, "_param_clients", {}).items()
+                                if c["state"] != "done"]
                     node.get_logger().warning(f"gate_timeout: subscribing {[t.given for t in self.topics if t.gate]} "
-                                              f"without publishers on {missing}")
+                                              f"without {missing}")
                 for t in self.topics:
                     if t.gate and t.sub is None:
                         pubs = node.get_publishers_info_by_topic(node.resolve_topic_name(t.given))

@@ -12,21 +12,27 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import signal
 import sys
 import tempfile
+import time
 from pathlib import Path
+from typing import Any
 
 from quad_rbf_ipid import METRIC_AXES
 
-#: name -> (drop probability, delay [s], duplicate probability)
-SCENARIOS = {
-    "baseline (relay, no faults)": (0.0, 0.0, 0.0),
-    "5 % drops": (0.05, 0.0, 0.0),
-    "2 ms delay": (0.0, 0.002, 0.0),
-    "5 % drops + 2 ms delay": (0.05, 0.002, 0.0),
-    "5 % duplicates": (0.0, 0.0, 0.05),
-    "5 % malformed (truncated)": (0.0, 0.0, 0.0, 0.05),
+#: name -> link fault on odom: drop / duplicate / corrupt probability, delay [s], and controller
+#: parameter overrides.  The controller runs with tde_feedback: auto (= applied in realtime) unless
+#: a row says otherwise; the "SPEC memory" row shows why that matters under delay.
+SCENARIOS: dict[str, dict] = {
+    "baseline (relay, no faults)": {},
+    "5 % drops": {"drop": 0.05},
+    "2 ms delay": {"delay": 0.002},
+    "5 % drops + 2 ms delay": {"drop": 0.05, "delay": 0.002},
+    "5 % duplicates": {"duplicate": 0.05},
+    "5 % malformed (truncated)": {"corrupt": 0.05},
+    "2 ms delay, SPEC memory": {"delay": 0.002, "controller": {"tde_feedback": "command"}},
 }
 
 
@@ -57,18 +63,20 @@ def run_scenarios(profile: str, controller: str, duration: float, out: Path, see
     from sim_node.sil import run_sil
 
     rows = []
-    for name, (drop, delay, dup, *rest) in SCENARIOS.items():
-        corrupt = rest[0] if rest else 0.0
+    for name, sc in SCENARIOS.items():
+        drop, delay, dup, corrupt = (float(sc.get(k, 0.0)) for k in ("drop", "delay", "duplicate", "corrupt"))
+        overrides = dict(sc.get("controller") or {})
         d = out / name.split(" (")[0].replace(" ", "_").replace("%", "pct").replace("+", "and")
         d.mkdir(parents=True, exist_ok=True)
         say(f"faults: {name} ...")
         r = run_sil(profile, controller, duration, "realtime", d, extra_processes=[relay_spec(d, drop, delay, dup, seed, corrupt)],
-                    controller_remaps=["odom:=odom_faulty"], record=False)
+                    controller_remaps=["odom:=odom_faulty"], record=False, controller_overrides=overrides)
         relay = json.loads((d / "relay.json").read_text()) if (d / "relay.json").is_file() else {}
         s = r.summary or {}
         m = r.metrics or {}
         rows.append({
-            "fault": name, "drop": drop, "delay_s": delay, "duplicate": dup,
+            "fault": name, "drop": drop, "delay_s": delay, "duplicate": dup, "corrupt": corrupt,
+            "tde_feedback": overrides.get("tde_feedback", "auto"),
             "odom_sent": relay.get("received"), "odom_dropped": relay.get("dropped"),
             "odom_duplicated": relay.get("duplicated"), "odom_corrupted": relay.get("corrupted"),
             "late_commands": s.get("late_commands"), "missed_commands": s.get("missed_commands"),
@@ -76,14 +84,36 @@ def run_scenarios(profile: str, controller: str, duration: float, out: Path, see
             "bounded": bool(m) and not m.get("diverged", True),
             "rmse": {ax: m["axes"][ax]["rmse"] for ax in METRIC_AXES} if m else None,
             "rmse_after_3s": {ax: m["axes"][ax]["rmse_after_3s"] for ax in METRIC_AXES} if m else None,
-            "exit_codes": r.exit_codes,
+            "exit_codes": r.exit_codes, **controller_counts(r.logs.get("controller")),
         })
     return rows
+
+
+_TDE_RE = re.compile(r"TDE u\(t-h\) from rotor_speeds/applied on (\d+) steps, own memory on (\d+)")
+_STEPS_RE = re.compile(r"controller done: (\d+) steps")
+
+
+def controller_counts(log: Path | None) -> dict[str, int | None]:
+    """From the controller's shutdown line: steps, and on how many u(t-h) was the plant's report."""
+    text = log.read_text(errors="replace") if log is not None and log.is_file() else ""
+    m, n = _TDE_RE.search(text), _STEPS_RE.search(text)
+    return {"controller_steps": int(n.group(1)) if n else None,
+            "tde_applied_steps": int(m.group(1)) if m else None, "tde_own_memory_steps": int(m.group(2)) if m else None}
 
 
 def _kill_controller(children) -> None:
     children.procs["controller"].kill()          # SIGKILL: no chance to say goodbye
     children.procs["controller"].wait(10)
+
+
+#: wall-clock time (time.time()) of the last recorder SIGKILL, for the loss measurement
+_KILLED_AT: dict[str, float] = {}
+
+
+def _kill_recorder(children) -> None:
+    _KILLED_AT["recorder"] = time.time()
+    children.procs["recorder"].kill()            # SIGKILL: the bag is left unfinished
+    children.procs["recorder"].wait(10)
 
 
 def _pause_plant(children) -> None:
@@ -94,11 +124,55 @@ def _resume_plant(children) -> None:
     children.procs["plant"].send_signal(signal.SIGCONT)
 
 
-#: name -> (mode, events (seconds after the plant starts, action)) for process faults
+#: name -> (mode, events (seconds after the plant starts, action), record a bag) for process faults
 PROCESS_SCENARIOS = {
-    "controller SIGKILL + restart": ("lockstep", [(1.5, _kill_controller), (2.0, lambda c: c.restart("controller"))]),
-    "plant paused 0.3 s (stale odom)": ("realtime", [(1.5, _pause_plant), (1.8, _resume_plant)]),
+    "controller SIGKILL + restart": ("lockstep", [(1.5, _kill_controller), (2.0, lambda c: c.restart("controller"))],
+                                     False),
+    "plant paused 0.3 s (stale odom)": ("realtime", [(1.5, _pause_plant), (1.8, _resume_plant)], False),
+    "recorder SIGKILL (bag recovered)": ("realtime", [(2.5, _kill_recorder)], True),
 }
+
+#: ROS console line: "[INFO] [<unix time>] [plant]: peers matched ..." (realtime stepping starts there)
+_STARTED_RE = re.compile(r"\[(\d+\.\d+)\] \[plant\]: peers matched")
+
+
+def killed_bag_check(bag: Path, plant_log: Path, killed_at: float | None) -> dict[str, Any]:
+    """What a SIGKILLed recorder left (after run_sil's automatic recovery): both readers' message
+    counts, whether the kept odometry is gap-free, and the sim time lost before the kill.
+
+    Sim time at the kill is estimated from the wall clock: the realtime plant steps at 1/h from its
+    "peers matched" log line, so t_kill ~ killed_at - start (rate ~1000 Hz; error a few ms).
+    """
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    from quad_rbf_ipid.messages import decode_stamp
+
+    out: dict[str, Any] = {"readable": False}
+    try:
+        with AnyReader([bag]) as r:
+            counts: dict[str, int] = {}
+            stamps = []
+            for c, _, raw in r.messages():
+                counts[c.topic] = counts.get(c.topic, 0) + 1
+                if c.topic == "/odom":
+                    stamps.append(decode_stamp(raw))
+        mcap_file = next(iter(sorted(bag.glob("*.mcap"))))
+        counts_mcap: dict[str, int] = {}
+        with mcap_file.open("rb") as f:
+            for _, ch, _ in make_reader(f).iter_messages():
+                counts_mcap[ch.topic] = counts_mcap.get(ch.topic, 0) + 1
+    except Exception as exc:  # noqa: BLE001 - reported, not raised
+        out["error"] = f"{type(exc).__name__}: {exc}"
+        return out
+    out.update(readable=True, readers_agree=counts == counts_mcap, odom_messages=len(stamps),
+               odom_gap_free=bool(stamps) and all(b - a == stamps[1] - stamps[0] for a, b in zip(stamps, stamps[1:])),
+               last_odom_s=stamps[-1] / 1e9 if stamps else None)
+    m = _STARTED_RE.search(plant_log.read_text()) if plant_log.is_file() else None
+    if m and killed_at is not None and stamps:
+        t_kill = killed_at - float(m.group(1))
+        out.update(kill_sim_s=t_kill, lost_s=max(0.0, t_kill - stamps[-1] / 1e9))
+    return out
 
 
 def run_process_scenarios(profile: str, controller: str, duration: float, out: Path, say=print) -> list[dict]:
@@ -106,33 +180,60 @@ def run_process_scenarios(profile: str, controller: str, duration: float, out: P
     from sim_node.sil import run_sil
 
     rows = []
-    for name, (mode, events) in PROCESS_SCENARIOS.items():
+    for name, (mode, events, record) in PROCESS_SCENARIOS.items():
         d = out / name.split(" (")[0].replace(" ", "_").replace("+", "and").replace(".", "")
         d.mkdir(parents=True, exist_ok=True)
         say(f"faults: {name} ...")
         plant_overrides = {"command_timeout": 0.02} if mode == "lockstep" else None
-        r = run_sil(profile, controller, duration, mode, d, events=events, record=False,
+        _KILLED_AT.clear()
+        if record and (d / "bag").exists():
+            import shutil
+
+            shutil.rmtree(d / "bag")
+        r = run_sil(profile, controller, duration, mode, d, events=events, record=record,
                     real_time_factor=1.0 if mode == "lockstep" else None, plant_overrides=plant_overrides)
         s = r.summary or {}
         m = r.metrics or {}
+        bag = (killed_bag_check(r.bag, r.logs.get("plant", d / "logs" / "plant.log"), _KILLED_AT.get("recorder"))
+               if record and r.bag is not None else None)
         rows.append({
             "fault": name, "mode": mode, "missed_commands": s.get("missed_commands"),
             "late_commands": s.get("late_commands"), "steps": s.get("steps"), "steps_planned": s.get("steps_planned"),
             "bounded": bool(m) and not m.get("diverged", True),
+            "rmse": {ax: m["axes"][ax]["rmse"] for ax in METRIC_AXES} if m else None,
             "rmse_after_3s": {ax: m["axes"][ax]["rmse_after_3s"] for ax in METRIC_AXES} if m else None,
-            "exit_codes": r.exit_codes,
+            "exit_codes": r.exit_codes, "bag": bag,
         })
     return rows
 
 
+def _bag_note(b: dict | None) -> str:
+    if b is None:
+        return ""
+    if not b.get("readable"):
+        return f"bag NOT readable: {b.get('error', '?')}"
+    lost = b.get("lost_s")
+    return (f"bag readable ({'both readers agree' if b.get('readers_agree') else 'READERS DISAGREE'}), "
+            f"{b['odom_messages']} odom samples {'gap-free' if b.get('odom_gap_free') else 'WITH GAPS'}, "
+            + ("no odometry" if b.get("last_odom_s") is None else f"last at {b['last_odom_s']:.3f} s")
+            + ("" if lost is None else f", killed at ~{b['kill_sim_s']:.3f} s: lost {lost * 1e3:.0f} ms"))
+
+
 def format_process_faults(rows: list[dict]) -> str:
+    axes = ("x", "z", "psi")
     lines = [f"{'fault':<34} {'mode':<9} {'steps':>11} {'missed':>7} {'bounded':>8} "
-             + " ".join(f"{'e_' + ax:>9}" for ax in ("x", "y", "z", "psi"))]
+             + " ".join(f"{'e_' + ax:>8}" for ax in axes) + "  | after 3 s: "
+             + " ".join(f"{'e_' + ax:>8}" for ax in axes)]
     for r in rows:
-        e = r["rmse_after_3s"] or {}
+        e, e3 = r.get("rmse") or {}, r["rmse_after_3s"] or {}
+        cell = lambda d, ax: "-".rjust(8) if d.get(ax) is None else f"{d[ax]:8.4f}"  # noqa: E731
         lines.append(f"{r['fault']:<34} {r['mode']:<9} {r['steps']}/{r['steps_planned']:<5} "
-                     f"{r['missed_commands'] if r['missed_commands'] is not None else '-':>7} {str(r['bounded']):>8} "
-                     + " ".join("-".rjust(9) if e.get(ax) is None else f"{e[ax]:9.4f}" for ax in ("x", "y", "z", "psi")))
+                     f"{r['missed_commands'] if r['mode'] == 'lockstep' and r['missed_commands'] is not None else '-':>7} "
+                     f"{str(r['bounded']):>8} " + " ".join(cell(e, ax) for ax in axes) + "  |             "
+                     + " ".join(cell(e3, ax) for ax in axes))
+        note = _bag_note(r.get("bag"))
+        if note:
+            lines.append(f"{'':<4}{note}")
     return "\n".join(lines)
 
 
@@ -163,8 +264,11 @@ def main(args: argparse.Namespace) -> int:
     prows = run_process_scenarios(args.profile, args.controller, args.duration, out,
                                   say=lambda s: print(s, file=sys.stderr))
     print()
-    print("process faults (RMSE after 3 s):")
+    print("process faults (RMSE whole run, i.e. during and after the fault, and after 3 s):")
     print(format_process_faults(prows))
     (out / "faults.json").write_text(json.dumps({"link": rows, "process": prows}, indent=2, default=str) + "\n")
     print(f"faults: details in {out}/faults.json", file=sys.stderr)
-    return 0 if all(r["bounded"] for r in rows + prows) else 1
+    bags_ok = all(r["bag"] is None or (r["bag"].get("readable") and r["bag"].get("readers_agree")) for r in prows)
+    # the "SPEC memory" row is expected to diverge: it shows why tde_feedback exists
+    expected = [r for r in rows if r.get("tde_feedback") != "command"]
+    return 0 if all(r["bounded"] for r in expected + prows) and bags_ok else 1

@@ -1,0 +1,26 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  Fast DDS participant profile for quad_rbf_ipid SIL runs (quadsil sets it through
+  FASTRTPS_DEFAULT_PROFILES_FILE unless you set that variable yourself; the launch file too).
+
+  Why: a process killed without a goodbye (SIGKILL, crash, OOM) stays "alive" to its peers
+  until its participant lease expires, 20 s by default.  Measured here (quadsil faults, recorder
+  SIGKILL in a realtime run): from ~2.5 s after the kill until the 20 s lease expired, the plant's
+  and the controller's publishes to the dead recorder blocked for 2.0 s at a time, freezing the
+  1 kHz loop (realtime rate 585 Hz over a 20 s run).  With a 2 s lease, announced every 0.25 s,
+  the dead reader is dropped before that starts: no stall (max period 19 ms, once).
+-->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <participant profile_name="quad_rbf_ipid_sil" is_default_profile="true">
+      <rtps>
+        <builtin>
+          <discovery_config>
+            <leaseDuration><sec>2</sec><nanosec>0</nanosec></leaseDuration>
+            <leaseAnnouncement><sec>0</sec><nanosec>250000000</nanosec></leaseAnnouncement>
+          </discovery_config>
+        </builtin>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>

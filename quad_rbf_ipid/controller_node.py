@@ -231,6 +231,8 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.skipped_samples = 0
         self.malformed = 0                      # odometry samples skipped as unusable
         self.publish_errors = 0
+        self._warned_period = False
+        self._gap_run = 0                       # consecutive steps that skipped samples
         self._last_k: int | None = None
         self._last_cmd: bytes | None = None
         self._psi: float | None = None
@@ -281,6 +283,14 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             self._apply_staged()
         last = self._last_k
         samples = k - last if last is not None and 0 < k - last <= APPLIED_RING else 1
+        self._gap_run = self._gap_run + 1 if samples > 1 else 0
+        if (ns % self.h_ns or self._gap_run == 10) and not self._warned_period:
+            self._warned_period = True
+            why = (f"odometry stamp {ns} ns is not a multiple of control_period = {self.h:g} s" if ns % self.h_ns
+                   else f"10 odometry samples in a row came {samples} control periods ({self.h:g} s) apart")
+            self.get_logger().error(
+                f"{why}: is the plant's step_size different from the controller's control_period? "
+                f"The law's integrals and adaptation assume one sample per control_period (set both equal)")
         u_prev = None
         if self.tde_feedback == "applied" and k > 0:   # (a restarted law picks up the held input: bumpless)
             u_prev = self._applied_mean(k - samples, k)

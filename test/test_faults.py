@@ -253,3 +253,15 @@ def test_controller_killed_and_restarted_mid_run(tmp_path):
     assert after.size > 500 and np.all(k[after] == after)  # the restarted controller answers every step
     assert "controller ready" in clog2.read_text()
     assert "no command for k" in plog.read_text()
+
+
+def test_controller_says_when_the_plant_steps_at_another_period(tmp_path):
+    """plant step_size 2 ms, controller control_period 1 ms: the run goes on (lockstep answers every
+    sample) but the controller logs, once, that the periods differ."""
+    from sim_node.sil import run_sil
+
+    r = run_sil("paper", "proposed", 0.1, "lockstep", tmp_path, plant_overrides={"step_size": 0.002},
+                sample_log=False)
+    log = r.logs["controller"].read_text()
+    assert "is the plant's step_size different from the controller's control_period" in log
+    assert log.count("is the plant's step_size different") == 1

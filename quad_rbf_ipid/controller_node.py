@@ -31,8 +31,9 @@ and commands travel with a delay, and with ~0.8 x nominal M_bar a 2-sample
 mismatch already makes the TDE loop unstable.  There (``auto``) the node
 subscribes ``rotor_speeds/applied``, the plant's report of the speeds it held
 over [t_j, t_j+1), turns them into U with the controller's own mixer model,
-and gives the law the one for j = k-1; when that report is missing the law
-uses its own memory (counted).
+and gives the law the one for j = k-1 (the mean over the periods since the
+previous stepped sample when samples were missed); when a report is missing
+the law uses its own memory (counted).
 
 Parameters come from ``CONTROLLER_SCHEMA`` (``quad_rbf_ipid.profile``); live
 changes are validated in the on-set callback, staged, and applied with
@@ -56,7 +57,7 @@ from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.controller import Controller
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, MalformedMessage, OdometryCodec, RotorSpeedsCodec, decode_stamp,
-    internals_labels, internals_values, reference_values, step_index, step_ns,
+    internals_labels, internals_values, reference_values, rotor_command_problem, step_index, step_ns,
 )
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback
@@ -387,7 +388,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             slot = j0 % APPLIED_RING
             return us[slot] if ks[slot] == j0 else None
         acc = [0.0, 0.0, 0.0, 0.0]
-        for j in range(max(j0, 0), j1):
+        for j in range(j0, j1):
             slot = j % APPLIED_RING
             if ks[slot] != j:
                 return None
@@ -396,18 +397,19 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             acc[1] += u[1]
             acc[2] += u[2]
             acc[3] += u[3]
-        n = j1 - max(j0, 0)
+        n = j1 - j0
         return (acc[0] / n, acc[1] / n, acc[2] / n, acc[3] / n)
 
     def _on_applied(self, data: bytes) -> None:
         """``rotor_speeds/applied`` stamped t_j: the speeds the plant held over [t_j, t_j+1)."""
         try:
             ns, w = self._cmd.decode_speeds(data)
-            if not all(math.isfinite(v) for v in w):
-                raise ValueError("non-finite rotor speed")
+            why = rotor_command_problem(w, math.inf)      # the plant's check on commands, without its limit
         except Exception as exc:  # noqa: BLE001 - counted and skipped; the law keeps its own memory
+            why = str(exc)
+        if why is not None:
             self.applied_malformed += 1
-            self.get_logger().warning(f"skipping malformed rotor_speeds/applied ({exc}); "
+            self.get_logger().warning(f"skipping malformed rotor_speeds/applied ({why}); "
                                       f"{self.applied_malformed} so far", throttle_duration_sec=1.0)
             return
         j = step_index(ns, self.h_ns, strict=False)

@@ -261,7 +261,8 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
 STARTED_LINE = "[plant]: peers matched"
 
 
-def _read_text(path: Path) -> str:
+def read_log(path: Path) -> str:
+    """A child's log as text ("" if it is not there yet)."""
     try:
         return path.read_text(errors="replace")
     except OSError:
@@ -401,7 +402,7 @@ def run_sil(
                 if children.procs[main_name].poll() is not None:
                     break
                 if t_run is None:
-                    if STARTED_LINE in _read_text(res.logs[main_name]):
+                    if STARTED_LINE in read_log(res.logs[main_name]):
                         t_run = time.monotonic()
                     else:
                         try:

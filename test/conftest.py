@@ -39,30 +39,13 @@ def next_domain_id(lo: int = DOMAIN_RANGE[0], hi: int = DOMAIN_RANGE[1]) -> int:
     return lo + (os.getpid() * 7 + next(_counter)) % n
 
 
-def package_root() -> str:
-    """Folder holding the ``quad_rbf_ipid`` package this test process imports (source or installed)."""
-    try:
-        import quad_rbf_ipid
-
-        return str(Path(quad_rbf_ipid.__file__).resolve().parent.parent)
-    except ImportError:  # pragma: no cover
-        return str(REPO)
-
-
 def make_ros_env(domain_id: int) -> dict[str, str]:
-    """Environment for child processes: isolated domain, localhost discovery, same package."""
-    env = dict(os.environ)
-    env.pop("ROS_LOCALHOST_ONLY", None)
-    root = package_root()
-    pp = env.get("PYTHONPATH", "")
-    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1",
-               RCUTILS_COLORIZED_OUTPUT="0",
-               PYTHONPATH=root + (os.pathsep + pp if pp and root not in pp.split(os.pathsep) else ""))
-    from sim_node.sil import fastdds_profile      # the same short DDS lease as quadsil runs
+    """Environment for child processes: :func:`sim_node.sil.child_env` (isolated domain, localhost
+    discovery, this package first, the short DDS lease), with uncoloured logs (tests read them)."""
+    from sim_node.sil import child_env
 
-    profile = fastdds_profile()
-    if profile:
-        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", profile)
+    env = child_env(domain_id)
+    env["RCUTILS_COLORIZED_OUTPUT"] = "0"
     return env
 
 

@@ -95,7 +95,9 @@ _STEPS_RE = re.compile(r"controller done: (\d+) steps")
 
 def controller_counts(log: Path | None) -> dict[str, int | None]:
     """From the controller's shutdown line: steps, and on how many u(t-h) was the plant's report."""
-    text = log.read_text(errors="replace") if log is not None and log.is_file() else ""
+    from sim_node.sil import read_log
+
+    text = read_log(log) if log is not None else ""
     m, n = _TDE_RE.search(text), _STEPS_RE.search(text)
     return {"controller_steps": int(n.group(1)) if n else None,
             "tde_applied_steps": int(m.group(1)) if m else None, "tde_own_memory_steps": int(m.group(2)) if m else None}
@@ -132,8 +134,11 @@ PROCESS_SCENARIOS = {
     "recorder SIGKILL (bag recovered)": ("realtime", [(2.5, _kill_recorder)], True),
 }
 
-#: ROS console line: "[INFO] [<unix time>] [plant]: peers matched ..." (realtime stepping starts there)
-_STARTED_RE = re.compile(r"\[(\d+\.\d+)\] \[plant\]: peers matched")
+def _started_re() -> re.Pattern:
+    """ROS console line "[INFO] [<unix time>] [plant]: peers matched ..." (realtime stepping starts there)."""
+    from sim_node.sil import STARTED_LINE
+
+    return re.compile(r"\[(\d+\.\d+)\] " + re.escape(STARTED_LINE))
 
 
 def killed_bag_check(bag: Path, plant_log: Path, killed_at: float | None) -> dict[str, Any]:
@@ -168,7 +173,9 @@ def killed_bag_check(bag: Path, plant_log: Path, killed_at: float | None) -> dic
     out.update(readable=True, readers_agree=counts == counts_mcap, odom_messages=len(stamps),
                odom_gap_free=bool(stamps) and all(b - a == stamps[1] - stamps[0] for a, b in zip(stamps, stamps[1:])),
                last_odom_s=stamps[-1] / 1e9 if stamps else None)
-    m = _STARTED_RE.search(plant_log.read_text()) if plant_log.is_file() else None
+    from sim_node.sil import read_log
+
+    m = _started_re().search(read_log(plant_log))
     if m and killed_at is not None and stamps:
         t_kill = killed_at - float(m.group(1))
         out.update(kill_sim_s=t_kill, lost_s=max(0.0, t_kill - stamps[-1] / 1e9))

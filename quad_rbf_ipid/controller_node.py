@@ -53,7 +53,6 @@ import sys
 import time
 from typing import Any, Sequence
 
-from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.controller import Controller
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, MalformedMessage, OdometryCodec, RotorSpeedsCodec, decode_stamp,
@@ -250,9 +249,6 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             from rclpy.clock import Clock, ClockType
 
             self.timer = self.create_timer(self.h, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
-            self._safe_w = mix.inverse(self.law._mixer, self.law._sat.apply(
-                (self.law.params.mass * self.law.params.gravity, 0.0, 0.0, 0.0)),
-                self.law.params.physical_rotors, self.law._w_max)
         self.get_logger().info(
             f"controller ready: variant {self.values['variant']}, mode {self.mode}, h = {self.h:g} s; "
             "parameters:\n" + "\n".join(f"  {k} = {format_value(self.values[k])}" for k in SUMMARY_KEYS))
@@ -415,7 +411,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         j = step_index(ns, self.h_ns, strict=False)
         slot = j % APPLIED_RING
         self._applied_k[slot] = j
-        self._applied_u[slot] = mix.forward(self.law._mixer, w)[:4]
+        self._applied_u[slot] = self.law.input_of(w)
 
     # -- realtime -------------------------------------------------------------
     def _on_odom_realtime(self, data: bytes) -> None:
@@ -446,7 +442,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         elif now - self._latest_wall > self.values["watchdog_timeout"] * 1e9:
             self.safe_outputs += 1
             ns = (self._last_k or 0) * self.h_ns
-            self._publish(self.cmd_pub, self._cmd.encode_speeds(ns, self._safe_w))
+            self._publish(self.cmd_pub, self._cmd.encode_speeds(ns, self.law.safe_rotor_speeds))
             if not self._in_safe:
                 self._in_safe = True
                 self.get_logger().warning(

@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from quad_rbf_ipid.laws.axes import second_difference
+
 
 @dataclass
 class PositionLoop:
@@ -81,9 +83,8 @@ class PositionLoop:
             if n == 1:
                 phidd = thdd = 0.0
             else:
-                c = 2.0 / (d1 + d2)
-                phidd = c * (phid - (self._phi1 - self._phi2) / d1)
-                thdd = c * (thd - (self._theta1 - self._theta2) / d1)
+                phidd = second_difference(phi, self._phi1, self._phi2, d2, d1)
+                thdd = second_difference(theta, self._theta1, self._theta2, d2, d1)
         self._gap = samples
         self._phi2, self._phi1 = self._phi1, phi
         self._theta2, self._theta1 = self._theta1, theta

@@ -134,7 +134,6 @@ def simulate(
     # tde_feedback "applied": u(t-h) is the input the plant applied over [t-h, t]
     # (after the actuation delay), as a realtime plant reports it; "auto" is "command" here.
     applied = cparams.tde_feedback == "applied"
-    cmix = ctl._mixer
     u_fed = None
     t0 = time.perf_counter()
     for k in range(n):
@@ -148,7 +147,7 @@ def simulate(
             stopped = k
             break
         seen = s if noise is None else tuple([a + b for a, b in zip(s, noise())])
-        w = ctl.step(t, seen) if u_fed is None else ctl.step(t, seen, u_fed)
+        w = ctl.step(t, seen, u_fed)
         a_state(s)
         a_ref(ctl.ref)
         a_xd(ctl.x_d)
@@ -170,7 +169,7 @@ def simulate(
         uz, up, ut, us, om = forward(pmix, w)
         dyn.step((uz, up, ut, us), om)
         if applied:     # what the controller's nominal mixer makes of the speeds really applied
-            u_fed = forward(cmix, w)[:4]
+            u_fed = ctl.input_of(w)
     wall = time.perf_counter() - t0
     m = len(cparams.rbf_centers)
     k_done = len(cols["state"])

@@ -168,16 +168,10 @@ def test_link_faults_keep_the_realtime_loop_bounded(tmp_path):
     """Issue #5: in realtime mode, on the paper scenario (paper profile), the loop stays bounded at
     5 % dropped odometry plus 2 ms delay (fault relay) at little tracking cost; the TDE's u(t-h) is
     the plant's applied input on (nearly) every step (tde_feedback auto)."""
-    from sim_node.commands.faults import SCENARIOS, run_scenarios
+    from sim_node.commands.faults import run_scenarios
 
-    old = dict(SCENARIOS)
-    SCENARIOS.clear()
-    SCENARIOS.update({"baseline (relay, no faults)": {}, "5 % drops + 2 ms delay": {"drop": 0.05, "delay": 0.002}})
-    try:
-        rows = run_scenarios("paper", "proposed", 5.0, tmp_path, say=lambda s: None)
-    finally:
-        SCENARIOS.clear()
-        SCENARIOS.update(old)
+    rows = run_scenarios("paper", "proposed", 5.0, tmp_path, say=lambda s: None, scenarios={
+        "baseline (relay, no faults)": {}, "5 % drops + 2 ms delay": {"drop": 0.05, "delay": 0.002}})
     base, faulty = rows
     assert base["bounded"] and faulty["bounded"], (base["exit_codes"], faulty["exit_codes"])
     assert base["odom_dropped"] == 0 and faulty["odom_dropped"] > 100
@@ -193,14 +187,8 @@ def test_sigkilled_recorder_neither_stalls_the_realtime_loop_nor_loses_the_bag(t
     and the bag, recovered, opens in both readers with at most the last second lost."""
     from sim_node.commands import faults
 
-    old = dict(faults.PROCESS_SCENARIOS)
-    faults.PROCESS_SCENARIOS.clear()
-    faults.PROCESS_SCENARIOS["recorder SIGKILL"] = ("realtime", [(2.0, faults._kill_recorder)], True)
-    try:
-        (row,) = faults.run_process_scenarios("paper", "proposed", 9.0, tmp_path, say=lambda s: None)
-    finally:
-        faults.PROCESS_SCENARIOS.clear()
-        faults.PROCESS_SCENARIOS.update(old)
+    (row,) = faults.run_process_scenarios("paper", "proposed", 9.0, tmp_path, say=lambda s: None, scenarios={
+        "recorder SIGKILL": ("realtime", [(2.0, faults._kill_recorder)], True)})
     assert row["bounded"] and row["steps"] == row["steps_planned"]
     bag = row["bag"]
     assert bag["readable"] and bag["readers_agree"] and bag["odom_gap_free"], bag

@@ -35,14 +35,19 @@ def _run(paper, feedback: str, delay: int):
     return simulate(plant, replace(prof.controller(), tde_feedback=feedback), delay_steps=delay)
 
 
-def test_applied_feedback_is_the_spec_memory_when_nothing_is_delayed(paper):
-    spec, fed = _run(paper, "command", 0), _run(paper, "applied", 0)
+@pytest.fixture(scope="module")
+def nominal(paper):
+    """The SPEC memory with no delay (the reference both tests compare with)."""
+    return _run(paper, "command", 0)
+
+
+def test_applied_feedback_is_the_spec_memory_when_nothing_is_delayed(paper, nominal):
+    spec, fed = nominal, _run(paper, "applied", 0)
     for ax in METRIC_AXES:      # only the mixer round trip U -> w -> U differs (rounding)
         assert fed.metrics["axes"][ax]["rmse"] == pytest.approx(spec.metrics["axes"][ax]["rmse"], rel=1e-6)
 
 
-def test_two_samples_of_delay_break_the_spec_memory_not_the_applied_feedback(paper):
-    nominal = _run(paper, "command", 0)
+def test_two_samples_of_delay_break_the_spec_memory_not_the_applied_feedback(paper, nominal):
     assert _run(paper, "command", 2).diverged          # SPEC §6: no margin for a 2-sample delay
     for delay in (2, 5):
         r = _run(paper, "applied", delay)
@@ -117,3 +122,15 @@ def _realtime_like(feedback: str, seconds: float = 3.0, seed: int = 1) -> str | 
 def test_realtime_like_link_needs_the_applied_feedback():
     assert _realtime_like("command") is not None
     assert _realtime_like("applied") is None
+
+
+def test_position_second_difference_estimate_on_a_non_uniform_grid():
+    """``position_second_difference`` across missed samples: exact for a quadratic x(t)."""
+    h, c2 = 0.001, 3.0
+    est = AccelerationEstimator(1, "position_second_difference", h=h)
+    k, seen = 0, []
+    for gap in (1, 1, 2, 1, 3, 2):
+        k += gap
+        t = k * h
+        seen.append(est.step([0.5 + 0.2 * t + c2 * t * t], [0.0], samples=gap)[0])
+    assert seen[2:] == pytest.approx([2 * c2] * (len(seen) - 2), rel=1e-6)

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES, IPID, AccelerationEstimator
@@ -167,6 +168,9 @@ class Controller:
         self._mixer = mix.MixerParams(p.mixer_b, p.mixer_l, p.mixer_d)
         self._sat = mix.Saturation(p.u_z_min, p.u_z_max, tuple(p.torque_max))
         self._w_max = p.w_max if p.w_max > 0.0 else mix.hover_w_max(self._mixer, p.u_z_max)
+        #: the realtime watchdog's safe output: level hover thrust m g, no torque [rad/s]
+        self.safe_rotor_speeds = mix.inverse(self._mixer, self._sat.apply((self._mg, 0.0, 0.0, 0.0)),
+                                             p.physical_rotors, self._w_max)
         self._p12, self._p22 = p.p12, p.p22
 
     def set_params(self, params: ControllerParams) -> None:
@@ -210,11 +214,7 @@ class Controller:
         missed), used by the finite differences.
         """
         if u_prev is not None and not self._pid:
-            if self._ipid_only:
-                mb, ex = self.ipid.m_bar, self._extra
-                self.ipid.commit([u_prev[i] - mb[i] * ex[i] for i in range(4)])
-            else:
-                self.ipid.commit(u_prev)
+            self._commit_memory(u_prev, self._extra)
         ref = self.reference(t)
         self.ref = ref
         phi_d, phi_d1, phi_d2, th_d, th_d1, th_d2 = self.position_loop.step(ref, state, samples)
@@ -249,16 +249,24 @@ class Controller:
         self.u_raw, self.dH, self.eps, self.eps_f = u_raw, dh, eps, epsf
         self._extra = extra
         u = self.u = self._sat.apply((u_raw[0], u_raw[1], u_raw[2], u_raw[3]))
-        # TDE memory u(t-h): the applied input, or only its I-PID part.
+        self._commit_memory(u, extra)
+        self.k += 1
+        p = self.params
+        self.rotor_speeds = w = mix.inverse(self._mixer, u, p.physical_rotors, self._w_max)
+        return w
+
+    def _commit_memory(self, u: Sequence[float], extra: Sequence[float]) -> None:
+        """TDE memory u(t-h) := the applied input ``u``, or only its I-PID part (``ipid_only``)."""
         if self._ipid_only and not self._pid:
             mb = self.ipid.m_bar
             self.ipid.commit([u[i] - mb[i] * extra[i] for i in range(4)])
         else:
             self.ipid.commit(u)
-        self.k += 1
-        p = self.params
-        self.rotor_speeds = w = mix.inverse(self._mixer, u, p.physical_rotors, self._w_max)
-        return w
+
+    def input_of(self, w: Sequence[float]) -> Vec4:
+        """The input (U_z [N], U_phi, U_theta, U_psi [N·m]) rotor speeds ``w`` [rad/s] make,
+        by this controller's own mixer model (Eq. 40): how it reads the plant's applied speeds."""
+        return mix.forward(self._mixer, w)[:4]
 
     # -- logging helpers -------------------------------------------------
     @property

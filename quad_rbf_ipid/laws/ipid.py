@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from quad_rbf_ipid.laws.axes import per_axis
+from quad_rbf_ipid.laws.axes import per_axis, second_difference
 
 ACCEL_ESTIMATES = ("velocity_difference", "position_second_difference")
 
@@ -37,6 +37,7 @@ class AccelerationEstimator:
 
     def reset(self) -> None:
         self.k = 0
+        self._gap = 1                       # periods between the two previous samples
         self._v1 = [0.0] * self.n
         self._x1 = [0.0] * self.n
         self._x2 = [0.0] * self.n
@@ -48,13 +49,19 @@ class AccelerationEstimator:
         a realtime controller missed samples), so the difference spans the
         real interval.
         """
-        k, n = self.k, self.n
-        h = self.h if samples == 1 else self.h * samples
+        k, n, h = self.k, self.n, self.h
         if self.method == "velocity_difference":
-            a = [0.0] * n if k == 0 else [(x_dot[i] - self._v1[i]) / h for i in range(n)]
-        else:
+            d = h * samples
+            a = [0.0] * n if k == 0 else [(x_dot[i] - self._v1[i]) / d for i in range(n)]
+        elif k < 2:
+            a = [0.0] * n
+        elif samples == 1 and self._gap == 1:
             hh = h * h
-            a = [0.0] * n if k < 2 else [(x[i] - 2.0 * self._x1[i] + self._x2[i]) / hh for i in range(n)]
+            a = [(x[i] - 2.0 * self._x1[i] + self._x2[i]) / hh for i in range(n)]
+        else:                               # missed samples: non-uniform grid
+            x1, x2, d2, d1 = self._x1, self._x2, h * samples, h * self._gap
+            a = [second_difference(x[i], x1[i], x2[i], d2, d1) for i in range(n)]
+        self._gap = samples
         self._v1 = list(x_dot)
         self._x2, self._x1 = self._x1, list(x)
         self.k = k + 1

@@ -59,31 +59,42 @@ def relay_spec(out: Path, drop: float, delay: float, duplicate: float, seed: int
         odom_subscriber=False)   # it stands in for the controller on `odom`
 
 
-def run_scenarios(profile: str, controller: str, duration: float, out: Path, seed: int = 0, say=print) -> list[dict]:
+def _scenario_dir(out: Path, name: str) -> Path:
+    """OUT/<name without its parenthesis, as a folder name>, created."""
+    d = out / name.split(" (")[0].replace(" ", "_").replace("%", "pct").replace("+", "and").replace(".", "")
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def _tracking(m: dict | None) -> dict[str, Any]:
+    """bounded / whole-run RMSE / RMSE after 3 s per axis, from a run's metrics (None: no metrics)."""
+    return {"bounded": bool(m) and not m.get("diverged", True),
+            "rmse": {ax: m["axes"][ax]["rmse"] for ax in METRIC_AXES} if m else None,
+            "rmse_after_3s": {ax: m["axes"][ax]["rmse_after_3s"] for ax in METRIC_AXES} if m else None}
+
+
+def run_scenarios(profile: str, controller: str, duration: float, out: Path, seed: int = 0, say=print,
+                  scenarios: dict[str, dict] | None = None) -> list[dict]:
+    """Link faults (``scenarios``, default :data:`SCENARIOS`): one realtime run each, a row each."""
     from sim_node.sil import run_sil
 
     rows = []
-    for name, sc in SCENARIOS.items():
+    for name, sc in (SCENARIOS if scenarios is None else scenarios).items():
         drop, delay, dup, corrupt = (float(sc.get(k, 0.0)) for k in ("drop", "delay", "duplicate", "corrupt"))
         overrides = dict(sc.get("controller") or {})
-        d = out / name.split(" (")[0].replace(" ", "_").replace("%", "pct").replace("+", "and")
-        d.mkdir(parents=True, exist_ok=True)
+        d = _scenario_dir(out, name)
         say(f"faults: {name} ...")
         r = run_sil(profile, controller, duration, "realtime", d, extra_processes=[relay_spec(d, drop, delay, dup, seed, corrupt)],
                     controller_remaps=["odom:=odom_faulty"], record=False, controller_overrides=overrides)
         relay = json.loads((d / "relay.json").read_text()) if (d / "relay.json").is_file() else {}
         s = r.summary or {}
-        m = r.metrics or {}
         rows.append({
             "fault": name, "drop": drop, "delay_s": delay, "duplicate": dup, "corrupt": corrupt,
             "tde_feedback": overrides.get("tde_feedback", "auto"),
             "odom_sent": relay.get("received"), "odom_dropped": relay.get("dropped"),
             "odom_duplicated": relay.get("duplicated"), "odom_corrupted": relay.get("corrupted"),
             "late_commands": s.get("late_commands"), "missed_commands": s.get("missed_commands"),
-            "rate_hz": (s.get("realtime") or {}).get("rate_hz"),
-            "bounded": bool(m) and not m.get("diverged", True),
-            "rmse": {ax: m["axes"][ax]["rmse"] for ax in METRIC_AXES} if m else None,
-            "rmse_after_3s": {ax: m["axes"][ax]["rmse_after_3s"] for ax in METRIC_AXES} if m else None,
+            "rate_hz": (s.get("realtime") or {}).get("rate_hz"), **_tracking(r.metrics),
             "exit_codes": r.exit_codes, **controller_counts(r.logs.get("controller")),
         })
     return rows
@@ -182,14 +193,15 @@ def killed_bag_check(bag: Path, plant_log: Path, killed_at: float | None) -> dic
     return out
 
 
-def run_process_scenarios(profile: str, controller: str, duration: float, out: Path, say=print) -> list[dict]:
-    """Process faults: what the plant counted, whether the run finished, tracking after 3 s."""
+def run_process_scenarios(profile: str, controller: str, duration: float, out: Path, say=print,
+                          scenarios: dict[str, tuple] | None = None) -> list[dict]:
+    """Process faults (``scenarios``, default :data:`PROCESS_SCENARIOS`): what the plant counted,
+    whether the run finished, tracking, and for a recorded run what the bag kept."""
     from sim_node.sil import run_sil
 
     rows = []
-    for name, (mode, events, record) in PROCESS_SCENARIOS.items():
-        d = out / name.split(" (")[0].replace(" ", "_").replace("+", "and").replace(".", "")
-        d.mkdir(parents=True, exist_ok=True)
+    for name, (mode, events, record) in (PROCESS_SCENARIOS if scenarios is None else scenarios).items():
+        d = _scenario_dir(out, name)
         say(f"faults: {name} ...")
         plant_overrides = {"command_timeout": 0.02} if mode == "lockstep" else None
         _KILLED_AT.clear()
@@ -200,16 +212,12 @@ def run_process_scenarios(profile: str, controller: str, duration: float, out: P
         r = run_sil(profile, controller, duration, mode, d, events=events, record=record,
                     real_time_factor=1.0 if mode == "lockstep" else None, plant_overrides=plant_overrides)
         s = r.summary or {}
-        m = r.metrics or {}
         bag = (killed_bag_check(r.bag, r.logs.get("plant", d / "logs" / "plant.log"), _KILLED_AT.get("recorder"))
                if record and r.bag is not None else None)
         rows.append({
             "fault": name, "mode": mode, "missed_commands": s.get("missed_commands"),
             "late_commands": s.get("late_commands"), "steps": s.get("steps"), "steps_planned": s.get("steps_planned"),
-            "bounded": bool(m) and not m.get("diverged", True),
-            "rmse": {ax: m["axes"][ax]["rmse"] for ax in METRIC_AXES} if m else None,
-            "rmse_after_3s": {ax: m["axes"][ax]["rmse_after_3s"] for ax in METRIC_AXES} if m else None,
-            "exit_codes": r.exit_codes, "bag": bag,
+            **_tracking(r.metrics), "exit_codes": r.exit_codes, "bag": bag,
         })
     return rows
 

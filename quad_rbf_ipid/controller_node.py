@@ -59,7 +59,7 @@ from quad_rbf_ipid.messages import (
     internals_labels, internals_values, reference_values, rotor_command_problem, step_index, step_ns,
 )
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params
-from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback
+from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help, summary
 from quad_rbf_ipid.timing_stats import DurationHistogram
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
@@ -251,7 +251,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             self.timer = self.create_timer(self.h, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"controller ready: variant {self.values['variant']}, mode {self.mode}, h = {self.h:g} s; "
-            "parameters:\n" + "\n".join(f"  {k} = {format_value(self.values[k])}" for k in SUMMARY_KEYS))
+            "parameters:\n" + summary(self.values, CONTROLLER_SCHEMA, list(SUMMARY_KEYS)))
 
     # -- parameters ----------------------------------------------------------
     def _stage(self, changes: dict[str, Any]) -> None:
@@ -493,15 +493,6 @@ examples:
 """
 
 
-def _params_help() -> str:
-    lines = []
-    for name, s in CONTROLLER_SCHEMA.items():
-        flag = " (read-only)" if s.read_only else ""
-        lines.append(f"  {name:<34} {s.type:<12} default {format_value(s.default)}{flag}\n"
-                     f"  {'':<34} {s.description}; {s.expected()}")
-    return "\n".join(lines)
-
-
 def build_arg_parser(prog: str, description: str, epilog: str) -> argparse.ArgumentParser:
     return argparse.ArgumentParser(prog=prog, description=description, epilog=epilog,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -590,11 +581,10 @@ def init_ros(argv: list[str]) -> None:
 def main(argv: list[str] | None = None) -> int:
     """``controller`` executable: ``python -m quad_rbf_ipid.controller_node [--ros-args ...]``."""
     argv = list(sys.argv if argv is None else [sys.argv[0], *argv])
-    from_ros = _ros_args(argv)
     parser = build_arg_parser(
         "controller", "RBF-network I-PID quadrotor controller node (Kim & Suh, Drones 2024; SPEC §5-7).",
-        HELP_EPILOG.format(params=_params_help()))
-    parser.parse_args(from_ros[1][1:])
+        HELP_EPILOG.format(params=params_help(CONTROLLER_SCHEMA, 34)))
+    parser.parse_args(non_ros_args(argv)[1:])
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
@@ -621,16 +611,16 @@ def main(argv: list[str] | None = None) -> int:
     return EXIT_OK
 
 
-def _ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
-    """Split argv into (all, non-ROS) with ``rclpy.utilities.remove_ros_args`` when available."""
+def non_ros_args(argv: list[str]) -> list[str]:
+    """argv without its ROS arguments (``rclpy.utilities.remove_ros_args`` when available)."""
     try:
         from rclpy.utilities import remove_ros_args
 
-        return argv, remove_ros_args(args=argv)
+        return remove_ros_args(args=argv)
     except ImportError:  # pragma: no cover - --help without rclpy
         if "--ros-args" in argv:
-            return argv, argv[:argv.index("--ros-args")]
-        return argv, argv
+            return argv[:argv.index("--ros-args")]
+        return argv
 
 
 if __name__ == "__main__":

@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 from quad_rbf_ipid import CONTROL_AXES
 
@@ -102,11 +102,6 @@ def ns_to_stamp(ns: int) -> tuple[int, int]:
 def stamp_to_ns(sec: int, nanosec: int) -> int:
     """``(sec, nanosec)`` -> integer nanoseconds."""
     return int(sec) * NS_PER_S + int(nanosec)
-
-
-def stamp_seconds(sec: int, nanosec: int) -> float:
-    """``(sec, nanosec)`` -> seconds (float; use :func:`step_index` for exact sample times)."""
-    return sec + nanosec * 1e-9
 
 
 def step_index(ns: int, h_ns: int, *, strict: bool = True) -> int:
@@ -298,21 +293,11 @@ def rotor_speeds_from_names(names: Sequence[str], velocity: Sequence[float]) -> 
     return (float(v[0]), float(v[1]), float(v[2]), float(v[3]))
 
 
-def joint_state_to_rotor_speeds(msg: Any) -> tuple[int, tuple[float, float, float, float]]:
-    """``rotor_speeds`` JointState -> (stamp [ns], w1..w4 [rad/s])."""
-    return header_ns(msg.header), rotor_speeds_from_names(msg.name, msg.velocity)
-
-
 def fill_labelled(msg: Any, labels: Sequence[str], values: Sequence[float], ns: int) -> Any:
     """A JointState used as a labelled vector: name = labels, position = values."""
     if len(labels) != len(values):
         raise ValueError(f"{len(labels)} labels for {len(values)} values")
     return fill_joint_state(msg, labels, ns, position=values)
-
-
-def labelled_to_dict(msg: Any) -> tuple[int, dict[str, float]]:
-    """Labelled-vector JointState -> (stamp [ns], {label: value})."""
-    return header_ns(msg.header), dict(zip(msg.name, (float(v) for v in msg.position)))
 
 
 # -- controller signals as labelled vectors --------------------------------------
@@ -628,11 +613,6 @@ class LabelledCodec(JointStateCodec):
                     return sec * NS_PER_S + nsec, list(v[1:1 + n])
         ns, d = self.decode_values(buf)
         return ns, values_by_label(self.names, d)
-
-
-def as_float_list(v: Iterable[Any]) -> list[float]:
-    """Helper for array-like parameter values (array.array, numpy) -> list of floats."""
-    return [float(x) for x in v]
 
 
 def values_by_label(labels: Sequence[str], mapping: Mapping[str, float], default: float = math.nan) -> list[float]:

@@ -18,14 +18,15 @@ AFTER_S = 3.0           # start of the "after 3 s" windows (inclusive)
 INPUTS = ("U_z", "U_phi", "U_theta", "U_psi")
 
 
-def _opt(x: float | None) -> float | None:
-    return None if x is None else float(x)
+def after_window(t: np.ndarray) -> np.ndarray:
+    """Samples of the "after 3 s" windows (t >= AFTER_S, with a rounding margin so 3.000 s is in)."""
+    return t >= AFTER_S - 1e-9 * max(1.0, AFTER_S)
 
 
 def axis_metrics(t: np.ndarray, e: np.ndarray, h: float, tol: float = TOLERANCE) -> dict[str, float | None]:
     """RMSE, RMSE and max |e| after 3 s, settling time and first reach of one axis."""
     a = np.abs(e)
-    after = t >= AFTER_S - 1e-9 * max(1.0, AFTER_S)
+    after = after_window(t)
     out: dict[str, float | None] = {
         "rmse": float(np.sqrt(np.mean(e * e))) if e.size else None,
         "rmse_after_3s": float(np.sqrt(np.mean(e[after] ** 2))) if after.any() else None,
@@ -38,7 +39,7 @@ def axis_metrics(t: np.ndarray, e: np.ndarray, h: float, tol: float = TOLERANCE)
         settling = None
     else:
         settling = float(t[outside[-1] + 1])
-    out["settling_time"] = _opt(settling)
+    out["settling_time"] = settling
     inside = np.nonzero(a < tol)[0]
     out["first_reach"] = float(t[inside[0]]) if inside.size else None
     return out
@@ -81,7 +82,7 @@ def compute_metrics(
         out["divergence"] = divergence
     if u is not None and len(u):
         u = np.asarray(u, dtype=float)
-        after = t >= AFTER_S - 1e-9 * AFTER_S
+        after = after_window(t)
         du = np.abs(np.diff(u, axis=0))
         idx = np.nonzero(after[1:])[0]
         out["control_effort"] = {n: float(np.sum(np.abs(u[:, i])) * h) for i, n in enumerate(INPUTS)}

@@ -39,7 +39,6 @@ class PositionLoop:
         self._gap = 1                      # periods h between the last two samples
         self._phi1 = self._phi2 = 0.0      # phi_d at k-1, k-2
         self._theta1 = self._theta2 = 0.0
-        self.phi_d = self.theta_d = 0.0
 
     def step(self, ref: tuple[float, ...], state: tuple[float, ...],
              samples: int = 1) -> tuple[float, float, float, float, float, float]:
@@ -89,5 +88,4 @@ class PositionLoop:
         self._phi2, self._phi1 = self._phi1, phi
         self._theta2, self._theta1 = self._theta1, theta
         self._n = n + 1
-        self.phi_d, self.theta_d = phi, theta
         return (phi, phid, phidd, theta, thd, thdd)

@@ -148,10 +148,6 @@ def make_schema(specs: Iterable[ParamSpec]) -> dict[str, ParamSpec]:
     return out
 
 
-def _a4(v: float) -> tuple[float, float, float, float]:
-    return (v, v, v, v)
-
-
 _P = ParamSpec
 _D = ControllerParams()
 _AX = "per axis (z, phi, theta, psi)"
@@ -394,8 +390,3 @@ def load_profile(profile: str, schemas: Mapping[str, Schema]) -> Profile:
     except yaml.YAMLError as exc:
         raise ProfileError(f"not valid YAML: {exc}", path=str(path)) from None
     return parse_profile(data, schemas, name=path.stem, path=str(path))
-
-
-def controller_schemas() -> dict[str, Schema]:
-    """Schemas known to the controller side (the simulator adds ``plant``)."""
-    return {"controller": CONTROLLER_SCHEMA}

@@ -17,7 +17,6 @@ Used by both nodes; imports rclpy types lazily so the module imports without ROS
 from __future__ import annotations
 
 import array
-import math
 import sys
 from typing import TYPE_CHECKING, Any, Callable, Mapping
 
@@ -107,9 +106,7 @@ def declare_schema(node: "Node", schema: Schema, *, cross_check: CrossCheck | No
     for name, spec in schema.items():
         try:
             p = node.declare_parameter(name, ros_value(spec, spec.default), descriptor(spec))
-        except InvalidParameterTypeException as exc:
-            raise ProfileError(f"expected {spec.expected()} ({exc})", key=name) from None
-        except InvalidParameterValueException as exc:
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
             raise ProfileError(f"expected {spec.expected()} ({exc})", key=name) from None
         values[name] = check_value(spec, python_value(p.value))
     if cross_check is not None:
@@ -138,11 +135,8 @@ def validate_changes(
         spec = schema.get(p.name)
         if spec is None:
             continue
-        value = python_value(p.value)
-        if isinstance(value, float) and not math.isfinite(value) and spec.type == DOUBLE:
-            return {}, f"{p.name}: expected {spec.expected()}, got {value!r} (not finite)"
         try:
-            changes[p.name] = check_value(spec, value)
+            changes[p.name] = check_value(spec, python_value(p.value))   # non-finite included
         except ProfileError as exc:
             return {}, str(exc)
     if changes and cross_check is not None:
@@ -185,6 +179,16 @@ def summary(values: Mapping[str, Any], schema: Schema, names: list[str] | None =
     """One line per parameter, for the start-up log."""
     keys = names if names is not None else list(schema)
     return "\n".join(f"  {k} = {_fmt(values[k])}" for k in keys if k in values)
+
+
+def params_help(schema: Schema, width: int) -> str:
+    """The parameter list of a node's ``--help``: name, type, default, read-only flag, description."""
+    lines = []
+    for name, s in schema.items():
+        flag = " (read-only)" if s.read_only else ""
+        lines.append(f"  {name:<{width}} {s.type:<12} default {format_value(s.default)}{flag}\n"
+                     f"  {'':<{width}} {s.description}; {s.expected()}")
+    return "\n".join(lines)
 
 
 def _fmt(v: Any) -> str:

@@ -40,19 +40,19 @@ import struct
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Sequence
 
 from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.controller_node import (
-    LazyPublisher, PeriodStats, _ros_args, build_arg_parser, close_executor, init_ros, lockstep_qos, spin_once,
-    spin_until, writer_qos,
+    LazyPublisher, PeriodStats, build_arg_parser, close_executor, init_ros, lockstep_qos, non_ros_args,
+    spin_once, spin_until, writer_qos,
 )
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, decode_stamp, encode_clock, internals_labels,
     rotor_command_problem, split_internals, split_reference, step_index, step_ns,
 )
 from quad_rbf_ipid.profile import ProfileError
-from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback
+from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help
 from quad_rbf_ipid.timing_stats import DurationHistogram
 from sim_node.paths import check_inside
 from sim_node.plant_config import PLANT_SCHEMA, plant_setup
@@ -404,9 +404,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             "steps_planned": self.n_steps, "steps": self.steps, "integrations": self.integrations,
             "missed_commands": self.missed, "late_commands": self.late, "rejected_commands": self.rejected,
             "wall_s": self.wall_s, "end_wait_s": self.end_wait_s, "steps_per_s": self.integrations / self.wall_s if self.wall_s > 0 else None,
-            "realtime": ({"rate_hz": st["rate_hz"], "jitter_p50_us": st["jitter_p50_us"],
-                          "jitter_p99_us": st["jitter_p99_us"], "jitter_max_us": st["jitter_max_us"],
-                          "ticks": self.rt_stats.count} if self.mode == "realtime" else None),
+            "realtime": {**st, "ticks": self.rt_stats.count} if self.mode == "realtime" else None,
             "latency": self.latency.summary(),
             "diverged": self.divergence is not None, "divergence": self.divergence,
             "divergence_time": self.divergence_time, "stopped": self.stopped, "interrupted": self.interrupted,
@@ -494,47 +492,55 @@ exit codes: 0 done (or SIGINT/SIGTERM), 1 no controller / stopped on a missing c
 """
 
 
-def _params_help() -> str:
-    lines = []
-    for name, s in PLANT_SCHEMA.items():
-        flag = " (read-only)" if s.read_only else ""
-        lines.append(f"  {name:<30} {s.type:<12} default {format_value(s.default)}{flag}\n"
-                     f"  {'':<30} {s.description}; {s.expected()}")
-    return "\n".join(lines)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``plant`` executable: ``python -m sim_node.plant_node [--ros-args ...]``."""
+def run_plant_process(argv: list[str] | None, prog: str, description: str, epilog: str, *,
+                      label: str = "plant", before: Sequence[Callable[[], Any]] = ()) -> int:
+    """A plant process from argv to exit code: ``--help``, ROS init, the nodes (``before`` factories
+    first, e.g. a composed ControllerNode, then the plant; a ProfileError is exit 2), the scenario
+    on one EventsExecutor, ``finish()`` on SIGINT/SIGTERM (exit 0), the other nodes' reports, and
+    an orderly teardown."""
     argv = list(sys.argv if argv is None else [sys.argv[0], *argv])
-    _, plain = _ros_args(argv)
-    build_arg_parser("plant", "Quadrotor plant node: Eq. 5 with RK4, clock authority (SPEC §1-3, §10).",
-                     HELP_EPILOG.format(params=_params_help())).parse_args(plain[1:])
+    build_arg_parser(prog, description, epilog).parse_args(non_ros_args(argv)[1:])
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
 
     init_ros(argv)
-    node = executor = None
+    nodes: list[Any] = []
+    plant = executor = None
     code = EXIT_OK
     try:
         try:
-            node = PlantNode()
+            for make in before:
+                nodes.append(make())
+            plant = PlantNode()
+            nodes.append(plant)
         except ProfileError as exc:
-            print(f"plant: parameter error: {exc}", file=sys.stderr)
+            print(f"{label}: parameter error: {exc}", file=sys.stderr)
             return EXIT_USAGE
         executor = EventsExecutor()
-        executor.add_node(node)
-        code = node.run(executor)
+        for n in nodes:
+            executor.add_node(n)
+        code = plant.run(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
-        if node is not None:
-            node.interrupted = True
-            code = node.finish()
+        if plant is not None:
+            plant.interrupted = True
+            code = plant.finish()
     finally:
-        if node is not None:
-            close_executor(executor, [node])
-            node.destroy_node()
+        for n in nodes:
+            if n is not plant:
+                n.get_logger().info(n.report())
+        close_executor(executor, nodes)
+        for n in nodes:
+            n.destroy_node()
         rclpy.try_shutdown()
-    return EXIT_OK if node is not None and node.interrupted else code
+    return EXIT_OK if plant is not None and plant.interrupted else code
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``plant`` executable: ``python -m sim_node.plant_node [--ros-args ...]``."""
+    return run_plant_process(
+        argv, "plant", "Quadrotor plant node: Eq. 5 with RK4, clock authority (SPEC §1-3, §10).",
+        HELP_EPILOG.format(params=params_help(PLANT_SCHEMA, 30)))
 
 
 if __name__ == "__main__":

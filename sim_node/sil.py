@@ -46,7 +46,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -212,7 +212,6 @@ class _Children:
     def __init__(self) -> None:
         self.procs: dict[str, subprocess.Popen] = {}
         self.specs: dict[str, tuple[list[str], dict[str, str], Path, float]] = {}
-        self.stop_timeouts: dict[str, float] = {}
         self._files: list[Any] = []
 
     def start(self, name: str, argv: Sequence[str], env: Mapping[str, str], log: Path, stop_timeout: float,
@@ -222,12 +221,11 @@ class _Children:
         self._files.append(f)
         self.procs[name] = subprocess.Popen(list(argv), env=dict(env), stdout=f, stderr=subprocess.STDOUT,
                                             stdin=subprocess.DEVNULL)
-        self.stop_timeouts[name] = stop_timeout
 
     def stop(self, name: str) -> int | None:
         """SIGINT, wait stop_timeout; SIGTERM, wait 3 s; SIGKILL. Returns the exit code."""
         p = self.procs[name]
-        for sig, wait in ((signal.SIGINT, self.stop_timeouts[name]), (signal.SIGTERM, 3.0), (signal.SIGKILL, 5.0)):
+        for sig, wait in ((signal.SIGINT, self.specs[name][3]), (signal.SIGTERM, 3.0), (signal.SIGKILL, 5.0)):
             if p.poll() is not None:
                 break
             try:
@@ -320,6 +318,7 @@ def run_sil(
     variant = controller or prof.controller().variant
     plant = plant_from_profile(prof)
     dur = float(plant.duration if duration is None else duration)
+    n_steps = replace(plant, duration=dur).steps
     out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="quadsil-"))
     out.mkdir(parents=True, exist_ok=True)
     (out / "logs").mkdir(exist_ok=True)
@@ -333,7 +332,7 @@ def run_sil(
         if bag.exists():
             raise ProfileError(f"{bag}: exists already (the recorder creates a new bag; use a new --out)")
         extra_processes = [recorder_spec(bag, prof.path, {
-            "controller": variant, "profile": prof.name, "duration_s": int(round(dur / plant.h)) * plant.h,
+            "controller": variant, "profile": prof.name, "duration_s": n_steps * plant.h,
             "mode": mode, "composed": composed}, run_dir=str(out)), *extra_processes]
     plant_params: dict[str, Any] = {
         "mode": mode, "duration": dur, "summary_path": str(summary_path), "log_path": str(samples) if sample_log else "",
@@ -446,7 +445,7 @@ def run_sil(
     if samples.is_file():
         with np.load(samples) as z:
             res.series = {k: z[k] for k in z.files}
-        res.metrics = metrics_of(res.series, plant.h, variant, prof.name, res.summary, int(round(dur / plant.h)))
+        res.metrics = metrics_of(res.series, plant.h, variant, prof.name, res.summary, n_steps)
         if res.metrics is not None:
             (out / "metrics.json").write_text(json.dumps(res.metrics, indent=2) + "\n")
     (out / "sil.json").write_text(json.dumps({
@@ -507,49 +506,13 @@ def composed_main(argv: list[str] | None = None) -> int:
     parameter files; the plant's run loop spins the shared executor, so the
     controller answers inside it.  Exit code: the plant's.
     """
-    from quad_rbf_ipid.controller_node import ControllerNode, _ros_args, build_arg_parser, close_executor, init_ros
+    from quad_rbf_ipid.controller_node import ControllerNode
+    from sim_node.plant_node import run_plant_process
 
-    argv = list(sys.argv if argv is None else [sys.argv[0], *argv])
-    _, plain = _ros_args(argv)
-    build_arg_parser("sim_node.sil", "plant and controller nodes composed in one process",
-                     "parameters: as for the plant and controller nodes (per-node sections of the "
-                     "--params-file YAML)").parse_args(plain[1:])
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
-
-    from sim_node.plant_node import PlantNode
-
-    init_ros(argv)
-    nodes: list[Any] = []
-    plant = executor = None
-    code = EXIT_OK
-    try:
-        try:
-            ctl = ControllerNode()
-            nodes.append(ctl)
-            plant = PlantNode()
-            nodes.append(plant)
-        except ProfileError as exc:
-            print(f"composed: parameter error: {exc}", file=sys.stderr)
-            return EXIT_USAGE
-        executor = EventsExecutor()
-        for n in nodes:
-            executor.add_node(n)
-        code = plant.run(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        if plant is not None:
-            plant.interrupted = True
-            code = plant.finish()
-    finally:
-        for n in nodes:
-            if hasattr(n, "report"):
-                n.get_logger().info(n.report())
-        close_executor(executor, nodes)
-        for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown()
-    return EXIT_OK if plant is not None and plant.interrupted else code
+    return run_plant_process(
+        argv, "sim_node.sil", "plant and controller nodes composed in one process",
+        "parameters: as for the plant and controller nodes (per-node sections of the --params-file YAML)",
+        label="composed", before=(ControllerNode,))
 
 
 if __name__ == "__main__":

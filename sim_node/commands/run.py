@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
-from quad_rbf_ipid.metrics import format_comparison, format_table
-from sim_node.commands.common import add_run_options
-
-COMPARE = ("proposed", "pid")
+from quad_rbf_ipid.metrics import format_table
+from sim_node.commands.common import COMPARE, add_run_options, print_comparison
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -85,12 +82,7 @@ def main(args: argparse.Namespace) -> int:
             print(format_table(r.metrics))
             print()
     if args.compare and all(r.metrics for r in results):
-        a, b = results[0].metrics, results[1].metrics
-        print(format_comparison(a, b, "rmse"))
-        print()
-        print(format_comparison(a, b, "rmse_after_3s"))
-        if args.out:
-            (Path(args.out) / "comparison.json").write_text(json.dumps({"proposed": a, "pid": b}, indent=2) + "\n")
+        print_comparison(results[0].metrics, results[1].metrics, args.out)
     if args.compare and record and not args.no_report and all(r.bag is not None and r.bag.is_dir() for r in results):
         from sim_node.commands.report import default_out
 

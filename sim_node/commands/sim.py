@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
-from quad_rbf_ipid.metrics import format_comparison, format_table
-from sim_node.commands.common import add_run_options
-
-COMPARE = ("proposed", "pid")
+from quad_rbf_ipid.metrics import format_table
+from sim_node.commands.common import COMPARE, add_run_options, print_comparison
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,11 +43,5 @@ def main(args: argparse.Namespace) -> int:
         print(format_table(r.metrics))
         print()
     if args.compare:
-        a, b = results
-        print(format_comparison(a.metrics, b.metrics, "rmse"))
-        print()
-        print(format_comparison(a.metrics, b.metrics, "rmse_after_3s"))
-        if args.out:
-            (Path(args.out) / "comparison.json").write_text(json.dumps(
-                {"proposed": a.metrics, "pid": b.metrics}, indent=2) + "\n")
+        print_comparison(results[0].metrics, results[1].metrics, args.out)
     return 3 if any(r.diverged for r in results) else 0

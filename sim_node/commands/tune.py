@@ -57,12 +57,7 @@ def main(args: argparse.Namespace) -> int:
     out = Path(args.out)
     with backend:
         if args.heldout_only:
-            h = T.heldout(args.profile, backend, duration=args.duration)
-            out.mkdir(parents=True, exist_ok=True)
-            (out / "heldout.json").write_text(json.dumps(h, indent=2) + "\n")
-            text = T.format_heldout(h)
-            (out / "heldout.txt").write_text(text + "\n")
-            print(text)
+            _write_heldout(out, T.heldout(args.profile, backend, duration=args.duration))
             return 0
         controllers = tuple(x.strip() for x in args.controller.split(",") if x.strip())
         cfg = T.TuneConfig(controllers=controllers, trials=args.trials, objective=args.objective,
@@ -123,9 +118,16 @@ def main(args: argparse.Namespace) -> int:
             if s.get("best_rmse"):
                 print("   rmse " + " ".join(f"{a} {v:.5g}" for a, v in zip(T.METRIC_AXES, s["best_rmse"])))
         if args.heldout and merged_path is not None:
-            h = T.heldout(str(merged_path), backend)
-            (out / "heldout.json").write_text(json.dumps(h, indent=2) + "\n")
-            text = T.format_heldout(h)
-            (out / "heldout.txt").write_text(text + "\n")
-            print(text)
+            _write_heldout(out, T.heldout(str(merged_path), backend))
     return 0
+
+
+def _write_heldout(out: Path, h: dict) -> None:
+    """OUT/heldout.json and heldout.txt, and the table on stdout."""
+    from sim_node import tuning as T
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "heldout.json").write_text(json.dumps(h, indent=2) + "\n")
+    text = T.format_heldout(h)
+    (out / "heldout.txt").write_text(text + "\n")
+    print(text)

@@ -26,7 +26,6 @@ in the layout of :class:`sim_node.runner.RunResult` (for tests).
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
@@ -36,10 +35,10 @@ import numpy as np
 from quad_rbf_ipid import METRIC_AXES
 from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.controller import _VARIANT_TERMS, ControllerParams
-from quad_rbf_ipid.metrics import AFTER_S, INPUTS, TOLERANCE
+from quad_rbf_ipid.metrics import INPUTS, TOLERANCE, after_window
 from quad_rbf_ipid.trajectory import make_reference
 from sim_node.plant_config import PlantSetup
-from sim_node.runner import ATTITUDE_LIMIT, POSITION_LIMIT
+from sim_node.runner import ATTITUDE_LIMIT, POSITION_LIMIT, divergence_reason
 from sim_node.variations import NOISE_BLOCK, NOMINAL, NoiseStream, Variation
 
 #: samples buffered between metric updates (and the granularity of ``monitor``)
@@ -145,17 +144,16 @@ class _Accumulators:
         h = self.h
         k = np.arange(k0, k0 + B)
         t = k.astype(float) * h
-        after_ax = t >= AFTER_S - 1e-9 * max(1.0, AFTER_S)
-        after_ch = t >= AFTER_S - 1e-9 * AFTER_S
+        after = after_window(t)
         a = act[:, None, :]
         E0 = np.where(a, E, 0.0)
         self.ss += np.sum(E0 * E0, axis=0)
-        Ea = E0[after_ax]
+        Ea = E0[after]
         self.ss_after += np.sum(Ea * Ea, axis=0)
-        self.n_after += np.sum(act[after_ax], axis=0)
+        self.n_after += np.sum(act[after], axis=0)
         absE = np.abs(E)
-        if after_ax.any():
-            m = np.where(a[after_ax], absE[after_ax], -np.inf).max(axis=0)
+        if after.any():
+            m = np.where(a[after], absE[after], -np.inf).max(axis=0)
             self.max_after = np.maximum(self.max_after, m)
         kk = k[:, None, None]
         bad = a & (absE >= TOLERANCE)
@@ -177,7 +175,7 @@ class _Accumulators:
         # |U_k - U_{k-1}| for k >= 1 with t_k >= 3 s (previous sample from the last block)
         prev = np.concatenate([self.u_last[None], U[:-1]], axis=0)
         dU = np.abs(U - prev)
-        ok = act & after_ch[:, None] & (k[:, None] >= 1)
+        ok = act & after[:, None] & (k[:, None] >= 1)
         self.chat += np.sum(np.where(ok[:, None, :], dU, 0.0), axis=0)
         self.n_chat += ok.sum(axis=0)
         self.u_last = np.where(any_act[None, :], U[np.maximum(last_idx, 0), :, cols].T, self.u_last)
@@ -267,7 +265,6 @@ class _Group:
         ps = [c.cparams for c in self.cases]
         p0 = ps[0]
         h = self.h
-        self.variant = p0.variant
         self.is_pid = p0.variant == "pid"
         self.use_rbf, self.use_robust, self.filtered = _VARIANT_TERMS.get(p0.variant, (False, False, True))
         self.ipid_only = p0.memory == "ipid_only"
@@ -429,15 +426,7 @@ class _Group:
                     rr = sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2])
                     bad = active & (~fin | (aph > ATTITUDE_LIMIT) | (ath > ATTITUDE_LIMIT) | (rr > POSITION_LIMIT))
                     for r in np.nonzero(bad)[0]:
-                        if not fin[r]:
-                            why = "non-finite state"
-                        elif aph[r] > ATTITUDE_LIMIT:
-                            why = f"|phi| = {aph[r]:.3g} rad > pi/2"
-                        elif ath[r] > ATTITUDE_LIMIT:
-                            why = f"|theta| = {ath[r]:.3g} rad > pi/2"
-                        else:
-                            why = f"|position| = {rr[r]:.3g} m > {POSITION_LIMIT:g} m"
-                        div_reason[r], div_time[r] = why, t
+                        div_reason[r], div_time[r] = divergence_reason(tuple(S[:, r].tolist())), t
                     active &= ~bad
                     dead = ~active
                     S[:, dead] = self.S0[:, dead]     # park dead runs on finite numbers
@@ -613,11 +602,6 @@ class _Group:
             else:
                 out[key] = np.asarray([x[:, r] for x in rows[:k_done]], dtype=float).reshape(k_done, -1)
         return out
-
-
-def finite_rmse(metrics: dict[str, Any]) -> bool:
-    return all(metrics["axes"][a]["rmse"] is not None and math.isfinite(metrics["axes"][a]["rmse"])
-               for a in METRIC_AXES)
 
 
 __all__ = ["BLOCK", "BatchResult", "Case", "simulate_batch", "structure_key"]

@@ -36,7 +36,7 @@ from quad_rbf_ipid.laws.controller import ControllerParams
 from quad_rbf_ipid.profile import Profile
 from sim_node.parallel import Backend, SerialBackend, chunked
 from sim_node.plant_config import PlantSetup, load, plant_from_profile
-from sim_node.variations import VariationSpec, draw_variation, simulate_variation
+from sim_node.variations import VariationSpec, draw_variation, rmse_vector, simulate_variation
 
 METHODS = ("batch", "single")
 
@@ -57,8 +57,8 @@ def _run_record(i: int, metrics: dict[str, Any], diverged: bool, divergence: str
                 t_div: float | None, steps: int) -> dict[str, Any]:
     return {
         "index": i,
-        "rmse": [metrics["axes"][a]["rmse"] for a in METRIC_AXES],
-        "rmse_after_3s": [metrics["axes"][a]["rmse_after_3s"] for a in METRIC_AXES],
+        "rmse": rmse_vector(metrics, "rmse"),
+        "rmse_after_3s": rmse_vector(metrics, "rmse_after_3s"),
         "diverged": bool(diverged), "divergence": divergence, "divergence_time": t_div, "steps": int(steps),
     }
 

@@ -49,7 +49,7 @@ from quad_rbf_ipid import CONTROL_AXES, METRIC_AXES
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, Profile, ProfileError, check_value, config_dirs, controller_params
 from sim_node.parallel import Backend, SerialBackend
 from sim_node.plant_config import PLANT_SCHEMA, PlantSetup, load, plant_from_profile
-from sim_node.variations import Variation, simulate_variation
+from sim_node.variations import Variation, rmse_vector, simulate_variation
 
 OBJECTIVES = ("rmse_sum", "rmse_after_3s_sum", "log_rmse_sum")
 #: which metric each objective sums
@@ -223,7 +223,6 @@ class _LowerBound:
         self.after0 = after
         self.n_after = max(1, n_planned - after)
         self.value = -math.inf
-        self.k = 0
 
     def __call__(self, k: int, cols: dict[str, list]) -> bool:
         lo = self.i0
@@ -243,7 +242,7 @@ class _LowerBound:
             val = float(np.sum(np.log(np.maximum(rm, 1e-300) / self.scales)))
         else:
             val = float(np.sum(rm / self.scales))
-        self.value, self.k = val, k
+        self.value = val
         return val > self.bound
 
 
@@ -268,9 +267,9 @@ def evaluate_trial(task: dict[str, Any]) -> dict[str, Any]:
         mon = _LowerBound(bound, plant.steps, plant.h, scales, objective)
     r = simulate_variation(plant, cp, None, monitor=mon, check_every=1000)
     key = _OBJ_METRIC[objective]
-    rmse = [r.metrics["axes"][a][key] for a in METRIC_AXES]
+    rmse = rmse_vector(r.metrics, key)
     out["rmse"] = rmse
-    out["rmse_whole"] = [r.metrics["axes"][a]["rmse"] for a in METRIC_AXES]
+    out["rmse_whole"] = rmse_vector(r.metrics, "rmse")
     if r.diverged:
         out.update(diverged=True, divergence=f"{r.divergence} at t = {r.divergence_time:.3f} s")
     elif "stopped" in r.metrics:
@@ -656,8 +655,8 @@ def run_case(task: tuple) -> dict[str, Any]:
         plant = replace(plant, duration=float(duration))
     r = simulate_variation(plant, cp, None)
     return {"case": name, "controller": controller,
-            "rmse": [r.metrics["axes"][a]["rmse"] for a in METRIC_AXES],
-            "rmse_after_3s": [r.metrics["axes"][a]["rmse_after_3s"] for a in METRIC_AXES],
+            "rmse": rmse_vector(r.metrics, "rmse"),
+            "rmse_after_3s": rmse_vector(r.metrics, "rmse_after_3s"),
             "diverged": r.diverged, "divergence": r.divergence}
 
 

@@ -28,7 +28,6 @@ Generator per run index: run i's variation depends only on ``(seed, i)``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, replace
 from typing import Any, Callable, Sequence
 
@@ -219,10 +218,6 @@ def rmse_vector(metrics: dict[str, Any], key: str = "rmse") -> list[float | None
     from quad_rbf_ipid import METRIC_AXES
 
     return [metrics["axes"][a][key] for a in METRIC_AXES]
-
-
-def finite(x: float | None) -> bool:
-    return x is not None and math.isfinite(x)
 
 
 __all__ = [

@@ -62,6 +62,7 @@ KNOWN_TYPES: dict[str, str] = {
     "quadsil/parameters": "std_msgs/msg/String",
 }
 
+RUN_INFO_TOPIC = "/quadsil/run_info"
 PROFILE_TOPIC = "/quadsil/profile"
 PARAMETERS_TOPIC = "/quadsil/parameters"
 #: metadata.yaml custom_data keys
@@ -70,3 +71,11 @@ CD_PROFILE_PATH = "quadsil.profile_path"
 CD_PARAMETERS = "quadsil.parameters"
 CD_RUN_INFO = "quadsil.run_info"
 CD_RECOVERED = "quadsil.recovered"
+
+
+def msg_class(msgtype: str):
+    """The ROS message class of ``pkg/msg/Type`` (imports the message package on first use)."""
+    import importlib
+
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)

@@ -23,9 +23,7 @@ with its time; :func:`parameters_at` applies them up to a time.
 from __future__ import annotations
 
 import json
-import math
 import re
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -33,17 +31,17 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from quad_rbf_ipid import CONTROL_AXES
-from sim_node.bag import CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RUN_INFO, PARAMETERS_TOPIC, PROFILE_TOPIC
+from quad_rbf_ipid import messages as _msgs
+from quad_rbf_ipid.messages import decode_stamp, odom_fields_to_state, state_to_odom_fields
+from sim_node.bag import (CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RUN_INFO, PARAMETERS_TOPIC, PROFILE_TOPIC,
+                          RUN_INFO_TOPIC)
 
-REF_LABELS = (
-    "x_r", "y_r", "z_r", "x_r_dot", "y_r_dot", "z_r_dot", "x_r_dd", "y_r_dd", "z_r_dd",
-    "psi_r", "psi_r_dot", "psi_r_dd",
-)
-XD_LABELS = tuple(f"{a}_d" for a in CONTROL_AXES)
-XD_DOT_LABELS = tuple(f"{a}_d_dot" for a in CONTROL_AXES)
-XD_DD_LABELS = tuple(f"{a}_d_dd" for a in CONTROL_AXES)
-U_LABELS = ("U_z", "U_phi", "U_theta", "U_psi")
-INTERNAL_GROUPS = ("u_raw", "e", "e_dot", "dH", "eps", "eps_f", "rho")
+REF_LABELS = _msgs.REFERENCE_LABELS[0:12]
+XD_LABELS = _msgs.REFERENCE_LABELS[12:16]
+XD_DOT_LABELS = _msgs.REFERENCE_LABELS[16:20]
+XD_DD_LABELS = _msgs.REFERENCE_LABELS[20:24]
+U_LABELS = _msgs.internals_labels(0)[0:4]
+INTERNAL_GROUPS = _msgs.INTERNAL_GROUPS[1:]          # u is U_LABELS
 
 
 def topic_suffix(topic: str, suffix: str) -> bool:
@@ -52,39 +50,6 @@ def topic_suffix(topic: str, suffix: str) -> bool:
 
 
 # --------------------------------------------------------------------------- odom -> state
-def _state_from_odom_fallback(p, q, v, w) -> tuple[float, ...]:
-    """Contract conversion (REP-103/105, ZYX Euler) used if quad_rbf_ipid.messages is absent."""
-    qx, qy, qz, qw = q
-    phi = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
-    s = max(-1.0, min(1.0, 2 * (qw * qy - qz * qx)))
-    th = math.asin(s)
-    psi = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-    cf, sf, ct, st, cs, ss = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
-    R = ((ct * cs, sf * st * cs - cf * ss, cf * st * cs + sf * ss),
-         (ct * ss, sf * st * ss + cf * cs, cf * st * ss - sf * cs),
-         (-st, sf * ct, cf * ct))
-    vw = tuple(R[i][0] * v[0] + R[i][1] * v[1] + R[i][2] * v[2] for i in range(3))
-    pr, qr, rr = w
-    psid = (qr * sf + rr * cf) / ct
-    thd = qr * cf - rr * sf
-    phid = pr + psid * st
-    return (p[0], p[1], p[2], phi, th, psi, vw[0], vw[1], vw[2], phid, thd, psid)
-
-
-def _odom_converter():
-    """(position, quaternion xyzw, body linear, body angular, psi_near) -> state12.
-
-    :func:`quad_rbf_ipid.messages.odom_fields_to_state`, the function the controller node
-    decodes its odom with; ``psi_near`` is the previous sample's yaw (a quaternion knows
-    yaw only modulo 2 pi; the unwrapped yaw is what the controller saw).
-    """
-    try:
-        from quad_rbf_ipid.messages import odom_fields_to_state
-    except ImportError:
-        return lambda p, q, v, w, psi_near=None: _state_from_odom_fallback(p, q, v, w)
-    return odom_fields_to_state
-
-
 def state_as_received(state) -> np.ndarray:
     """States (N×12) as the controller decodes them from ``odom``: through the Odometry round trip
     (quaternion, body twist) with the yaw unwrapped against the previous sample.
@@ -93,8 +58,6 @@ def state_as_received(state) -> np.ndarray:
     metrics computed from ``state_as_received(plant_log["state"])`` bit for bit, and the
     plant's own state to ~1e-16 per entry.
     """
-    from quad_rbf_ipid.messages import odom_fields_to_state, state_to_odom_fields
-
     out, psi = [], None
     for row in np.asarray(state, dtype=float):
         f = state_to_odom_fields(tuple(float(x) for x in row))
@@ -204,13 +167,13 @@ def run_config(bag: str | Path, *, reader=None) -> dict[str, Any]:
     if own:
         r.open()
     try:
-        conns = [c for c in r.connections if c.topic in (PROFILE_TOPIC, PARAMETERS_TOPIC, "/quadsil/run_info")
+        conns = [c for c in r.connections if c.topic in (PROFILE_TOPIC, PARAMETERS_TOPIC, RUN_INFO_TOPIC)
                  or c.topic == "/parameter_events"]
         for c, ts, raw in (r.messages(connections=conns) if conns else ()):   # ([] would mean: all)
             msg = r.deserialize(raw, c.msgtype)
             if c.topic == PROFILE_TOPIC:
                 out["profile_yaml"] = out["profile_yaml"] or msg.data
-            elif c.topic == "/quadsil/run_info":
+            elif c.topic == RUN_INFO_TOPIC:
                 if not out["run_info"]:
                     out["run_info"] = json.loads(msg.data)
             elif c.topic == PARAMETERS_TOPIC:
@@ -247,10 +210,7 @@ def parameters_at(config: Mapping[str, Any], node: str, t: float | None = None) 
 
 
 def _find_node(params: Mapping[str, Any], name: str) -> str | None:
-    for k in params:
-        if k == "/" + name or k.endswith("/" + name):
-            return k
-    return None
+    return next((k for k in params if k == "/" + name or k.endswith("/" + name)), None)
 
 
 # --------------------------------------------------------------------------- series
@@ -289,14 +249,6 @@ def _jointstate_velocity(raw, pos_end: int) -> np.ndarray:
     return np.frombuffer(raw, "<f8", int(n), off).astype(float)
 
 
-_STAMP = struct.Struct("<iI")
-
-
-def _stamp(raw) -> int:
-    sec, nsec = _STAMP.unpack_from(raw, 4)
-    return sec * 1_000_000_000 + nsec
-
-
 class _JointStates:
     """stamp -> position (or velocity) array of a JointState topic, and the labels of its first message."""
 
@@ -311,9 +263,9 @@ class _JointStates:
         lay = self.layout
         if lay is not None and raw[1] == 1 and raw[12:lay[0]] == self.prefix:
             if self.field == "position":
-                self.out[_stamp(raw)] = np.frombuffer(raw, "<f8", lay[1], lay[2]).astype(float)
+                self.out[decode_stamp(raw)] = np.frombuffer(raw, "<f8", lay[1], lay[2]).astype(float)
             else:
-                self.out[_stamp(raw)] = _jointstate_velocity(raw, lay[3])
+                self.out[decode_stamp(raw)] = _jointstate_velocity(raw, lay[3])
             return
         m = self.r.deserialize(raw, c.msgtype)
         if self.labels is None:
@@ -356,7 +308,7 @@ class _Odometry:
             s = self.conv((d[0], d[1], d[2]), (d[3], d[4], d[5], d[6]), (d[43], d[44], d[45]),
                           (d[46], d[47], d[48]), self.psi)
             self.psi = s[5]
-            self.out[_stamp(raw)] = tuple(s)
+            self.out[decode_stamp(raw)] = tuple(s)
             return
         m = self.r.deserialize(raw, c.msgtype)
         st = m.header.stamp
@@ -393,7 +345,7 @@ def read_run(bag: str | Path, *, recover: bool = True) -> BagRun:
         c_int, c_rot = conn_for("controller/internals"), conn_for("rotor_speeds")
         if c_odom is None:
             raise ValueError(f"{bag}: no odom topic")
-        handlers = {c_odom.id: _Odometry(r, _odom_converter())}
+        handlers = {c_odom.id: _Odometry(r, odom_fields_to_state)}
         h_ref, h_int, h_rot = _JointStates(r), _JointStates(r), _JointStates(r, "velocity")
         for c, hd in ((c_ref, h_ref), (c_int, h_int), (c_rot, h_rot)):
             if c is not None:

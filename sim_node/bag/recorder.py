@@ -49,7 +49,6 @@ the rest).  The ``quadsil run`` orchestration starts it through
 
 from __future__ import annotations
 
-import importlib
 import json
 import os
 import shutil
@@ -62,10 +61,9 @@ from typing import Any, Sequence
 from sim_node.paths import check_inside
 from sim_node.bag import (
     CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RUN_INFO, DEFAULT_TOPICS, KNOWN_TYPES, PARAMETERS_TOPIC,
-    PROFILE_TOPIC,
+    PROFILE_TOPIC, RUN_INFO_TOPIC, msg_class,
 )
 
-RUN_INFO_TOPIC = "/quadsil/run_info"
 AUX_TOPICS = ("parameter_events", "rosout")
 WALL_STAMP_NS = 10**17          # stamps above this (1973-03-03) are wall clock, below: sim time
 EXIT_OK, EXIT_WRITE_ERROR, EXIT_USAGE = 0, 1, 2
@@ -212,11 +210,6 @@ def prepare_output(out_dir: str | os.PathLike, min_free_mb: int) -> Path:
     return path
 
 
-def _msg_class(msgtype: str):
-    pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-
-
 def _known_type(topic: str) -> str | None:
     return KNOWN_TYPES.get(topic.lstrip("/"))
 
@@ -250,14 +243,13 @@ def _qos_to_rosbags(q) -> list:
 
 
 class _Topic:
-    __slots__ = ("given", "name", "msgtype", "aux", "gate", "sub", "conn", "count", "stamped")
+    __slots__ = ("given", "name", "msgtype", "aux", "gate", "sub", "conn", "stamped")
 
     def __init__(self, given: str, msgtype: str | None, aux: bool, gate: bool) -> None:
         self.given, self.msgtype, self.aux, self.gate = given, msgtype, aux, gate
         self.name = given
         self.sub = None
         self.conn = None
-        self.count = 0
         self.stamped = False
 
 
@@ -414,7 +406,7 @@ class Recorder:
             matched = not pending_data and all(t.sub is not None and t.sub.get_publisher_count() > 0 for t in others)
             # ... and the parameter snapshots are in: the plant starts when the gate opens, and a
             # short run could otherwise end before its parameters were read
-            params_in = all(c["state"] == "done" for c in getattr(self, "_param_clients", {}).values())
+            params_in = all(c["state"] == "done" for c in self._param_clients.values())
             matched = matched and params_in
             now = time.monotonic()
             if not matched:
@@ -426,7 +418,7 @@ class Recorder:
             if (matched and now - self._matched_since >= GATE_SETTLE_S) or now > self._gate_deadline:
                 if not matched:
                     missing = [t.given for t in others if t.sub is None or t.sub.get_publisher_count() == 0]
-                    missing += [f"{n} parameters" for n, c in getattr(self, "_param_clients", {}).items()
+                    missing += [f"{n} parameters" for n, c in self._param_clients.items()
                                 if c["state"] != "done"]
                     node.get_logger().warning(f"gate_timeout: subscribing {[t.given for t in self.topics if t.gate]} "
                                               f"without {missing}")
@@ -461,7 +453,7 @@ class Recorder:
         try:
             t.stamped = self._first_field_is_stamp(t.msgtype)
             t.conn = self.writer.add(t.name, t.msgtype, offered)
-            cls = _msg_class(t.msgtype)
+            cls = msg_class(t.msgtype)
         except (KeyError, ImportError, AttributeError, ValueError) as exc:
             self.node.get_logger().error(f"cannot record {t.name} ({t.msgtype}): {exc}")
             t.gate = False

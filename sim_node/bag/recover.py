@@ -34,7 +34,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sim_node.bag import CD_PARAMETERS, CD_PROFILE_YAML, CD_RECOVERED, CD_RUN_INFO, PARAMETERS_TOPIC, PROFILE_TOPIC
+from sim_node.bag import (CD_PARAMETERS, CD_PROFILE_YAML, CD_RECOVERED, CD_RUN_INFO, PARAMETERS_TOPIC, PROFILE_TOPIC,
+                          RUN_INFO_TOPIC)
 
 MAGIC = b"\x89MCAP0\r\n"
 _U64 = struct.Struct("<Q")
@@ -282,7 +283,7 @@ def _custom_data(scan: Scan, previous: dict[str, str] | None) -> dict[str, str]:
     params: dict[str, Any] = {}
     for cid, _log, _pub, data in scan.messages:
         topic = by_topic.get(cid)
-        if topic not in (PROFILE_TOPIC, PARAMETERS_TOPIC, "/quadsil/run_info"):
+        if topic not in (PROFILE_TOPIC, PARAMETERS_TOPIC, RUN_INFO_TOPIC):
             continue
         try:
             text = ts.deserialize_cdr(data, "std_msgs/msg/String").data
@@ -290,7 +291,7 @@ def _custom_data(scan: Scan, previous: dict[str, str] | None) -> dict[str, str]:
             continue
         if topic == PROFILE_TOPIC:
             out.setdefault(CD_PROFILE_YAML, text)
-        elif topic == "/quadsil/run_info":
+        elif topic == RUN_INFO_TOPIC:
             out.setdefault(CD_RUN_INFO, text)
         else:
             try:
@@ -355,7 +356,7 @@ def _rewrite(bag: Path, src: Path, scan: Scan, *, keep_original: bool) -> Recove
             w.write(c, log, data)
             counts[c.topic] = counts.get(c.topic, 0) + 1
             n += 1
-            if c.topic not in (PROFILE_TOPIC, PARAMETERS_TOPIC, "/quadsil/run_info"):
+            if c.topic not in (PROFILE_TOPIC, PARAMETERS_TOPIC, RUN_INFO_TOPIC):
                 last = log if last is None else max(last, log)
         for k, v in custom.items():
             w.set_custom_data(k, v)

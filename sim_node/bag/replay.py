@@ -23,7 +23,6 @@ end the replay waits until every reliable subscriber acknowledged everything.
 from __future__ import annotations
 
 import argparse
-import importlib
 import signal
 import sys
 import time
@@ -44,11 +43,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-clock", action="store_true", help="do not synthesize /clock for a bag without one")
     p.add_argument("--remap-prefix", default="", help="prefix for every replayed topic name (e.g. /replay)")
     p.add_argument("--quiet", action="store_true")
-
-
-def _msg_class(msgtype: str):
-    pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 def _qos_for(topic: str):
@@ -89,16 +83,13 @@ def load(bag: str | Path, topics=None):
     return {t: types[t] for t in sorted(want)}, msgs, "/clock" in types
 
 
-def _clock_bytes(ns: int) -> bytes:
-    import struct
-
-    return b"\x00\x01\x00\x00" + struct.pack("<iI", ns // 1_000_000_000, ns % 1_000_000_000)
-
-
 def run(args: argparse.Namespace, *, context=None) -> int:
     """Play ``args.bag`` (parsed by :func:`add_arguments`).  Returns an exit code."""
     import rclpy
     from rclpy.duration import Duration
+
+    from quad_rbf_ipid.messages import encode_clock
+    from sim_node.bag import msg_class
 
     bag = Path(args.bag)
     if not bag.is_dir():
@@ -123,7 +114,7 @@ def run(args: argparse.Namespace, *, context=None) -> int:
     prefix = args.remap_prefix.rstrip("/")
     pubs = {}
     for topic, msgtype in types.items():
-        pubs[topic] = node.create_publisher(_msg_class(msgtype), prefix + topic, _qos_for(topic))
+        pubs[topic] = node.create_publisher(msg_class(msgtype), prefix + topic, _qos_for(topic))
     if synth_clock:
         from rosgraph_msgs.msg import Clock
 
@@ -163,7 +154,7 @@ def run(args: argparse.Namespace, *, context=None) -> int:
                     if delay > 0:
                         time.sleep(delay)
                 if synth_clock and ts != last_clock:
-                    _publish(pubs["__clock__"], _clock_bytes(ts))
+                    _publish(pubs["__clock__"], encode_clock(ts))
                     last_clock = ts
                 _publish(pubs[topic], raw)
                 n_pub += 1

@@ -38,7 +38,7 @@ import struct
 import time
 from collections import defaultdict
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import Writer
@@ -117,7 +117,6 @@ class CrashSafeMcapStorage(McapWriter):
         self.chunk_span_ns = int(chunk_span_ns)
         self.flush_period_s = float(flush_period_s)
         self._opened_at = time.monotonic()
-        self._seq: dict[int, int] = defaultdict(int)
         self.chunks_closed = 0
         self.bio.flush()
 
@@ -153,8 +152,7 @@ class CrashSafeMcapStorage(McapWriter):
             ch.message_start_time = timestamp
         if timestamp > ch.message_end_time:
             ch.message_end_time = timestamp
-        self.channel_stats[cid] += 1
-        seq = self._seq[cid] = self._seq[cid] + 1
+        seq = self.channel_stats[cid] = self.channel_stats[cid] + 1     # also the message's sequence number
         bio = ch.bio
         ch.msgs[cid].append((timestamp, bio.tell()))
         bio.write(_MSG_HDR.pack(0x05, _MSG_HDR_LEN + len(data), cid, seq & 0xFFFFFFFF, timestamp, timestamp))
@@ -218,7 +216,6 @@ class BagWriter(Writer):
             self.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._storage_kw = dict(chunk_bytes=int(chunk_bytes), chunk_span_ns=int(round(chunk_span_s * 1e9)),
                                 flush_period_s=float(flush_period_s))
-        self._counts_by_conn: dict[int, int] = {}
 
     def open(self) -> None:
         try:
@@ -254,13 +251,6 @@ class BagWriter(Writer):
     def message_count(self) -> int:
         return sum(self.counts.values())
 
-    @property
-    def bytes_written(self) -> int:
-        st = self.storage
-        if st is None:
-            return 0
-        return st.bio.tell() + st.chunk.bio.tell()  # type: ignore[union-attr]
-
 
 def serialize_string(text: str) -> bytes:
     """CDR of a std_msgs/msg/String."""
@@ -283,15 +273,3 @@ def qos_for_metadata(reliable: bool = True, keep_all: bool = True, depth: int = 
         avoid_ros_namespace_conventions=False,
     )]
 
-
-def json_default(x: Any) -> Any:
-    try:
-        import numpy as np
-
-        if isinstance(x, np.ndarray):
-            return x.tolist()
-        if isinstance(x, np.generic):
-            return x.item()
-    except ImportError:  # pragma: no cover
-        pass
-    raise TypeError(f"not JSON serializable: {type(x).__name__}")

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import random
 import signal
 import subprocess
@@ -28,15 +27,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from sim_node.sil import child_env
+
 ROOT = Path(__file__).resolve().parent.parent
 FAKE = ROOT / "test" / "bag_fake_publisher.py"
-
-
-def env(domain: int) -> dict:
-    e = dict(os.environ)
-    e.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1",
-             PYTHONPATH=os.pathsep.join([str(ROOT), e.get("PYTHONPATH", "")]).rstrip(os.pathsep))
-    return e
 
 
 def recorder(out: Path, domain: int, **params) -> subprocess.Popen:
@@ -44,15 +38,16 @@ def recorder(out: Path, domain: int, **params) -> subprocess.Popen:
 
     params.setdefault("param_nodes", ["fake_plant"])
     argv, extra = recorder_process_spec(out, extra_params=params)
-    p = subprocess.Popen(argv, env={**env(domain), **extra}, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                         text=True)
+    p = subprocess.Popen(argv, env={**child_env(domain), **extra}, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True)
+    # the "recording to" line, not wait_recorder_started (the bag file): it comes after the subscriptions exist
     while "recording to" not in (p.stdout.readline() or "recording to"):
         pass
     return p
 
 
 def fake(domain: int, *args) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, str(FAKE), "--wait-subs", "1", *map(str, args)], env=env(domain),
+    return subprocess.Popen([sys.executable, str(FAKE), "--wait-subs", "1", *map(str, args)], env=child_env(domain),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 

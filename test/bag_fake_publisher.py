@@ -26,51 +26,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from quad_rbf_ipid import CONTROL_AXES  # noqa: E402
-
-REFERENCE_LABELS = (
-    "x_r y_r z_r x_r_dot y_r_dot z_r_dot x_r_dd y_r_dd z_r_dd psi_r psi_r_dot psi_r_dd "
-    "z_d phi_d theta_d psi_d z_d_dot phi_d_dot theta_d_dot psi_d_dot z_d_dd phi_d_dd theta_d_dd psi_d_dd"
-).split()
-
-
-def internals_labels(m: int) -> list[str]:
-    out = ["U_z", "U_phi", "U_theta", "U_psi"]
-    for pre in ("u_raw", "e", "e_dot", "dH", "eps", "eps_f", "rho"):
-        out += [f"{pre}_{a}" for a in CONTROL_AXES]
-    out += [f"W_{a}_{j}" for a in CONTROL_AXES for j in range(m)]
-    return out
-
-
-def odom_fields(s):
-    """Fallback state12 -> (position, quaternion xyzw, body linear, body angular) per the contract."""
-    x, y, z, phi, th, psi, xd, yd, zd, phid, thd, psid = s
-    cr, sr, cp, sp, cy, sy = math.cos(phi / 2), math.sin(phi / 2), math.cos(th / 2), math.sin(th / 2), \
-        math.cos(psi / 2), math.sin(psi / 2)
-    q = (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy,
-         cr * cp * cy + sr * sp * sy)
-    cf, sf, ct, st, cs, ss = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
-    R = ((ct * cs, sf * st * cs - cf * ss, cf * st * cs + sf * ss),
-         (ct * ss, sf * st * ss + cf * cs, cf * st * ss - sf * cs),
-         (-st, sf * ct, cf * ct))
-    v = tuple(R[0][i] * xd + R[1][i] * yd + R[2][i] * zd for i in range(3))
-    w = (phid - psid * st, thd * cf + psid * sf * ct, -thd * sf + psid * cf * ct)
-    return (x, y, z), q, v, w
+from quad_rbf_ipid.messages import REFERENCE_LABELS, internals_labels, state_to_odom_fields  # noqa: E402
 
 
 def odom_fields_from_state(s):
-    """(position, quaternion xyzw, body linear, body angular) of a state, with quad_rbf_ipid.messages if it exists."""
-    try:
-        from quad_rbf_ipid.messages import state_to_odom_fields
-    except ImportError:
-        return odom_fields(s)
+    """(position, quaternion xyzw, body linear, body angular) of a state (quad_rbf_ipid.messages)."""
     f = state_to_odom_fields(s)
     return f.position, f.orientation, f.linear, f.angular
 
@@ -100,7 +66,7 @@ def iter_messages(series, h):
     ser = ts.serialize_cdr
     n = len(series["t"])
     m = series["W"].shape[2]
-    ilabels = internals_labels(m)
+    rlabels, ilabels = list(REFERENCE_LABELS), list(internals_labels(m))
     rotor_names = [f"rotor_{i}" for i in range(1, 5)]
     empty = np.zeros(0)
     cov = np.zeros(36)
@@ -112,7 +78,7 @@ def iter_messages(series, h):
                   pose=PoseC(pose=Pose(position=P(*p), orientation=Q(*q)), covariance=cov),
                   twist=TwC(twist=Tw(linear=V3(*v), angular=V3(*w)), covariance=cov))
         refv = np.concatenate([series["ref"][k], series["x_d"][k], series["x_d_dot"][k], series["x_d_dd"][k]])
-        ref = JS(header=Header(stamp=st, frame_id=""), name=REFERENCE_LABELS, position=refv.astype(float),
+        ref = JS(header=Header(stamp=st, frame_id=""), name=rlabels, position=refv.astype(float),
                  velocity=empty, effort=empty)
         itv = np.concatenate([series["u"][k], series["u_raw"][k], series["e"][k], series["e_dot"][k],
                               series["dH"][k], series["eps"][k], series["eps_f"][k], series["rho"][k],

@@ -7,23 +7,27 @@ out per test from a counter mixed with the pid, within a range per test file
 family:
 
 * ``ros_env`` (this file): 10–39, used by test_nodes.py;
-* other test files may pick their own ranges (the bag tests build their own
-  environments); keep the ranges disjoint.  ``run_sil`` without a domain id
-  uses 100–199.
+* other test files may pick their own ranges (the bag tests use fixed ids
+  with :func:`make_ros_env`); keep the ranges disjoint.  ``run_sil`` without a
+  domain id uses 100–199.
 
 Helpers: :func:`run_module` (run ``python -m MODULE`` to completion) and
 :func:`start_module` (start it in the background, output to a log file), both
-with the environment of the ``ros_env`` fixture.
+with the environment of the ``ros_env`` fixture; :func:`make_ros_env` (that
+environment for a given domain id), :func:`stop_process` and
+:func:`wait_for_text` (poll a log file for a regex).
 """
 
 from __future__ import annotations
 
 import itertools
 import os
+import re
 import subprocess
 import sys
+import time
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Mapping
 
 import pytest
 
@@ -91,9 +95,15 @@ def stop_process(p: subprocess.Popen, timeout: float = 10.0) -> int | None:
     return p.returncode
 
 
-def ros_args(*items: str | Sequence[str]) -> list[str]:
-    """Flatten arguments (convenience for building --ros-args lists)."""
-    out: list[str] = []
-    for it in items:
-        out.extend([it] if isinstance(it, str) else it)
-    return out
+def wait_for_text(path: Path, pattern: str, timeout: float = 30.0) -> re.Match:
+    """Poll the text file ``path`` until ``pattern`` (a regex) matches; the match, or AssertionError
+    (with the file's text) after ``timeout`` s."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if path.is_file():
+            m = re.search(pattern, path.read_text(errors="replace"))
+            if m:
+                return m
+        time.sleep(0.05)
+    raise AssertionError(f"{pattern!r} not in {path} after {timeout} s:\n"
+                         + (path.read_text(errors="replace") if path.is_file() else "(no file)"))

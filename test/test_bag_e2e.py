@@ -20,18 +20,11 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from conftest import make_ros_env  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 PROFILE = ROOT / "config" / "paper.yaml"
-HAVE_NODES = (ROOT / "sim_node" / "plant_node.py").is_file() and (ROOT / "quad_rbf_ipid" / "controller_node.py").is_file()
-pytestmark = pytest.mark.skipif(not HAVE_NODES, reason="plant/controller nodes not built yet")
 TOPICS = ("/odom", "/rotor_speeds", "/controller/reference", "/controller/internals", "/clock")
-
-
-def env(domain: int) -> dict:
-    e = dict(os.environ)
-    e.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1",
-             PYTHONPATH=os.pathsep.join([str(ROOT), e.get("PYTHONPATH", "")]).rstrip(os.pathsep))
-    return e
 
 
 def run_sil(d: Path, domain: int, duration: float, *plant_params: str, during=None) -> dict:
@@ -44,7 +37,7 @@ def run_sil(d: Path, domain: int, duration: float, *plant_params: str, during=No
     bag = d / "bag"
     argv, extra = recorder_process_spec(bag, PROFILE, run_info={"controller": "proposed", "profile": "paper",
                                                                 "duration_s": duration})
-    e = env(domain)
+    e = make_ros_env(domain)
     procs = []
     try:
         rec = subprocess.Popen(argv, env={**e, **extra}, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

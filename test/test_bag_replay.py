@@ -16,6 +16,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bag_fake_publisher import headless_series, write_series_bag  # noqa: E402
+from conftest import make_ros_env  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = 1000
@@ -27,13 +28,6 @@ def bag(tmp_path_factory):
     b = tmp_path_factory.mktemp("replay") / "bag"
     write_series_bag(b, res.series, h, run_info={"controller": "proposed"})
     return b
-
-
-def env(domain: int) -> dict:
-    e = dict(os.environ)
-    e.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1",
-             PYTHONPATH=os.pathsep.join([str(ROOT), e.get("PYTHONPATH", "")]).rstrip(os.pathsep))
-    return e
 
 
 class Probe:
@@ -74,7 +68,8 @@ class Probe:
 
 
 def replay(domain: int, *args) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "sim_node.bag.replay", *map(str, args)], env=env(domain),
+    return subprocess.Popen([sys.executable, "-m", "sim_node.bag.replay", *map(str, args)],
+                            env=make_ros_env(domain),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -129,5 +124,5 @@ def test_replay_topics_filter_and_loop(bag):
 
 def test_replay_rejects_unknown_topic(bag):
     r = subprocess.run([sys.executable, "-m", "sim_node.bag.replay", str(bag), "--topics", "/nope"],
-                       env=env(46), capture_output=True, text=True, timeout=60)
+                       env=make_ros_env(46), capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "/nope" in r.stderr

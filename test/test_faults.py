@@ -203,7 +203,7 @@ def test_controller_killed_and_restarted_mid_run(tmp_path):
     command; a restarted controller picks up from the current state and the run completes."""
     import time
 
-    from conftest import start_module, stop_process
+    from conftest import start_module, stop_process, wait_for_text
 
     env = _env()
     plog, clog1, clog2 = tmp_path / "plant.log", tmp_path / "ctl1.log", tmp_path / "ctl2.log"
@@ -214,9 +214,7 @@ def test_controller_killed_and_restarted_mid_run(tmp_path):
                          "-p", f"log_path:={samples}", env=env, log=plog)
     ctl2 = None
     try:
-        end = time.monotonic() + 60
-        while "peers matched" not in (plog.read_text() if plog.exists() else "") and time.monotonic() < end:
-            time.sleep(0.05)
+        wait_for_text(plog, "peers matched", 60)
         time.sleep(1.0)
         ctl.kill()                       # SIGKILL: no goodbye
         ctl.wait(10)

@@ -99,7 +99,6 @@ def test_stamps_exact_for_k_times_h():
         sec, nsec = M.ns_to_stamp(ns)
         assert 0 <= nsec < 10**9 and M.stamp_to_ns(sec, nsec) == ns
         assert M.step_index(ns, h_ns) == k
-        assert M.step_index(ns, h_ns) * h == k * h          # the runner's float t_k, bit for bit
     with pytest.raises(ValueError):
         M.step_index(1_000_001, h_ns)
     assert M.step_index(1_600_000, h_ns, strict=False) == 2

@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import REPO, run_module, start_module, stop_process
+from conftest import REPO, run_module, start_module, stop_process, wait_for_text
 
 pytest.importorskip("rclpy")
 
@@ -60,18 +60,6 @@ def headless_states(profile: str, duration: float, variant: str | None = None,
         uz, up, ut, us, om = mix.forward(plant.mixer, w)
         dyn.step((uz, up, ut, us), om)
     return np.asarray(rows)
-
-
-def wait_for_text(path: Path, pattern: str, timeout: float = 30.0) -> re.Match:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if path.is_file():
-            m = re.search(pattern, path.read_text(errors="replace"))
-            if m:
-                return m
-        time.sleep(0.05)
-    raise AssertionError(f"{pattern!r} not in {path} after {timeout} s:\n"
-                         + (path.read_text(errors="replace") if path.is_file() else "(no file)"))
 
 
 # -- pure helpers (no DDS) ----------------------------------------------------------

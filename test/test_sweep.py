@@ -13,6 +13,12 @@ pytestmark = pytest.mark.timeout(300)
 CFG = dict(profile="paper", runs=4, controllers=("proposed", "pid"), seed=11, duration=0.4)
 
 
+@pytest.fixture(scope="module")
+def serial_sweep():
+    """``run_sweep`` of CFG on the serial backend, computed once per module (the tests only read it)."""
+    return run_sweep(SweepConfig(**CFG), SerialBackend(), progress=False)
+
+
 def test_draw_depends_only_on_seed_and_index():
     spec = VariationSpec()
     a = [draw_variation(spec, 3, i) for i in range(5)]
@@ -34,8 +40,8 @@ def test_draw_depends_only_on_seed_and_index():
     assert set(FACTORS) == {"mass", "inertia", "disturbance", "noise", "delay", "initial"}
 
 
-def test_sweep_reproducible_one_vs_two_workers(tmp_path):
-    r1 = run_sweep(SweepConfig(**CFG), SerialBackend(), progress=False)
+def test_sweep_reproducible_one_vs_two_workers(tmp_path, serial_sweep):
+    r1 = serial_sweep
     with LocalBackend(2) as be:
         r2 = run_sweep(SweepConfig(**CFG, chunk=1), be, progress=False)
     assert r1["runs"] == r2["runs"]
@@ -80,7 +86,7 @@ def test_sweep_cli(tmp_path, capsys):
 
 
 @pytest.mark.timeout(180)
-def test_sweep_on_local_ray_matches_local():
+def test_sweep_on_local_ray_matches_local(request):
     ray = pytest.importorskip("ray", reason="ray is an optional extra (requirements-ray.txt)")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
@@ -91,5 +97,5 @@ def test_sweep_on_local_ray_matches_local():
         assert ray.is_initialized()
     finally:
         ray.shutdown()
-    r_loc = run_sweep(SweepConfig(**CFG), SerialBackend(), progress=False)
+    r_loc = request.getfixturevalue("serial_sweep")       # after the skip: not computed when ray is absent
     assert r_ray["runs"] == r_loc["runs"]

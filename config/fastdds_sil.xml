@@ -7,8 +7,10 @@
   until its participant lease expires, 20 s by default.  Measured here (quadsil faults, recorder
   SIGKILL in a realtime run): from ~2.5 s after the kill until the 20 s lease expired, the plant's
   and the controller's publishes to the dead recorder blocked for 2.0 s at a time, freezing the
-  1 kHz loop (realtime rate 585 Hz over a 20 s run).  With a 2 s lease, announced every 0.25 s,
+  1 kHz loop (realtime rate 585 Hz over a 20 s run).  With a 2 s lease, announced every 0.5 s,
   the dead reader is dropped before that starts: no stall (max period 19 ms, once).
+  Announcing every 0.25 s instead broke /clock delivery to a participant without this profile
+  (e.g. a shell's own node) in 4 of 7 runs of test_bag_e2e; 0.5 s: 8 of 8 fine.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -17,7 +19,7 @@
         <builtin>
           <discovery_config>
             <leaseDuration><sec>2</sec><nanosec>0</nanosec></leaseDuration>
-            <leaseAnnouncement><sec>0</sec><nanosec>250000000</nanosec></leaseAnnouncement>
+            <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
           </discovery_config>
         </builtin>
       </rtps>

@@ -218,8 +218,14 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.applied_malformed = 0
         self.applied_sub = None
         if self.tde_feedback == "applied":
+            from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+            # telemetry, read latest-first: best effort (no acknowledgements to send, a lost report
+            # only means the law's own memory for that step, counted)
             self.applied_sub = self.create_subscription(
-                JointState, "rotor_speeds/applied", self._on_applied, qos, raw=True)
+                JointState, "rotor_speeds/applied", self._on_applied,
+                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=APPLIED_RING, reliability=ReliabilityPolicy.BEST_EFFORT),
+                raw=True)
 
         # counters
         self.steps = 0

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from quad_rbf_ipid.profile import ProfileError
@@ -46,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from sim_node.sil import use_fastdds_profile
+
+    use_fastdds_profile(os.environ)          # the nodes' DDS settings for quadsil's own participants too
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -48,7 +48,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, MutableMapping, Sequence
 
 import numpy as np
 
@@ -184,6 +184,19 @@ def fastdds_profile() -> str | None:
     return None
 
 
+def use_fastdds_profile(env: MutableMapping[str, str]) -> None:
+    """Point ``env`` at :func:`fastdds_profile` unless FASTRTPS_DEFAULT_PROFILES_FILE is set already.
+
+    The short DDS participant lease keeps a SIGKILLed peer from stalling the loop for 20 s (see the
+    XML).  Set it for *every* participant of a run, this process's own included: a participant
+    without it discovered the nodes' /clock writer late in 4 of 7 runs (test_bag_e2e), all with
+    it in 8 of 8.  Fast DDS reads the variable when a process creates its first participant.
+    """
+    profile = fastdds_profile()
+    if profile is not None:
+        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", profile)
+
+
 def child_env(domain_id: int, extra: Mapping[str, str] | None = None) -> dict[str, str]:
     """Environment for the nodes: isolated domain, localhost discovery, this source tree first."""
     env = dict(os.environ)
@@ -192,10 +205,7 @@ def child_env(domain_id: int, extra: Mapping[str, str] | None = None) -> dict[st
     env.pop("ROS_LOCALHOST_ONLY", None)
     env["PYTHONUNBUFFERED"] = "1"
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
-    # short DDS participant lease: a SIGKILLed peer must not stall the loop for 20 s (see the XML)
-    profile = fastdds_profile()
-    if profile is not None:
-        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", profile)
+    use_fastdds_profile(env)
     # the children import the very package this process runs
     root = str(Path(__file__).resolve().parent.parent)
     pp = env.get("PYTHONPATH", "")

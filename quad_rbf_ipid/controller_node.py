@@ -11,18 +11,31 @@ A thin adapter around :class:`quad_rbf_ipid.laws.controller.Controller`
   ``controller/internals`` (JointState as labelled vectors, same stamp),
   while they have subscribers (:class:`LazyPublisher`).
 
-Modes (read-only parameter ``mode``):
+Modes (read-only parameter ``mode``).  In both the law steps when a sample
+arrives, in the odometry callback, as a sensor-triggered discrete controller
+does; the sample index k is recovered exactly from the integer-nanosecond
+stamp (``k = stamp_ns / h_ns``) and the law gets ``t = k h``, the same float
+the headless runner uses.  Every stamp passes a :class:`SampleGuard`: a
+repeated stamp is answered with the cached command (no second step); a
+stamp implausibly far ahead (> ``max_sample_gap``) or behind is counted,
+logged and skipped, never latched; only ten consecutive samples agreeing on
+a new timeline are taken (behind: a new run, the law is reset).
 
-* ``lockstep`` (default, deterministic): one step per odometry sample, in the
-  subscription callback.  The sample index k is recovered exactly from the
-  integer-nanosecond stamp (``k = stamp_ns / h_ns``) and the law gets
-  ``t = k h``, the same float the headless runner uses.  A repeated stamp is
-  answered with the cached command (no second step); a stamp going back in
-  time resets the law.
-* ``realtime``: a steady-clock timer at ``1 / control_period`` steps the law on
-  the latest odometry (each sample at most once); with no new odometry for
-  ``watchdog_timeout`` it publishes the safe output (level hover thrust
-  ``m g``, no torque).  Achieved rate and period jitter are logged at exit.
+* ``lockstep`` (default, deterministic): the plant waits for each answer.
+* ``realtime``: the plant runs its own 1 kHz clock.  A steady-clock watchdog
+  (every ``watchdog_timeout`` / 4) publishes the safe output (level hover
+  thrust ``m g``, no torque) when the law has not stepped for
+  ``watchdog_timeout``, whatever the stamps did, and says why, while an
+  odometry source is there (a plant that left has ended its run); the law
+  takes over again on the next plausible sample.  Achieved sample rate, period
+  jitter and step time are logged at exit.
+
+A restarted controller joining a run at sample k > 0 picks up bumplessly:
+its u(t-h) is the input the plant reports holding on ``rotor_speeds/applied``
+(subscribed from the start, in lockstep too) until the plant reports
+applying this controller's own commands (the plant may hold the old command
+for a while: discovery of a new writer is not instantaneous); then the
+law's own memory (SPEC §10) takes over and the subscription is dropped.
 
 TDE feedback (``tde_feedback``, SPEC §6): Eq. 29 pairs a_est, measured over
 [t-h, t], with u(t-h).  In lockstep the law's own last output is exactly the
@@ -55,9 +68,11 @@ from typing import Any, Sequence
 
 from quad_rbf_ipid.laws.controller import Controller
 from quad_rbf_ipid.messages import (
-    REFERENCE_LABELS, LabelledCodec, MalformedMessage, OdometryCodec, RotorSpeedsCodec, decode_stamp,
-    internals_labels, internals_values, reference_values, rotor_command_problem, step_index, step_ns,
+    REFERENCE_LABELS, LabelledCodec, MalformedMessage, OdometryCodec, OdometryLimits, RotorSpeedsCodec,
+    decode_stamp, internals_labels, internals_values, reference_values, rotor_command_problem, step_index, step_ns,
 )
+from quad_rbf_ipid.scheduling import set_fifo_priority
+from quad_rbf_ipid.sample_guard import DUPLICATE, JUMP, RESYNC_AHEAD, RESYNC_BACK, SampleGuard
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help, summary
 from quad_rbf_ipid.timing_stats import DurationHistogram
@@ -65,6 +80,8 @@ from quad_rbf_ipid.timing_stats import DurationHistogram
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 #: Samples of plant-applied input kept for the TDE (2^8 ms at 1 kHz: far beyond any tolerable delay).
 APPLIED_RING = 256
+#: A controller joining a running plant waits at most this long [s] for the plant's applied-input report.
+JOIN_WAIT_S = 1.0
 #: Parameters shown in the start-up summary.
 SUMMARY_KEYS = ("variant", "memory", "accel_estimate", "control_period", "trajectory.type", "ipid.kp", "ipid.ki",
                 "ipid.kd", "ipid.m_bar", "rbf.width", "rbf.gamma", "robust.threshold", "pid.kp", "pid.kd",
@@ -194,10 +211,13 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.add_on_set_parameters_callback(make_on_set_callback(
             CONTROLLER_SCHEMA, lambda: {**self.values, **self._staged}, self._stage, controller_params))
 
-        self._odom = OdometryCodec()
+        v = self.values
+        self._odom = OdometryCodec(limits=OdometryLimits(
+            v["odom_limits.position"], v["odom_limits.velocity"], v["odom_limits.angular_velocity"]))
         self._cmd = RotorSpeedsCodec()
         self._ref = LabelledCodec(REFERENCE_LABELS)
         self._int = LabelledCodec(internals_labels(len(self.law.params.rbf_centers)))
+        self.guard = SampleGuard(max(1, round(v["max_sample_gap"] / self.h)))
         qos = lockstep_qos()
         from nav_msgs.msg import Odometry
         from sensor_msgs.msg import JointState
@@ -206,26 +226,31 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.cmd_pub = self.create_publisher(JointState, "rotor_speeds", wqos)
         self.ref_pub = LazyPublisher(self, JointState, "controller/reference", wqos)
         self.int_pub = LazyPublisher(self, JointState, "controller/internals", wqos)
-        cb = self._on_odom_lockstep if self.mode == "lockstep" else self._on_odom_realtime
-        self.odom_sub = self.create_subscription(Odometry, "odom", cb, qos, raw=True)
-        # TDE feedback (SPEC §6 u(t-h)): the input the plant applied, by sample index
-        fb = self.values["tde_feedback"]
+        self.odom_sub = self.create_subscription(Odometry, "odom", self._on_odom, qos, raw=True)
+        # TDE feedback (SPEC §6 u(t-h)): the input the plant applied, by sample index.  With
+        # tde_feedback = command the subscription lives until the first step only (bumpless pick-up).
+        fb = v["tde_feedback"]
         self.tde_feedback = ("applied" if self.mode == "realtime" else "command") if fb == "auto" else fb
         self._applied_k = [-1] * APPLIED_RING
         self._applied_u: list[Any] = [None] * APPLIED_RING
         self.applied_used = 0          # steps whose u(t-h) was the plant's applied input
         self.applied_missing = 0       # ... fell back to the law's own memory (report not here)
         self.applied_malformed = 0
-        self.applied_sub = None
-        if self.tde_feedback == "applied":
-            from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        self.picked_up: int | None = None   # sample at which a law joining a running plant took its input
+        self.join_waits = 0                 # samples left unanswered while waiting for that input
+        self._join_deadline: float | None = None
+        self._joining = False               # stepped, but the plant still holds another command
+        self._joined_at: int | None = None  # first sample whose command the plant reports applying
+        self._sent_k = [-1] * APPLIED_RING  # while joining: the commands sent, by sample
+        self._sent_w: list[Any] = [None] * APPLIED_RING
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-            # telemetry, read latest-first: best effort (no acknowledgements to send, a lost report
-            # only means the law's own memory for that step, counted)
-            self.applied_sub = self.create_subscription(
-                JointState, "rotor_speeds/applied", self._on_applied,
-                QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=APPLIED_RING, reliability=ReliabilityPolicy.BEST_EFFORT),
-                raw=True)
+        # telemetry, read latest-first: best effort (no acknowledgements to send, a lost report
+        # only means the law's own memory for that step, counted)
+        self.applied_sub: Any = self.create_subscription(
+            JointState, "rotor_speeds/applied", self._on_applied,
+            QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=APPLIED_RING, reliability=ReliabilityPolicy.BEST_EFFORT),
+            raw=True)
 
         # counters
         self.steps = 0
@@ -233,9 +258,9 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.resets = 0
         self.param_changes = 0
         self.safe_outputs = 0
-        self.stale_ticks = 0
-        self.skipped_samples = 0
+        self.skipped_samples = 0                # periods skipped between stepped samples (lost on the way)
         self.malformed = 0                      # odometry samples skipped as unusable
+        self.implausible = 0                    # odometry samples skipped for their stamp (SampleGuard)
         self.publish_errors = 0
         self._warned_period = False
         self._gap_run = 0                       # consecutive steps that skipped samples
@@ -244,20 +269,22 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self._psi: float | None = None
         self._matched = False
         # realtime state
-        self._latest: bytes | None = None
-        self._latest_wall = 0
+        self._last_step_wall = time.monotonic_ns()
         self._in_safe = False                   # watchdog: publishing the safe output
-        self._received = 0
-        self._used = 0
-        self.rt_stats = PeriodStats(self.h)
+        self.rt_stats = PeriodStats(self.h)     # arrival period of the stepped samples
+        self.step_time = DurationHistogram()    # wall time of one callback: decode, law, publish
         self.timer = None
         if self.mode == "realtime":
             from rclpy.clock import Clock, ClockType
 
-            self.timer = self.create_timer(self.h, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.timer = self.create_timer(max(self.h, v["watchdog_timeout"] / 4.0), self._on_watchdog,
+                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        why = set_fifo_priority(v["cpu_priority"])
+        if why is not None:
+            self.get_logger().warning(f"cpu_priority {v['cpu_priority']}: {why}; running at normal priority")
         self.get_logger().info(
-            f"controller ready: variant {self.values['variant']}, mode {self.mode}, h = {self.h:g} s; "
-            "parameters:\n" + summary(self.values, CONTROLLER_SCHEMA, list(SUMMARY_KEYS)))
+            f"controller ready: variant {v['variant']}, mode {self.mode}, h = {self.h:g} s; "
+            "parameters:\n" + summary(v, CONTROLLER_SCHEMA, list(SUMMARY_KEYS)))
 
     # -- parameters ----------------------------------------------------------
     def _stage(self, changes: dict[str, Any]) -> None:
@@ -280,13 +307,15 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             + ", ".join(f"{n} = {format_value(v)}" for n, v in changes.items()))
 
     # -- the step ------------------------------------------------------------
-    def _step(self, k: int, ns: int, state: Sequence[float]) -> bytes:
-        """Controller.step for sample k; publish command (+ signals); return the command bytes."""
+    def _step(self, k: int, ns: int, state: Sequence[float], samples: int) -> bytes:
+        """Controller.step for sample k (``samples`` periods after the last stepped one); publish the
+        command (+ signals); return the command bytes."""
         if self._staged:
             self._apply_staged()
-        last = self._last_k
-        samples = k - last if last is not None and 0 < k - last <= APPLIED_RING else 1
+        if samples > APPLIED_RING:
+            samples = 1                         # a resumed stream: differences over one period
         self._gap_run = self._gap_run + 1 if samples > 1 else 0
+        self.skipped_samples += samples - 1
         if (ns % self.h_ns or self._gap_run == 10) and not self._warned_period:
             self._warned_period = True
             why = (f"odometry stamp {ns} ns is not a multiple of control_period = {self.h:g} s" if ns % self.h_ns
@@ -295,12 +324,22 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
                 f"{why}: is the plant's step_size different from the controller's control_period? "
                 f"The law's integrals and adaptation assume one sample per control_period (set both equal)")
         u_prev = None
-        if self.tde_feedback == "applied" and k > 0:   # (a restarted law picks up the held input: bumpless)
+        if self._last_k is None and k > 0:     # joining a running plant: take over the input it holds
+            self._joining = True
+            self.picked_up = k
+            u_prev = self._applied_mean(k - 1, k)
+            self.get_logger().info(
+                f"joining at k = {k} (t = {k * self.h:.3f} s): first u(t-h) "
+                + ("= the input the plant holds (rotor_speeds/applied)" if u_prev is not None
+                   else "from the law's own memory (no rotor_speeds/applied report for k - 1)")
+                + "; u(t-h) follows the plant's reports until it applies this controller's commands")
+        elif self._joining or self.tde_feedback == "applied":
             u_prev = self._applied_mean(k - samples, k)
-            if u_prev is None:
-                self.applied_missing += 1
-            else:
-                self.applied_used += 1
+            if self.tde_feedback == "applied":
+                if u_prev is None:
+                    self.applied_missing += 1
+                else:
+                    self.applied_used += 1
         w = self.law.step(k * self.h, state, u_prev, samples)
         cmd = self._cmd.encode_speeds(ns, w)
         self._publish(self.cmd_pub, cmd)
@@ -309,6 +348,18 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
                 self._publish(self.ref_pub, self._ref.encode_values(ns, reference_values(self.law)))
             if self.int_pub.active():
                 self._publish(self.int_pub, self._int.encode_values(ns, internals_values(self.law)))
+        if self._joining:
+            if self._joined_at is None:
+                slot = k % APPLIED_RING
+                self._sent_k[slot], self._sent_w[slot] = k, w
+            else:
+                self._joining = False
+                self.get_logger().info(f"the plant applies this controller's commands from k = {self._joined_at}"
+                                       + ("" if self.tde_feedback == "applied" else "; u(t-h) is the law's own "
+                                          "output from here (SPEC §10)"))
+        if not self._joining and self.tde_feedback != "applied" and self.applied_sub is not None:
+            self.destroy_subscription(self.applied_sub)   # the law's own memory from here
+            self.applied_sub = None
         self.steps += 1
         self._last_k = k
         self._last_cmd = cmd
@@ -322,11 +373,6 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             self.publish_errors += 1
             self.get_logger().error(f"publish failed ({exc}); {self.publish_errors} so far",
                                     throttle_duration_sec=1.0)
-
-    def _decode(self, data: bytes) -> tuple[int, int, tuple[float, ...]]:
-        ns, state = self._odom.decode(data, self._psi)
-        self._psi = state[5]
-        return ns, step_index(ns, self.h_ns, strict=False), state
 
     def _wait_matched(self, timeout_s: float = 5.0) -> None:
         """Before the first command: make sure our rotor_speeds writer knows a reader.
@@ -343,41 +389,78 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.ref_pub.refresh()
         self.int_pub.refresh()
 
-    def _skip_malformed(self, data: bytes, exc: MalformedMessage) -> None:
-        """Count and log an unusable odometry sample; the law is not stepped (its state stays clean).
+    def _hold(self, ns: int) -> None:
+        """Lockstep: answer the sample stamped ``ns`` with the last valid command, re-stamped (the
+        plant waits for an answer to every sample); nothing before the first step."""
+        if self.mode == "lockstep" and self._last_k is not None:
+            self._publish(self.cmd_pub, self._cmd.encode_speeds(ns, self.law.rotor_speeds))
 
-        In lockstep the plant waits for an answer to that stamp: it gets the
-        last valid command again, re-stamped (nothing before the first one).
-        """
+    def _skip_malformed(self, data: bytes, exc: MalformedMessage) -> None:
+        """Count and log an unusable odometry sample; the law is not stepped (its state stays clean)."""
         self.malformed += 1
         self.get_logger().warning(
             f"skipping malformed odometry ({exc}); {self.malformed} so far, holding the last valid command",
             throttle_duration_sec=1.0)
-        if self.mode != "lockstep" or self._last_k is None:
-            return
         try:
             ns = decode_stamp(data)
         except Exception:  # noqa: BLE001 - no readable stamp: nothing to answer
             return
-        self._publish(self.cmd_pub, self._cmd.encode_speeds(ns, self.law.rotor_speeds))
+        if self._last_k is not None and abs(step_index(ns, self.h_ns, strict=False) - self._last_k) <= self.guard.max_gap:
+            self._hold(ns)
 
-    def _on_odom_lockstep(self, data: bytes) -> None:
+    def _on_odom(self, data: bytes) -> None:
+        """One odometry sample: check, then step the law at once (both modes)."""
+        t0 = time.perf_counter_ns()
         try:
-            ns, k, state = self._decode(data)
+            ns, state = self._odom.decode(data, self._psi)
         except MalformedMessage as exc:
             self._skip_malformed(data, exc)
             return
-        last = self._last_k
-        if last is not None and k == last and self._last_cmd is not None:
+        k = step_index(ns, self.h_ns, strict=False)
+        verdict = self.guard.check(k)
+        kind = verdict.kind
+        if kind == DUPLICATE:
             self.duplicates += 1
-            self._publish(self.cmd_pub, self._last_cmd)
+            if self._last_cmd is not None:
+                self._publish(self.cmd_pub, self._last_cmd)
             return
-        if last is not None and k < last:
-            self.get_logger().warning(f"odometry went back in time (k {last} -> {k}): resetting the law")
+        if not verdict.accepted:
+            self.implausible += 1
+            last = self._last_k if self._last_k is not None else self.guard.last
+            self.get_logger().warning(
+                f"skipping odometry stamped {ns / 1e9:.9f} s (k = {k}): "
+                + (f"{k - last} samples ahead of the last one (k = {last}; max_sample_gap "
+                   f"{self.values['max_sample_gap']:g} s)" if kind == JUMP else f"behind the last one (k = {last})")
+                + f"; {self.implausible} implausible stamps so far", throttle_duration_sec=1.0)
+            return
+        if kind == RESYNC_BACK:
+            self.get_logger().warning(f"odometry went back in time (k {self._last_k} -> {k}) for "
+                                      f"{self.guard.confirm} samples in a row: a new run, resetting the law")
             self.law.reset()
             self.resets += 1
+            self._last_k = None
+        elif kind == RESYNC_AHEAD:
+            self.get_logger().warning(f"odometry resumed at k = {k} after {k - (self._last_k or 0)} samples "
+                                      f"(confirmed by {self.guard.confirm} in a row)")
+        if self._last_k is None and k > 0 and self._applied_mean(k - 1, k) is None:
+            # joining a running plant: wait (at most JOIN_WAIT_S) for its report of the input it holds
+            now_s = time.monotonic()
+            if self._join_deadline is None:
+                self._join_deadline = now_s + JOIN_WAIT_S
+            if now_s < self._join_deadline:
+                self.join_waits += 1
+                return
+        self._psi = state[5]
         self._wait_matched()
-        self._step(k, ns, state)
+        self._step(k, ns, state, verdict.samples)
+        if self.timer is not None:
+            now = time.monotonic_ns()
+            self._last_step_wall = now
+            self.rt_stats.tick(now)
+            self.step_time.add(time.perf_counter_ns() - t0)
+            if self._in_safe:
+                self._in_safe = False
+                self.get_logger().info(f"odometry is back: leaving the safe output ({self.safe_outputs} published)")
 
     def _applied_mean(self, j0: int, j1: int) -> tuple[float, ...] | None:
         """Mean plant-applied U over samples [j0, j1) -- the input behind a_est over that span -- or None.
@@ -418,61 +501,47 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         slot = j % APPLIED_RING
         self._applied_k[slot] = j
         self._applied_u[slot] = self.law.input_of(w)
+        if self._joining and self._joined_at is None and self._sent_k[slot] == j and self._sent_w[slot] == w:
+            self._joined_at = j                  # the plant integrates our answer to sample j
 
-    # -- realtime -------------------------------------------------------------
-    def _on_odom_realtime(self, data: bytes) -> None:
-        self._latest = data
-        self._latest_wall = time.monotonic_ns()
-        self._received += 1
-
-    def _on_tick(self) -> None:
-        now = time.monotonic_ns()
-        self.rt_stats.tick(now)
-        data = self._latest
-        if data is None:
-            return
-        if self._received != self._used:
-            if self._in_safe:
-                self._in_safe = False
-                self.get_logger().info(f"odometry is back: leaving the safe output ({self.safe_outputs} published)")
-            self.skipped_samples += self._received - self._used - 1
-            self._used = self._received
-            try:
-                ns, k, state = self._decode(data)
-            except MalformedMessage as exc:
-                self._skip_malformed(data, exc)
-                return
-            if self._last_k is not None and k <= self._last_k:
-                return
-            self._step(k, ns, state)
-        elif now - self._latest_wall > self.values["watchdog_timeout"] * 1e9:
-            self.safe_outputs += 1
-            ns = (self._last_k or 0) * self.h_ns
-            self._publish(self.cmd_pub, self._cmd.encode_speeds(ns, self.law.safe_rotor_speeds))
-            if not self._in_safe:
-                self._in_safe = True
-                self.get_logger().warning(
-                    f"no odometry for {self.values['watchdog_timeout']:g} s: publishing the safe output "
-                    f"(hover thrust, no torque)")
-        else:
-            self.stale_ticks += 1
+    # -- realtime watchdog -------------------------------------------------------
+    def _on_watchdog(self) -> None:
+        """Realtime: no step for watchdog_timeout (no sample, or none plausible) -> the safe output."""
+        if self._last_k is None:
+            return                              # nothing answered yet: the plant has not started
+        idle_ns = time.monotonic_ns() - self._last_step_wall
+        if idle_ns <= self.values["watchdog_timeout"] * 1e9 or self.odom_sub.get_publisher_count() == 0:
+            return                              # fresh, or the odometry source is gone (the run is over)
+        self.safe_outputs += 1
+        self._publish(self.cmd_pub, self._cmd.encode_speeds(self._last_k * self.h_ns, self.law.safe_rotor_speeds))
+        if not self._in_safe:
+            self._in_safe = True
+            why = (f"{self.implausible} samples skipped for implausible stamps" if self.implausible
+                   else "no odometry")
+            self.get_logger().warning(
+                f"no step for {idle_ns / 1e9:.3f} s (watchdog_timeout {self.values['watchdog_timeout']:g} s; "
+                f"{why}): publishing the safe output (hover thrust, no torque)")
 
     def report(self) -> str:
         """Counts for the shutdown log."""
         s = (f"controller done: {self.steps} steps, {self.param_changes} parameter changes, "
              f"{self.duplicates} repeated samples, {self.resets} resets, "
-             f"{self.malformed} malformed odometry samples skipped, {self.publish_errors} failed publishes")
+             f"{self.malformed} malformed odometry samples skipped, {self.implausible} implausible stamps "
+             f"skipped, {self.publish_errors} failed publishes")
+        if self.picked_up is not None:
+            s += f"; joined a running plant at k = {self.picked_up} after {self.join_waits} samples unanswered"
         if self.tde_feedback == "applied":
             s += (f"; TDE u(t-h) from rotor_speeds/applied on {self.applied_used} steps, own memory on "
                   f"{self.applied_missing} (report missing), {self.applied_malformed} malformed reports")
         if self.mode == "realtime":
             st = self.rt_stats.summary()
             rate = st["rate_hz"]
-            s += (f"; realtime: {self.rt_stats.count} ticks, rate {rate:.1f} Hz, jitter p50 "
-                  f"{st['jitter_p50_us']:.0f} us p99 {st['jitter_p99_us']:.0f} us max {st['jitter_max_us']:.0f} us"
-                  if rate else "; realtime: no ticks")
-            s += (f", {self.skipped_samples} samples skipped, {self.stale_ticks} ticks without new odometry, "
-                  f"{self.safe_outputs} safe outputs")
+            step = self.step_time.summary()
+            s += (f"; realtime: stepped on arrival at {rate:.1f} Hz, arrival jitter p50 {st['jitter_p50_us']:.0f} us "
+                  f"p99 {st['jitter_p99_us']:.0f} us max {st['jitter_max_us']:.0f} us, step p50 "
+                  f"{step['p50_us']:.0f} us p99 {step['p99_us']:.0f} us"
+                  if rate else "; realtime: fewer than two samples stepped")
+            s += f", {self.skipped_samples} samples lost before arrival, {self.safe_outputs} safe outputs"
         return s
 
 
@@ -485,10 +554,15 @@ topics (relative names; remap with --ros-args -r):
   rotor_speeds           out  sensor_msgs/msg/JointState: rotor_1..rotor_4, velocity [rad/s],
                               stamp = the odom stamp it answers
   rotor_speeds/applied   in   JointState rotor_1..rotor_4 [rad/s] the plant held over [t_j, t_j+1),
-                              stamp t_j; subscribed when tde_feedback resolves to applied
+                              stamp t_j; subscribed when tde_feedback resolves to applied, otherwise
+                              until the first step (a controller joining a running plant picks up
+                              the input the plant holds)
   controller/reference   out  JointState labelled vector (x_r ... psi_d_dd), if publish_internals
   controller/internals   out  JointState labelled vector (U_z ... W_psi_4), if publish_internals
-  QoS: RELIABLE, VOLATILE; KEEP_ALL (lockstep writers, all readers) or KEEP_LAST 1000 (realtime writers)
+  QoS: odom reader RELIABLE, KEEP_ALL, VOLATILE; writers RELIABLE, VOLATILE, KEEP_ALL (lockstep) or
+       KEEP_LAST 1000 (realtime); rotor_speeds/applied reader BEST_EFFORT, KEEP_LAST 256
+  the law steps in the odom callback (both modes); realtime: a steady-clock watchdog every
+  watchdog_timeout/4 publishes the safe output after watchdog_timeout without a step
 
 parameters (set with --ros-args --params-file config/paper.yaml, -p name:=value, or live):
 {params}
@@ -559,6 +633,21 @@ def close_executor(executor: Any, nodes: Sequence[Any]) -> None:
         pass
 
 
+def freeze_heap() -> None:
+    """Collect once, then move everything alive into the collector's permanent generation.
+
+    Called when a node is built, before its loop starts: the interpreter,
+    rclpy, numpy and the node are then no longer traversed by the cyclic
+    garbage collector.  Without it a full collection (every ~70 000 container
+    allocations, about once a second at 1 kHz) walks every object of the
+    process and stalls the loop for milliseconds: a realtime tail source.
+    """
+    import gc
+
+    gc.collect()
+    gc.freeze()
+
+
 def init_ros(argv: list[str]) -> None:
     """``rclpy.init`` without rclpy's signal handlers; SIGINT and SIGTERM raise KeyboardInterrupt.
 
@@ -605,6 +694,7 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_USAGE
         executor = EventsExecutor()
         executor.add_node(node)
+        freeze_heap()
         spin_until(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

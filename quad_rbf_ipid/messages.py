@@ -279,17 +279,28 @@ def fill_rotor_speeds(msg: Any, w: Sequence[float], ns: int) -> Any:
 
 
 def rotor_speeds_from_names(names: Sequence[str], velocity: Sequence[float]) -> tuple[float, float, float, float]:
-    """Rotor speeds w1..w4 [rad/s] from a JointState's names and velocities (any name order)."""
-    if tuple(names) == ROTOR_NAMES:
+    """Rotor speeds w1..w4 [rad/s] from a JointState's names and velocities (any name order).
+
+    Exactly the four names ``rotor_1``..``rotor_4``, each once, and one
+    velocity per name; anything else raises :class:`MalformedMessage`.
+    """
+    names = tuple(names)
+    if len(velocity) != len(names):
+        raise MalformedMessage(f"rotor_speeds has {len(names)} names but {len(velocity)} velocities")
+    if names == ROTOR_NAMES:
         v = velocity
     else:
-        idx = {n: i for i, n in enumerate(names)}
-        missing = [n for n in ROTOR_NAMES if n not in idx]
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            raise MalformedMessage(f"rotor_speeds names {', '.join(dup)} more than once")
+        unknown = [n for n in names if n not in ROTOR_NAMES]
+        if unknown:
+            raise MalformedMessage(f"rotor_speeds has unknown joint names {', '.join(unknown[:4])}")
+        missing = [n for n in ROTOR_NAMES if n not in names]
         if missing:
-            raise ValueError(f"rotor_speeds lacks {', '.join(missing)}")
+            raise MalformedMessage(f"rotor_speeds lacks {', '.join(missing)}")
+        idx = {n: i for i, n in enumerate(names)}
         v = [velocity[idx[n]] for n in ROTOR_NAMES]
-    if len(v) < 4:
-        raise ValueError(f"rotor_speeds needs 4 velocities, got {len(v)}")
     return (float(v[0]), float(v[1]), float(v[2]), float(v[3]))
 
 
@@ -354,6 +365,11 @@ def _cdr_string(s: str, rel: int) -> bytes:
     return _U32.pack(len(b)) + b
 
 
+class MalformedMessage(ValueError):
+    """A message that cannot be used: undecodable bytes, a bad stamp, non-finite or implausible
+    numbers, a bad quaternion, wrong joint names..."""
+
+
 def _check_le(buf: bytes | memoryview) -> None:
     if len(buf) < 4 or buf[1] != 1:
         raise ValueError("not a little-endian CDR payload (encapsulation header "
@@ -369,10 +385,27 @@ def _read_string(buf: bytes | memoryview, rel: int) -> tuple[str, int]:
     return text, rel + 4 + n
 
 
+def stamp_problem(sec: int, nanosec: int) -> str | None:
+    """Why a builtin_interfaces/Time is not a valid sample stamp, or None.
+
+    ``nanosec`` must be below 1e9 (the message definition) and ``sec`` not
+    negative (sample k >= 0 is stamped k h >= 0).
+    """
+    if nanosec >= NS_PER_S:
+        return f"stamp nanosec {nanosec} is not below 1e9"
+    if sec < 0:
+        return f"stamp sec {sec} is negative"
+    return None
+
+
 def decode_stamp(buf: bytes | memoryview) -> int:
     """Stamp [ns] of any serialized message that starts with a std_msgs/Header
-    (or of a rosgraph_msgs/Clock)."""
+    (or of a rosgraph_msgs/Clock).  Raises ValueError (:class:`MalformedMessage`)
+    for a stamp that is not one (see :func:`stamp_problem`)."""
     sec, nsec = _STAMP.unpack_from(buf, 4)
+    why = stamp_problem(sec, nsec)
+    if why is not None:
+        raise MalformedMessage(why)
     return sec * NS_PER_S + nsec
 
 
@@ -381,22 +414,42 @@ def encode_clock(ns: int) -> bytes:
     return CDR_LE_HEADER + _STAMP.pack(*ns_to_stamp(ns))
 
 
-class MalformedMessage(ValueError):
-    """A message that cannot be used: undecodable bytes, non-finite numbers, a bad quaternion..."""
-
-
 #: |‖q‖ - 1| above this makes an orientation unusable (a zero or garbage quaternion).
 QUATERNION_NORM_TOLERANCE = 1e-3
 
 
+@dataclass(frozen=True)
+class OdometryLimits:
+    """Physical plausibility of a measured state: a sample beyond these is malformed.
+
+    Defaults lie far outside anything the rig flies, even while a run diverges
+    (the plant stops at |position| > 100 m or |phi|, |theta| > pi/2; a
+    diverging vehicle with a tiny inertia was seen at 1.7e3 rad/s), and far
+    inside what breaks the arithmetic, so a finite but absurd sample (1e300 m)
+    is skipped instead of being fed to the law.
+    """
+
+    position_m: float = 1.0e5            #: |x|, |y|, |z| [m]
+    velocity_mps: float = 1.0e4          #: each body-frame linear velocity component [m/s]
+    angular_velocity_radps: float = 1.0e4  #: each body rate p, q, r [rad/s]
+
+
+DEFAULT_ODOMETRY_LIMITS = OdometryLimits()
+
+
 def odometry_problem(position: Sequence[float], orientation: Sequence[float], linear: Sequence[float],
-                     angular: Sequence[float]) -> str | None:
-    """Why these Odometry numbers are unusable, or None (non-finite field, non-unit quaternion)."""
-    for name, vals in (("position", position), ("orientation", orientation), ("twist.linear", linear),
-                       ("twist.angular", angular)):
+                     angular: Sequence[float], limits: OdometryLimits = DEFAULT_ODOMETRY_LIMITS) -> str | None:
+    """Why these Odometry numbers are unusable, or None (non-finite field, non-unit quaternion,
+    a value beyond ``limits``)."""
+    for name, vals, bound, unit in (
+            ("position", position, limits.position_m, "m"), ("orientation", orientation, math.inf, ""),
+            ("twist.linear", linear, limits.velocity_mps, "m/s"),
+            ("twist.angular", angular, limits.angular_velocity_radps, "rad/s")):
         for v in vals:
             if not math.isfinite(v):
                 return f"non-finite {name} ({', '.join(f'{x:g}' for x in vals)})"
+            if abs(v) > bound:
+                return f"implausible {name} {v:g} {unit} (limit ±{bound:g} {unit})"
     n = math.sqrt(sum(q * q for q in orientation))
     if abs(n - 1.0) > QUATERNION_NORM_TOLERANCE:
         return f"orientation quaternion has norm {n:g}, not 1"
@@ -421,8 +474,9 @@ class OdometryCodec:
     Covariances are written as zeros (the simulated state is exact).
     """
 
-    def __init__(self, frame_id: str = WORLD_FRAME, child_frame_id: str = BODY_FRAME) -> None:
-        self.frame_id, self.child_frame_id = frame_id, child_frame_id
+    def __init__(self, frame_id: str = WORLD_FRAME, child_frame_id: str = BODY_FRAME,
+                 limits: OdometryLimits = DEFAULT_ODOMETRY_LIMITS) -> None:
+        self.frame_id, self.child_frame_id, self.limits = frame_id, child_frame_id, limits
         rel = 8
         head = _cdr_string(frame_id, rel)
         rel += len(head)
@@ -464,25 +518,27 @@ class OdometryCodec:
     def decode(self, buf: bytes | memoryview, psi_near: float | None = None) -> tuple[int, tuple[float, ...]]:
         """Serialized Odometry -> (stamp [ns], SPEC §1 state).
 
-        Raises :class:`MalformedMessage` for undecodable bytes, non-finite
-        numbers or a non-unit quaternion (see :func:`odometry_problem`).
+        Raises :class:`MalformedMessage` for undecodable bytes, a bad stamp
+        (:func:`stamp_problem`), non-finite or implausible numbers or a non-unit
+        quaternion (see :func:`odometry_problem`).
         """
         end = self._end
         if len(buf) >= self.size and buf[1] == 1 and buf[12:end] == self._strings:
             # fast path: this codec's own frame ids, so the layout is fixed
             sec, nsec = _STAMP.unpack_from(buf, 4)
             v = self._body.unpack_from(buf, end)
-            ns, pos, quat, lin, ang = sec * NS_PER_S + nsec, v[0:3], v[3:7], v[7:10], v[10:13]
+            pos, quat, lin, ang = v[0:3], v[3:7], v[7:10], v[10:13]
         else:
             try:
-                ns, _, _, f = self.decode_fields(buf)
+                _, _, _, f = self.decode_fields(buf)
             except (ValueError, struct.error, UnicodeDecodeError, IndexError) as exc:
                 raise MalformedMessage(f"undecodable Odometry ({exc})") from None
             pos, quat, lin, ang = f.position, f.orientation, f.linear, f.angular
-        why = odometry_problem(pos, quat, lin, ang)
+            sec, nsec = _STAMP.unpack_from(buf, 4)
+        why = stamp_problem(sec, nsec) or odometry_problem(pos, quat, lin, ang, self.limits)
         if why is not None:
             raise MalformedMessage(why)
-        return ns, odom_fields_to_state(pos, quat, lin, ang, psi_near)
+        return sec * NS_PER_S + nsec, odom_fields_to_state(pos, quat, lin, ang, psi_near)
 
 
 class JointStateCodec:
@@ -581,9 +637,10 @@ class RotorSpeedsCodec(JointStateCodec):
         if len(buf) == 12 + len(pre) + self._fixed.size and buf[1] == 1 and buf[12:12 + len(pre)] == pre:
             sec, nsec = _STAMP.unpack_from(buf, 4)
             v = self._fixed.unpack_from(buf, 12 + len(pre))
-            if v[0] == 0 and v[1] == 4 and v[6] == 0:        # fast path: our own layout
+            if v[0] == 0 and v[1] == 4 and v[6] == 0 and nsec < NS_PER_S and sec >= 0:  # fast path: our layout
                 return sec * NS_PER_S + nsec, (v[2], v[3], v[4], v[5])
         ns, names, _, vel, _ = self.decode(buf)
+        decode_stamp(buf)                                  # raises for a bad stamp
         return ns, rotor_speeds_from_names(names, vel)
 
 

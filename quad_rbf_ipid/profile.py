@@ -32,6 +32,7 @@ from typing import Any, Iterable, Mapping
 
 from quad_rbf_ipid.laws.controller import MEMORIES, TDE_FEEDBACKS, VARIANTS, ControllerParams
 from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES
+from quad_rbf_ipid.messages import DEFAULT_ODOMETRY_LIMITS
 from quad_rbf_ipid.trajectory import TRAJECTORY_TYPES
 
 DOUBLE, DOUBLE_ARRAY, STRING, BOOL, INTEGER = "double", "double_array", "string", "bool", "integer"
@@ -238,8 +239,20 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("watchdog_timeout", DOUBLE, 0.02, "realtime mode: odometry older than this [s] triggers the safe output",
        1e-4, 10.0),
     _P("publish_internals", BOOL, True, "publish reference and internal signals (U, dH, eps, eps_f, rho)"),
-    _P("mode", STRING, "lockstep", "lockstep: one step per odom sample (deterministic) | realtime: wall-clock "
-       "timer at 1/control_period on the latest odometry", choices=("lockstep", "realtime"), read_only=True),
+    _P("mode", STRING, "lockstep", "lockstep: the plant waits for every answer (deterministic) | realtime: the "
+       "plant runs on the wall clock; both step the law when a sample arrives", choices=("lockstep", "realtime"),
+       read_only=True),
+    _P("max_sample_gap", DOUBLE, 1.0, "odometry stamped further ahead of the last sample than this [s] is "
+       "implausible: counted and skipped (10 agreeing samples in a row start a new timeline)", 1e-4, 3600.0,
+       read_only=True),
+    _P("odom_limits.position", DOUBLE, DEFAULT_ODOMETRY_LIMITS.position_m, "odometry with |x|, |y| or |z| beyond "
+       "this [m] is malformed (skipped)", 1e-3, 1e9, read_only=True),
+    _P("odom_limits.velocity", DOUBLE, DEFAULT_ODOMETRY_LIMITS.velocity_mps, "odometry with a body velocity "
+       "component beyond this [m/s] is malformed (skipped)", 1e-3, 1e9, read_only=True),
+    _P("odom_limits.angular_velocity", DOUBLE, DEFAULT_ODOMETRY_LIMITS.angular_velocity_radps, "odometry with a "
+       "body rate beyond this [rad/s] is malformed (skipped)", 1e-3, 1e9, read_only=True),
+    _P("cpu_priority", INTEGER, 0, "SCHED_FIFO priority of the node's threads (1-99; 0: normal scheduling); "
+       "if the system refuses, the node says so and runs at normal priority", 0, 99, read_only=True),
 ])
 
 

@@ -6,6 +6,7 @@ profile files for headless runs (see :mod:`quad_rbf_ipid.profile`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -17,6 +18,8 @@ from sim_node.disturbances import DisturbanceParams
 from sim_node.dynamics import PlantParams, QuadrotorDynamics
 
 MODES = ("lockstep", "realtime")
+#: ``rotor_speed_limit: 0`` means this many hover speeds (the paper's controllers stay below ~11).
+ROTOR_LIMIT_HOVER_MULTIPLE = 20.0
 MISSING_COMMAND_POLICIES = ("hold", "stop")
 
 _P = ParamSpec
@@ -54,8 +57,11 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("disturbance.attitude_as_torque", BOOL, _DP.attitude_as_torque,
        "printed form: attitude disturbances are torques inside the bracket of Eq. 5"),
     # node-only parameters (plant_node)
-    _P("rotor_speed_limit", DOUBLE, 1.0e4, "rotor commands with |w_i| beyond this [rad/s] (or non-finite) are "
-       "rejected and the last valid command is held", 1.0, 1e6),
+    _P("rotor_speed_limit", DOUBLE, 0.0, "rotor commands with |w_i| beyond this [rad/s] (or non-finite) are "
+       f"rejected and the last valid command is held; 0: {ROTOR_LIMIT_HOVER_MULTIPLE:g} x the hover speed "
+       "sqrt(m g / 4 b) of this plant", 0.0, 1e6),
+    _P("cpu_priority", INTEGER, 0, "SCHED_FIFO priority of the node's threads (1-99; 0: normal scheduling); "
+       "if the system refuses, the node says so and runs at normal priority", 0, 99, read_only=True),
     _P("wait_for_subscribers", INTEGER, 1, "before step 0, wait until `odom` has this many subscriptions "
        "(1 = controller; 2 with a recorder)", 0, 64, read_only=True),
     _P("ack_timeout", DOUBLE, 5.0, "at the end, wait this long [s] for subscribers to acknowledge", 0.0, 600.0),
@@ -85,6 +91,16 @@ class PlantSetup:
 
     def make_dynamics(self) -> QuadrotorDynamics:
         return QuadrotorDynamics(self.params, self.disturbance, self.h, tuple(self.initial_state), 0.0)
+
+
+def rotor_speed_limit(values: Mapping[str, Any]) -> float:
+    """The plant's command limit [rad/s]: ``rotor_speed_limit``, or for 0 a multiple
+    (:data:`ROTOR_LIMIT_HOVER_MULTIPLE`) of the hover speed sqrt(m g / (4 b))."""
+    v = {k: s.default for k, s in PLANT_SCHEMA.items()}
+    v.update(values)
+    if v["rotor_speed_limit"] > 0.0:
+        return float(v["rotor_speed_limit"])
+    return max(1.0, ROTOR_LIMIT_HOVER_MULTIPLE * math.sqrt(v["mass"] * v["gravity"] / (4.0 * v["mixer.b"])))
 
 
 def plant_setup(values: Mapping[str, Any]) -> PlantSetup:

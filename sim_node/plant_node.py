@@ -17,8 +17,15 @@ Modes (read-only parameter ``mode``):
   the miss is counted and logged (throttled) and the last command is held,
   or the run stops with ``missing_command_policy = stop``.
   ``real_time_factor`` > 0 paces the loop (1.0 = real time).
-* ``realtime``: a steady-clock timer at 1/h integrates with the latest command
-  and publishes the next sample; achieved rate and period jitter are measured.
+* ``realtime``: a steady-clock timer at 1/h integrates with the newest
+  plausible command (stamped no later than the newest published sample, no
+  earlier than the one held) and publishes the next sample.  Each published
+  sample k ends up *in time* (its command arrived before tick k+1, so it was
+  applied over [t_k, t_k+1)), *late* (arrived after that tick: applied a tick
+  late, or superseded) or *never* answered; the answer time relative to the
+  tick (odometry publish -> command receive) is kept as a histogram.  These
+  figures are in the run summary, in the shutdown line and, once a second
+  and at the end, on ``plant/timing`` (a labelled vector, recorded in bags).
 
 Before step 0 the node waits until ``odom`` has ``wait_for_subscribers``
 subscriptions and ``rotor_speeds`` a publisher; at the end it waits for its
@@ -44,8 +51,8 @@ from typing import Any, Callable, Sequence
 
 from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.controller_node import (
-    LazyPublisher, PeriodStats, build_arg_parser, close_executor, init_ros, lockstep_qos, non_ros_args,
-    spin_once, spin_until, writer_qos,
+    LazyPublisher, PeriodStats, build_arg_parser, close_executor, freeze_heap, init_ros, lockstep_qos,
+    non_ros_args, spin_once, spin_until, writer_qos,
 )
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, decode_stamp, encode_clock, internals_labels,
@@ -53,12 +60,20 @@ from quad_rbf_ipid.messages import (
 )
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help
+from quad_rbf_ipid.scheduling import set_fifo_priority
 from quad_rbf_ipid.timing_stats import DurationHistogram
 from sim_node.paths import check_inside
-from sim_node.plant_config import PLANT_SCHEMA, plant_setup
+from sim_node.plant_config import PLANT_SCHEMA, plant_setup, rotor_speed_limit
 from sim_node.runner import divergence_reason
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+#: Labels of ``plant/timing`` (realtime answer accounting, cumulative; times in microseconds).
+TIMING_LABELS = ("published", "in_time", "late", "never", "implausible", "answer_p50_us", "answer_p99_us",
+                 "answer_max_us", "tick_jitter_p99_us")
+#: ``plant/timing`` value of a figure not measured (e.g. tick jitter in lockstep, which has no ticks)
+NOT_MEASURED = -1.0
+#: Realtime: a sample still unanswered this many ticks after its own counts as never answered.
+ANSWER_WINDOW = 500
 #: Plant parameters that may change while running (applied at the next step).
 LIVE_PARAMETERS = frozenset({"real_time_factor", "command_timeout", "missing_command_policy", "ack_timeout"})
 
@@ -96,6 +111,9 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.clock_pub = self._clock.publisher
         # what was really applied over [t_k, t_k+1): read by a realtime controller's TDE (tde_feedback)
         self._applied = LazyPublisher(self, JointState, "rotor_speeds/applied", wqos)
+        self._timing_codec = LabelledCodec(TIMING_LABELS)
+        self._timing = LazyPublisher(self, JointState, "plant/timing", wqos)
+        self.speed_limit = rotor_speed_limit(self.values)
         for key in ("log_path", "summary_path"):
             if self.values[key]:
                 try:
@@ -120,8 +138,11 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         self._t_pub: dict[int, int] | None = {} if self.mode == "realtime" else None
         self._t_pub_k = 0
         self.latency = DurationHistogram()   # odometry publish -> command receive
-        self.missed = 0
-        self.late = 0
+        self.missed = 0              # lockstep: timed out; realtime: ticks without the previous sample's command
+        self.late = 0                # lockstep: answers to samples not awaited; realtime: answers after their tick
+        self.in_time = 0             # realtime: answered before the next tick
+        self.never = 0               # realtime: never answered
+        self.implausible = 0         # realtime: commands stamped after the newest published sample
         self.rejected = 0            # malformed rotor commands (held the last valid one)
         self.steps = 0               # samples published
         self.integrations = 0
@@ -140,7 +161,11 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             f"({self.n_steps} samples), real_time_factor {self.values['real_time_factor']:g}, "
             f"mass {self.values['mass']:g} kg, inertia {format_value(self.values['inertia'])}, "
             f"disturbance scale {self.values['disturbance.scale']:g}, "
-            f"initial state {format_value(self.values['initial_state'])}")
+            f"initial state {format_value(self.values['initial_state'])}, rotor speed limit "
+            f"{self.speed_limit:.0f} rad/s")
+        why = set_fifo_priority(self.values["cpu_priority"])
+        if why is not None:
+            self.get_logger().warning(f"cpu_priority {self.values['cpu_priority']}: {why}; running at normal priority")
 
     # -- parameters ----------------------------------------------------------
     def _check_live(self, merged: Any) -> None:
@@ -159,7 +184,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
     def _on_cmd(self, data: bytes) -> None:
         try:
             ns, w = self._cmd.decode_speeds(data)
-            why = rotor_command_problem(w, self.values["rotor_speed_limit"])
+            why = rotor_command_problem(w, self.speed_limit)
         except (ValueError, struct.error, UnicodeDecodeError, IndexError) as exc:
             why = f"unusable rotor_speeds ({exc})"
             try:
@@ -179,16 +204,30 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         k = step_index(ns, self.h_ns, strict=False)
         now = time.perf_counter_ns()
         if self._t_pub is None:                     # lockstep: only the awaited sample counts
-            if k == self._expect:
+            if k == self._expect and self._cmd_k != k:
                 self._cmd_k, self._cmd_w = k, w
                 self.latency.add(now - self._t_pub_k)
+                self.in_time += 1
+            elif k != self._expect:
+                self.late += 1
+            return
+        # realtime: the newest plausible command wins (a repeat of the held sample replaces it: the
+        # controller's safe output re-answers its last sample)
+        if k > self._expect:
+            self.implausible += 1
+            self.get_logger().warning(
+                f"rejecting rotor command stamped {ns / 1e9:.6f} s (k = {k}): after the newest published "
+                f"sample (k = {self._expect}); {self.implausible} so far", throttle_duration_sec=1.0)
+            return
+        t = self._t_pub.pop(k, None)
+        if t is not None:                            # first answer to sample k
+            self.latency.add(now - t)
+            if k == self._expect:
+                self.in_time += 1                    # before tick k + 1: applied over [t_k, t_k+1)
             else:
                 self.late += 1
-        elif k > self._cmd_k:                        # realtime: the newest command wins
+        if k >= self._cmd_k:
             self._cmd_k, self._cmd_w = k, w
-            t = self._t_pub.pop(k, None)
-            if t is not None:
-                self.latency.add(now - t)
 
     def _on_reference(self, data: bytes) -> None:
         ns, v = self._ref_codec.decode_list(data)
@@ -220,9 +259,10 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         self._t_pub_k = t = time.perf_counter_ns()
         if self._t_pub is not None:
             self._t_pub[k] = t
-            if len(self._t_pub) > 1000:       # samples never answered (realtime skips): forget them
-                for old in [j for j in self._t_pub if j < k - 500]:
+            if len(self._t_pub) > 2 * ANSWER_WINDOW:    # samples never answered: count and forget them
+                for old in [j for j in self._t_pub if j < k - ANSWER_WINDOW]:
                     del self._t_pub[old]
+                    self.never += 1
         # odom first: it is on the lockstep critical path; /clock follows with the same t_k
         self.odom_pub.publish(data)
         if self._clock.active():
@@ -284,6 +324,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
                 finally:
                     self.wall_s = time.perf_counter() - t0
                 t1 = time.perf_counter()
+                self._close_answers()
                 self._wait_for_signals(executor)
                 self._wait_acked()
                 self.end_wait_s = time.perf_counter() - t1
@@ -321,6 +362,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
                     if not rclpy.ok():
                         raise KeyboardInterrupt
                     self.missed += 1
+                    self.never += 1
                     self.get_logger().warning(
                         f"no command for k = {k} (t = {k * self.h:.3f} s) within {timeout:g} s; "
                         f"{self.missed} missed so far; policy {self.values['missing_command_policy']}",
@@ -329,6 +371,8 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
                         self.stopped = f"missing command at t = {k * self.h:.3f} s"
                         return
             self._integrate(self._cmd_w)
+            if k % 1000 == 999 and self._timing.active():
+                self._publish_timing()
 
     def _run_realtime(self, executor: Any) -> None:
         from rclpy.clock import Clock, ClockType
@@ -343,19 +387,43 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             self.destroy_timer(timer)
 
     def _on_tick(self) -> None:
-        """Realtime tick j: integrate sample j-1 with the latest command, publish sample j."""
+        """Realtime tick j: integrate sample j-1 with the newest command, publish sample j."""
         if self._rt_done:
             return
-        self.rt_stats.tick(time.perf_counter_ns())
+        now = time.perf_counter_ns()
+        self.rt_stats.tick(now)
         j = self._tick_j
         if j > 0:
             if self._cmd_k != j - 1:
-                self.missed += 1                      # command for j-1 not (yet) here: latest is held
+                self.missed += 1                      # command for j-1 not (yet) here: the newest is held
             self._integrate(self._cmd_w)
         if j >= self.n_steps or not self._publish_sample(j):
             self._rt_done = True
             return
         self._tick_j = j + 1
+        if j % 1000 == 999 and self._timing.active():
+            self._publish_timing()
+
+    def timing_values(self) -> list[float]:
+        """Current :data:`TIMING_LABELS` values (realtime answer accounting)."""
+        lat, st = self.latency.summary(), self.rt_stats.summary()
+        times = [lat["p50_us"], lat["p99_us"], lat["max_us"], st["jitter_p99_us"]]
+        return [float(self.steps), float(self.in_time), float(self.late), float(self.never), float(self.implausible),
+                *(float(v) if v is not None else NOT_MEASURED for v in times)]
+
+    def _publish_timing(self) -> None:
+        ns = max(self.steps - 1, 0) * self.h_ns
+        self._timing.publish(self._timing_codec.encode_values(ns, self.timing_values()))
+
+    def _close_answers(self) -> None:
+        """End of a run: (realtime) samples still unanswered are never answered; final plant/timing."""
+        if self._t_pub is not None:
+            self.never += len(self._t_pub)
+            self._t_pub.clear()
+        if self.steps:
+            self._timing.refresh()
+            if self._timing.active():
+                self._publish_timing()
 
     def _wait_for_signals(self, executor: Any, timeout_s: float = 2.0) -> None:
         """With a sample log: spin until the controller signals of every published sample arrived."""
@@ -380,10 +448,10 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         from rclpy.duration import Duration
 
         t = self.values["ack_timeout"]
-        pubs = [self.odom_pub, self.clock_pub]
+        pubs = [self.odom_pub, self.clock_pub, self._timing.publisher]
         if (self.mode == "lockstep" and not self.missed and self.integrations == self.steps
                 and self.odom_pub.get_subscription_count() <= 1):
-            pubs = [self.clock_pub]
+            pubs = [self.clock_pub, self._timing.publisher]
         for pub in pubs:
             if not pub.wait_for_all_acked(Duration(nanoseconds=int(t * 1e9))):
                 self.get_logger().warning(f"{pub.topic_name}: not all samples acknowledged within {t:g} s")
@@ -403,6 +471,9 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             "node": "plant", "mode": self.mode, "h": self.h, "duration_s": self.setup.duration,
             "steps_planned": self.n_steps, "steps": self.steps, "integrations": self.integrations,
             "missed_commands": self.missed, "late_commands": self.late, "rejected_commands": self.rejected,
+            "answers": {"in_time": self.in_time, "late": self.late, "never": self.never,
+                        "implausible_stamps": self.implausible, "answer_time": self.latency.summary()},
+            "rotor_speed_limit": self.speed_limit,
             "wall_s": self.wall_s, "end_wait_s": self.end_wait_s, "steps_per_s": self.integrations / self.wall_s if self.wall_s > 0 else None,
             "realtime": {**st, "ticks": self.rt_stats.count} if self.mode == "realtime" else None,
             "latency": self.latency.summary(),
@@ -449,6 +520,9 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         lat = s["latency"]
         msg = (f"plant done: {self.steps}/{self.n_steps} samples, {self.integrations} integrations in "
                f"{self.wall_s:.2f} s ({rate}); missed commands {self.missed}, late {self.late}")
+        if self.mode == "realtime":
+            msg += (f" (answers: {self.in_time} in time, {self.late} late, {self.never} never, "
+                    f"{self.implausible} implausible stamps)")
         if lat["p50_us"] is not None:
             msg += f"; latency p50 {lat['p50_us']:.0f} us p99 {lat['p99_us']:.0f} us"
         if s["realtime"] and s["realtime"]["rate_hz"]:
@@ -482,7 +556,11 @@ topics (relative names; remap with --ros-args -r):
                               (while it has subscribers: a realtime controller's TDE feedback)
   controller/reference   in   (only with log_path) labelled vectors for the sample log
   controller/internals   in
-  QoS: RELIABLE, VOLATILE; KEEP_ALL (lockstep writers, all readers) or KEEP_LAST 1000 (realtime writers)
+  plant/timing           out  JointState labelled vector (published, in_time, late, never, implausible,
+                              answer_p50/p99/max_us, tick_jitter_p99_us; -1 = not measured),
+                              cumulative, every 1000 samples and at the end (while read)
+  QoS: readers RELIABLE, KEEP_ALL, VOLATILE; writers RELIABLE, VOLATILE, KEEP_ALL (lockstep) or
+       KEEP_LAST 1000 (realtime)
 
 parameters (--ros-args --params-file config/paper.yaml, -p name:=value):
 {params}
@@ -520,6 +598,7 @@ def run_plant_process(argv: list[str] | None, prog: str, description: str, epilo
         executor = EventsExecutor()
         for n in nodes:
             executor.add_node(n)
+        freeze_heap()
         code = plant.run(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         if plant is not None:

@@ -117,7 +117,7 @@ def test_plant_rejects_malformed_commands_and_holds_the_last_valid_one(tmp_path,
     assert plant.returncode == 0, plant.stderr[-2000:]
     s = json.loads(summary.read_text())
     assert s["rejected_commands"] == 3
-    assert s["missed_commands"] == 0                  # a rejected answer releases the step at once
+    assert s["missed_commands"] == 0, plant.stderr[-3000:]   # a rejected answer releases the step at once
     assert s["steps"] == N
     used = np.load(samples)["rotor_speeds"]
     for k in BAD_CMD:
@@ -140,7 +140,7 @@ def test_realtime_watchdog_switches_to_safe_output_and_recovers(tmp_path, headle
     hover = np.sqrt(0.5 * 9.81 / (4 * 1.8e-4))
     # during the gap (after the watchdog fired): the safe output, stamped with the last sample answered
     safe = equal & (np.abs(w[:, 0] - hover) < 1e-6) & (t_rx < 0.29)   # (the stream ends at 0.3 s)
-    assert safe.sum() >= 30
+    assert safe.sum() >= 8              # repeated every watchdog_timeout / 4 = 5 ms over the ~80 ms left
     assert np.all(stamp[safe] < 0.1)
     assert np.all((t_rx[safe] > 0.1) & (t_rx[safe] < 0.26))
     # afterwards: the law again, on the new samples
@@ -198,9 +198,11 @@ def test_sigkilled_recorder_neither_stalls_the_realtime_loop_nor_loses_the_bag(t
     assert summary["realtime"]["jitter_max_us"] < 1_000_000, summary["realtime"]
 
 
-def test_controller_killed_and_restarted_mid_run(tmp_path):
+@pytest.mark.parametrize("kill_after_s", [0.6, 1.3, 2.1])
+def test_controller_killed_and_restarted_mid_run(tmp_path, kill_after_s):
     """Lockstep: the plant waits (command_timeout), counts the missed steps and holds the last
-    command; a restarted controller picks up from the current state and the run completes."""
+    command; a restarted controller picks up bumplessly (its first u(t-h) is the input the plant
+    holds, from rotor_speeds/applied) and the run completes, whenever the kill comes."""
     import time
 
     from conftest import start_module, stop_process, wait_for_text
@@ -215,10 +217,10 @@ def test_controller_killed_and_restarted_mid_run(tmp_path):
     ctl2 = None
     try:
         wait_for_text(plog, "peers matched", 60)
-        time.sleep(1.0)
+        time.sleep(kill_after_s)
         ctl.kill()                       # SIGKILL: no goodbye
         ctl.wait(10)
-        time.sleep(0.5)
+        time.sleep(0.3)
         ctl2 = start_module("quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER, env=env, log=clog2)
         assert plant.wait(90) == 0
     finally:
@@ -233,12 +235,24 @@ def test_controller_killed_and_restarted_mid_run(tmp_path):
     k = z["command_k"]
     held = np.nonzero(k != np.arange(k.size))[0]           # steps integrated with a held command
     assert held.size == s["missed_commands"]
-    assert np.all(np.diff(held) == 1) and held[0] > 500    # one contiguous gap after ~1 s
+    assert np.all(np.diff(held) == 1) and held[0] > 300    # one contiguous gap after the kill
     assert np.all(k[held] == held[0] - 1)                  # the last command before the kill, held
     after = np.arange(held[-1] + 1, k.size)
     assert after.size > 500 and np.all(k[after] == after)  # the restarted controller answers every step
-    assert "controller ready" in clog2.read_text()
+    log2 = clog2.read_text()
+    assert "controller ready" in log2 and "= the input the plant holds" in log2
     assert "no command for k" in plog.read_text()
+    # bumpless: the first thrust after the restart continues the held one (PD action on the error the
+    # gap built up aside); a law starting from u(-h) = 0 would command ~0 N (a drop of ~m g = 4.9 N)
+    b = 1.8e-4
+    thrust = b * np.sum(z["rotor_speeds"] ** 2, axis=1)
+    jump = abs(thrust[after[0]] - thrust[held[-1]])
+    print(f"kill at {kill_after_s} s: gap {held.size} steps, thrust held {thrust[held[-1]]:.3f} N, "
+          f"first after {thrust[after[0]]:.3f} N")
+    assert jump < 1.0, (thrust[held[-1]], thrust[after[0]])
+    # and the vehicle stays near its reference afterwards
+    ez = np.abs(z["state"][after, 2] - z["ref"][after, 2])
+    assert ez.max() < 0.2
 
 
 def test_controller_says_when_the_plant_steps_at_another_period(tmp_path):

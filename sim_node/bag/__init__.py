@@ -45,7 +45,7 @@ data time instead (its own stamp stays inside the message).
 
 #: Topics recorded by default (relative names resolve in the recorder's namespace).
 DEFAULT_TOPICS: tuple[str, ...] = (
-    "odom", "rotor_speeds", "controller/reference", "controller/internals",
+    "odom", "rotor_speeds", "controller/reference", "controller/internals", "plant/timing",
     "/clock", "/parameter_events", "/rosout",
 )
 
@@ -55,6 +55,7 @@ KNOWN_TYPES: dict[str, str] = {
     "rotor_speeds": "sensor_msgs/msg/JointState",
     "controller/reference": "sensor_msgs/msg/JointState",
     "controller/internals": "sensor_msgs/msg/JointState",
+    "plant/timing": "sensor_msgs/msg/JointState",
     "clock": "rosgraph_msgs/msg/Clock",
     "parameter_events": "rcl_interfaces/msg/ParameterEvent",
     "rosout": "rcl_interfaces/msg/Log",

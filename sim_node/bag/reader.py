@@ -250,7 +250,11 @@ def _jointstate_velocity(raw, pos_end: int) -> np.ndarray:
 
 
 class _JointStates:
-    """stamp -> position (or velocity) array of a JointState topic, and the labels of its first message."""
+    """stamp -> position (or velocity) array of a JointState topic, and the labels of its first message.
+
+    The first message per stamp is kept: on ``rotor_speeds`` that is the law's answer to the sample;
+    a later one with the same stamp is a re-answer (a repeated sample, the realtime watchdog's safe
+    output), not what the law computed."""
 
     def __init__(self, r, field_name: str = "position") -> None:
         self.r, self.field = r, field_name
@@ -262,17 +266,17 @@ class _JointStates:
     def feed(self, c, raw) -> None:
         lay = self.layout
         if lay is not None and raw[1] == 1 and raw[12:lay[0]] == self.prefix:
-            if self.field == "position":
-                self.out[decode_stamp(raw)] = np.frombuffer(raw, "<f8", lay[1], lay[2]).astype(float)
-            else:
-                self.out[decode_stamp(raw)] = _jointstate_velocity(raw, lay[3])
+            ns = decode_stamp(raw)
+            if ns not in self.out:
+                self.out[ns] = (np.frombuffer(raw, "<f8", lay[1], lay[2]).astype(float) if self.field == "position"
+                                else _jointstate_velocity(raw, lay[3]))
             return
         m = self.r.deserialize(raw, c.msgtype)
         if self.labels is None:
             self.labels = list(m.name)
         st = m.header.stamp
         vals = np.asarray(getattr(m, self.field), dtype=float)
-        self.out[st.sec * 1_000_000_000 + st.nanosec] = vals
+        self.out.setdefault(st.sec * 1_000_000_000 + st.nanosec, vals)
         if self.prefix is None and raw[1] == 1:
             try:
                 lay = _jointstate_layout(raw)

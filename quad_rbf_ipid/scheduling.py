@@ -1,0 +1,39 @@
+"""CPU scheduling of a node's threads: SCHED_FIFO for a realtime loop (Linux).
+
+A 1 kHz loop on a shared machine misses its deadline whenever the kernel
+gives the core to something else (the bag recorder, a compiler, a busy
+loop) for more than the slack of a period.  A real-time policy for the
+loop's process, as ros2_control and PX4 run their control threads, lets the
+loop pre-empt normal work.  Pure ``os``: no ROS imports.
+"""
+
+from __future__ import annotations
+
+import os
+
+
+def set_fifo_priority(priority: int) -> str | None:
+    """Put every thread of this process under SCHED_FIFO at ``priority`` (1-99; 0 does nothing).
+
+    Threads created later (by the middleware) inherit the policy from the
+    thread that creates them.  Returns None on success (or for 0), else why
+    it could not (no permission, not Linux): the caller says so and runs on.
+    """
+    if priority <= 0:
+        return None
+    if not hasattr(os, "sched_setscheduler"):
+        return "SCHED_FIFO is not available on this system"
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    param = os.sched_param(int(priority))
+    for tid in tids:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+        except ProcessLookupError:          # a thread that ended meanwhile
+            continue
+        except OSError as exc:
+            return f"cannot set SCHED_FIFO priority {priority} ({exc.strerror or exc}); needs CAP_SYS_NICE " \
+                   f"or an rtprio limit (ulimit -r)"
+    return None

@@ -516,8 +516,8 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self._publish(self.cmd_pub, self._cmd.encode_speeds(self._last_k * self.h_ns, self.law.safe_rotor_speeds))
         if not self._in_safe:
             self._in_safe = True
-            why = (f"{self.implausible} samples skipped for implausible stamps" if self.implausible
-                   else "no odometry")
+            why = (f"odometry arrives but unusable: {self.malformed} malformed samples and {self.implausible} "
+                   f"implausible stamps skipped so far" if self.malformed or self.implausible else "no odometry")
             self.get_logger().warning(
                 f"no step for {idle_ns / 1e9:.3f} s (watchdog_timeout {self.values['watchdog_timeout']:g} s; "
                 f"{why}): publishing the safe output (hover thrust, no torque)")

@@ -441,6 +441,16 @@ def odometry_problem(position: Sequence[float], orientation: Sequence[float], li
                      angular: Sequence[float], limits: OdometryLimits = DEFAULT_ODOMETRY_LIMITS) -> str | None:
     """Why these Odometry numbers are unusable, or None (non-finite field, non-unit quaternion,
     a value beyond ``limits``)."""
+    lp, lv, la = limits.position_m, limits.velocity_mps, limits.angular_velocity_radps
+    x, y, z = position
+    qx, qy, qz, qw = orientation
+    u, v, w = linear
+    p, q, r = angular
+    # fast path (every sample): chained comparisons are False for NaN too
+    if (-lp <= x <= lp and -lp <= y <= lp and -lp <= z <= lp and -lv <= u <= lv and -lv <= v <= lv
+            and -lv <= w <= lv and -la <= p <= la and -la <= q <= la and -la <= r <= la
+            and abs(math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw) - 1.0) <= QUATERNION_NORM_TOLERANCE):
+        return None
     for name, vals, bound, unit in (
             ("position", position, limits.position_m, "m"), ("orientation", orientation, math.inf, ""),
             ("twist.linear", linear, limits.velocity_mps, "m/s"),

@@ -82,13 +82,28 @@ class ParamSpec:
         return s
 
 
+#: a value quoted in an error message is cut to this many characters
+BRIEF_REPR_CHARS = 80
+
+
+def brief_repr(value: Any) -> str:
+    """``repr(value)``, cut for an error message (a rejected value may be megabytes long)."""
+    if isinstance(value, (str, bytes)) and len(value) > BRIEF_REPR_CHARS:
+        return f"{value[:BRIEF_REPR_CHARS]!r}... ({len(value)} characters)"
+    if isinstance(value, (list, tuple)) and len(value) > 8:
+        return f"[{', '.join(brief_repr(v) for v in value[:8])}, ...] ({len(value)} values)"
+    text = repr(value)
+    return text if len(text) <= BRIEF_REPR_CHARS else f"{text[:BRIEF_REPR_CHARS]}... ({len(text)} characters)"
+
+
 def check_value(spec: ParamSpec, value: Any) -> Any:
     """Validate ``value`` for ``spec``; return it normalised (tuples for arrays).
 
     Raises :class:`ProfileError` (with the key) naming expected and actual.
     """
     def bad(why: str = "") -> ProfileError:
-        return ProfileError(f"expected {spec.expected()}, got {value!r}" + (f" ({why})" if why else ""), key=spec.name)
+        return ProfileError(f"expected {spec.expected()}, got {brief_repr(value)}" + (f" ({why})" if why else ""),
+                            key=spec.name)
 
     def in_range(x: float) -> bool:
         return (spec.lo is None or x >= spec.lo) and (spec.hi is None or x <= spec.hi)

@@ -149,6 +149,17 @@ def validate_changes(
     return changes, None
 
 
+#: A rejection reason longer than this is cut (it may quote a value of megabytes).
+MAX_REASON_CHARS = 400
+
+
+def clip_reason(reason: str, limit: int = MAX_REASON_CHARS) -> str:
+    """``reason`` cut to ``limit`` characters, saying how long it was."""
+    if len(reason) <= limit:
+        return reason
+    return f"{reason[:limit]}... ({len(reason)} characters in all)"
+
+
 def make_on_set_callback(
     schema: Schema,
     current: Callable[[], Mapping[str, Any]],
@@ -167,7 +178,7 @@ def make_on_set_callback(
     def callback(params: list["Parameter"]) -> SetParametersResult:
         changes, reason = validate_changes(schema, current(), params, cross_check)
         if reason is not None:
-            return SetParametersResult(successful=False, reason=reason)
+            return SetParametersResult(successful=False, reason=clip_reason(reason))
         if changes:
             on_accept(changes)
         return SetParametersResult(successful=True)

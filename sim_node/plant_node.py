@@ -353,11 +353,14 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             if self._cmd_k != k:
                 timeout = self.values["start_timeout"] if k == 0 else self.values["command_timeout"]
                 deadline = time.monotonic() + timeout
-                while self._cmd_k != k:
+                remaining = timeout
+                while self._cmd_k != k:      # (rclpy.ok() costs ~2 us: asked only while waiting long)
+                    spin_once(executor, remaining if remaining < 0.1 else 0.1)
+                    if self._cmd_k == k:
+                        break
                     remaining = deadline - time.monotonic()
                     if remaining <= 0.0 or not rclpy.ok():
                         break
-                    spin_once(executor, remaining if remaining < 0.1 else 0.1)
                 if self._cmd_k != k:
                     if not rclpy.ok():
                         raise KeyboardInterrupt

@@ -58,6 +58,8 @@ from sim_node.plant_config import MODES, PLANT_SCHEMA, load, plant_from_profile
 
 #: Domain ids chosen by run_sil when none is given (tests use their own ranges below 100).
 AUTO_DOMAIN_RANGE = (100, 200)
+#: SCHED_FIFO priority of plant and controller in realtime runs (ros2_control's control thread uses 50)
+REALTIME_CPU_PRIORITY = 50
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
 
 
@@ -351,8 +353,10 @@ def run_sil(
     }
     if real_time_factor is not None:
         plant_params["real_time_factor"] = float(real_time_factor)
-    plant_params.update(plant_overrides or {})
     ctl_params: dict[str, Any] = {"variant": variant, "mode": mode, "publish_internals": True}
+    if mode == "realtime":           # the 1 kHz loop pre-empts the recorder and other work (README: realtime)
+        plant_params["cpu_priority"] = ctl_params["cpu_priority"] = REALTIME_CPU_PRIORITY
+    plant_params.update(plant_overrides or {})
     ctl_params.update(controller_overrides or {})
     for name in plant_params:
         if name not in PLANT_SCHEMA:

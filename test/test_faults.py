@@ -265,3 +265,154 @@ def test_controller_says_when_the_plant_steps_at_another_period(tmp_path):
     log = r.logs["controller"].read_text()
     assert "is the plant's step_size different from the controller's control_period" in log
     assert log.count("is the plant's step_size different") == 1
+
+
+# -- hostile input over DDS: stamps, absurd values, rotor names --------------------------------
+
+HOSTILE_EXTRA = {60: 1, 110: 2, 160: 3, 210: 4}     # nanosec >= 1e9, negative s, 10 s ahead, 2^31 - 1 s
+
+
+def test_lockstep_controller_skips_hostile_stamps_and_absurd_values_without_reset(tmp_path, headless):
+    """Extra odometry samples with impossible or implausible stamps are counted and skipped (no
+    answer, no reset, no effect on the law); a finite but absurd sample (1e300 m) is malformed:
+    skipped and answered with the held command.  Every other command equals the law's."""
+    env = _env()
+    states = headless.series["state"]
+    corrupt, extra = np.zeros(N, dtype=int), np.zeros(N, dtype=int)
+    corrupt[250] = 4
+    for k, c in HOSTILE_EXTRA.items():
+        extra[k] = c
+    np.savez(tmp_path / "in.npz", state=states, corrupt=corrupt, extra=extra)
+    log = _controller_against_peer(tmp_path, env, "plant")
+    w = np.load(tmp_path / "out.npz")["w"]
+    law = Controller(load("paper").controller())
+    codec = OdometryCodec()
+    expect = np.full((N, 4), np.nan)
+    last, last_k = None, None
+    for k in range(N):
+        if k == 250:
+            expect[k] = last
+            continue
+        _, s = codec.decode(codec.encode(k * 1_000_000, tuple(states[k])))
+        last = law.step(k * 0.001, s, None, 1 if last_k is None else k - last_k)
+        last_k = k
+        expect[k] = last
+    np.testing.assert_allclose(w, expect, rtol=1e-7, atol=1e-6)
+    assert "3 malformed odometry samples skipped, 2 implausible stamps skipped" in log
+    # (warnings are throttled to one a second: the first of each kind is logged)
+    assert "stamp nanosec 1500000000 is not below 1e9" in log and "samples ahead of the last one" in log
+    assert "resetting" not in log
+
+
+def test_realtime_controller_keeps_answering_after_a_future_stamp(tmp_path, headless):
+    """Realtime: one sample stamped 10 s ahead (and one at 2^31 - 1 s, one with nanosec >= 1e9)
+    must not silence the controller: every later sample is still answered, no safe output."""
+    env = _env()
+    extra = np.zeros(N, dtype=int)
+    extra[100], extra[150], extra[200] = 3, 4, 1
+    np.savez(tmp_path / "in.npz", state=headless.series["state"], gap=np.array([0, 0]), extra=extra)
+    log = _controller_against_peer(tmp_path, env, "stale", "mode:=realtime", "watchdog_timeout:=0.02")
+    rows = np.load(tmp_path / "out.npz")["rows"]
+    k = np.round(rows[:, 1] * 1000).astype(int)
+    assert k.max() < N                                   # nothing answered at a hostile stamp
+    answered = set(k.tolist())
+    assert len(answered & set(range(101, N))) >= 0.95 * (N - 101)
+    hover = np.sqrt(0.5 * 9.81 / (4 * 1.8e-4))
+    safe = (np.ptp(rows[:, 2:], axis=1) < 1e-9) & (np.abs(rows[:, 2] - hover) < 1e-6)
+    assert not safe[rows[:, 0] < 0.29].any()             # no safe output while the stream runs
+    assert "2 implausible stamps skipped" in log and "1 malformed odometry samples skipped" in log
+
+
+@pytest.mark.parametrize("gap_code", [1, 5])
+def test_realtime_watchdog_cannot_be_bypassed_by_stamps(tmp_path, headless, gap_code):
+    """Realtime: odometry keeps arriving but every sample in the gap has an unusable stamp
+    (nanosec >= 1e9, or 10 / 20 s ahead by turns, never agreeing on a timeline): the law cannot
+    step, so after watchdog_timeout the safe output goes out, saying why, and the law takes over
+    again after the gap."""
+    env = _env()
+    np.savez(tmp_path / "in.npz", state=headless.series["state"], gap=np.array([100, 200]),
+             gap_code=np.array(gap_code))
+    log = _controller_against_peer(tmp_path, env, "stale", "mode:=realtime", "watchdog_timeout:=0.02")
+    rows = np.load(tmp_path / "out.npz")["rows"]
+    t_rx, stamp, w = rows[:, 0], rows[:, 1], rows[:, 2:]
+    hover = np.sqrt(0.5 * 9.81 / (4 * 1.8e-4))
+    safe = (np.ptp(w, axis=1) < 1e-9) & (np.abs(w[:, 0] - hover) < 1e-6) & (t_rx < 0.29)
+    assert safe.sum() >= 8 and np.all(stamp[safe] < 0.1)
+    assert "publishing the safe output" in log and "odometry is back" in log
+    assert ("malformed" if gap_code == 1 else "implausible stamps") in log.split("publishing the safe output")[0]
+    after = (stamp >= 0.2) & (t_rx < 0.29)
+    assert after.sum() >= 50 and not safe[after].any()
+
+
+BAD_NAMES = {40: 4, 90: 5, 150: 6, 200: 7}   # duplicate name, five names, five speeds, 5000 rad/s
+
+
+def test_plant_rejects_bad_rotor_names_and_speeds_beyond_the_vehicle_limit(tmp_path, headless):
+    """rotor_speeds must name rotor_1..rotor_4 once each with one speed each; the default limit is
+    20 hover speeds (1650 rad/s here), so 5000 rad/s (accepted by the old fixed 10 000) is refused."""
+    env = _env()
+    w = headless.series["rotor_speeds"]
+    corrupt = np.zeros(N, dtype=int)
+    for k, c in BAD_NAMES.items():
+        corrupt[k] = c
+    np.savez(tmp_path / "in.npz", w=w, corrupt=corrupt)
+    peer = subprocess.Popen([sys.executable, PEER, "controller", str(tmp_path / "in.npz"), str(tmp_path / "out.npz")],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    summary, samples = tmp_path / "summary.json", tmp_path / "samples.npz"
+    try:
+        plant = subprocess.run(
+            [sys.executable, "-m", "sim_node.plant_node", "--ros-args", "--params-file", PAPER,
+             "-p", f"duration:={N * 0.001}", "-p", f"summary_path:={summary}", "-p", f"log_path:={samples}",
+             "-p", "command_timeout:=5.0"],
+            env=env, capture_output=True, text=True, timeout=120)
+    finally:
+        _stop(peer)
+    assert plant.returncode == 0, plant.stderr[-2000:]
+    s = json.loads(summary.read_text())
+    out = plant.stderr + plant.stdout
+    assert s["rejected_commands"] == 4, out[-3000:]
+    assert abs(s["rotor_speed_limit"] - 20 * np.sqrt(0.5 * 9.81 / (4 * 1.8e-4))) < 1e-6
+    used = np.load(samples)["rotor_speeds"]
+    for k in BAD_NAMES:
+        np.testing.assert_array_equal(used[k], used[k - 1])
+    assert "more than once" in out           # the first one (warnings are throttled to one a second)
+
+
+HOSTILE_COMMAND = r"""
+import sys, time, rclpy
+from rclpy.experimental import EventsExecutor
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from quad_rbf_ipid.controller_node import lockstep_qos
+from quad_rbf_ipid.messages import RotorSpeedsCodec, decode_stamp
+rclpy.init()
+n = rclpy.create_node("hostile_commander")
+seen = []
+n.create_subscription(Odometry, "odom", lambda b: seen.append(decode_stamp(b)), lockstep_qos(), raw=True)
+pub = n.create_publisher(JointState, "rotor_speeds", lockstep_qos())
+ex = EventsExecutor(); ex.add_node(n)
+end = time.monotonic() + 60
+while (not seen or seen[-1] < 500_000_000) and time.monotonic() < end:
+    ex.spin_once(timeout_sec=0.01)
+pub.publish(RotorSpeedsCodec().encode_speeds(seen[-1] + 10_000_000_000, (90.0, 90.0, 90.0, 90.0)))
+t = time.monotonic() + 0.5
+while time.monotonic() < t:
+    ex.spin_once(timeout_sec=0.01)
+print("sent", file=sys.stderr)
+"""
+
+
+@pytest.mark.timeout(120)
+def test_realtime_plant_does_not_latch_on_a_future_command(tmp_path):
+    """Realtime: one valid rotor_speeds stamped 10 s ahead is refused (stamped after the newest
+    published sample); the plant keeps applying the controller's commands and the run stays bounded."""
+    from sim_node.sil import ProcessSpec, run_sil
+
+    r = run_sil("paper", "proposed", 2.0, "realtime", tmp_path / "run", sample_log=False,
+                extra_processes=[ProcessSpec("hostile", [sys.executable, "-c", HOSTILE_COMMAND], odom_subscriber=True)])
+    s = r.summary
+    assert r.exit_codes["plant"] == 0 and not s["diverged"], r.exit_codes
+    a = s["answers"]
+    assert a["implausible_stamps"] == 1
+    assert a["in_time"] + a["late"] >= 0.9 * s["steps"]          # still answered and applied
+    assert "after the newest published sample" in r.logs["plant"].read_text()

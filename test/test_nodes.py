@@ -284,12 +284,13 @@ def test_parameter_services_live_change_and_rejections(ros_env, tmp_path):
             ("variant", T.STRING, "lqr", "unknown value"),
             ("position_loop.kp", T.INTEGER, 9, "type"),
             ("control_period", T.DOUBLE, 0.002, "read-only"),
+            ("variant", T.STRING, "x" * 5_000_000, "unknown value"),      # the reason does not echo 5 MB
         ]
         for name, t, v, why in bad:
             old = client.get(name)[0]
             res = client.set(name, t, v)
             assert not res.successful, (name, v)
-            assert res.reason and why in res.reason, (name, res.reason)
+            assert res.reason and why in res.reason and len(res.reason) < 1000, (name, res.reason[:200])
             assert client.get(name)[0] == old or (isinstance(old, float) and math.isnan(old))
         assert client.get("ipid.kp")[0] == kp0
         ok = client.set("ipid.kp", T.DOUBLE_ARRAY, [12.0, 8.0, 8.0, 8.0])
@@ -397,7 +398,12 @@ def test_realtime_mode_runs(ros_env, tmp_path):
     assert rt["rate_hz"] > 0 and rt["jitter_p99_us"] is not None      # figures only; speed is a benchmark
     print(f"realtime: {rt['rate_hz']:.1f} Hz, jitter p50 {rt['jitter_p50_us']:.0f} us, "
           f"p99 {rt['jitter_p99_us']:.0f} us; missed {s['missed_commands']}")
-    # metrics use the samples the controller answered (realtime may skip a few on a busy machine)
-    assert res.metrics is not None and 900 <= res.metrics["steps"] <= 1000
+    # every published sample is accounted for; the controller steps on arrival, so every sample
+    # reaches the law and is answered (in time or late: how many are late depends on the machine,
+    # a benchmark figure), except at most the last few still in flight when the plant stops
+    a = s["answers"]
+    assert a["in_time"] + a["late"] + a["never"] == 1000 and a["implausible_stamps"] == 0
+    assert a["never"] <= 20 and a["answer_time"]["p50_us"] is not None
+    assert res.metrics is not None and res.metrics["steps"] >= 980
     assert all(math.isfinite(res.metrics["axes"][ax]["rmse"]) for ax in res.metrics["axes"])
     assert "realtime" in res.logs["controller"].read_text()

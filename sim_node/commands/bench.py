@@ -11,6 +11,10 @@ Figures (bench.json keys):
   wall-clock 1 kHz timer (period jitter |dt - 1 ms|);
 * ``latency_p50_us`` / ``latency_p99_us``: odometry publish -> command receive,
   measured in the plant (two-process lockstep run);
+* ``realtime_answered_{in_time,late,never}``, ``realtime_late_or_never_pct``,
+  ``realtime_answer_p99_us``: what happened to each sample of the realtime run
+  (see :mod:`sim_node.plant_node`; ``benchmarks/bench_realtime.py`` runs the
+  recorded ten-run version);
 * ``controller_step_us``: per variant, the pure :class:`Controller` step;
 * ``*_ratio_to_headless``: each rate divided by ``headless_steps_per_s``.
 
@@ -29,8 +33,10 @@ from pathlib import Path
 from typing import Any
 
 TARGETS = {
-    "lockstep_steps_per_s": (">=", 3000.0),
-    "composed_lockstep_steps_per_s": (">=", 6000.0),
+    "lockstep_steps_per_s": (">=", 4000.0),
+    "composed_lockstep_steps_per_s": (">=", 10000.0),
+    "realtime_late_or_never_pct": ("<=", 0.2),
+    "realtime_answer_p99_us": ("<=", 700.0),
     "realtime_rate_hz": (">=", 999.0),
     "realtime_jitter_p99_us": ("<=", 300.0),
     "controller_step_us.proposed": ("<=", 15.0),
@@ -133,6 +139,13 @@ def main(args: argparse.Namespace) -> int:
         res["realtime_jitter_max_us"] = rt.get("jitter_max_us")
         res["realtime_missed_commands"] = rs.get("missed_commands")
         res["realtime_latency_p50_us"] = (rs.get("latency") or {}).get("p50_us")
+        answers = rs.get("answers") or {}
+        for key in ("in_time", "late", "never"):
+            res[f"realtime_answered_{key}"] = answers.get(key)
+        res["realtime_answer_p99_us"] = (answers.get("answer_time") or {}).get("p99_us")
+        n = rs.get("steps") or 0
+        res["realtime_late_or_never_pct"] = (100.0 * ((answers.get("late") or 0) + (answers.get("never") or 0)) / n
+                                             if n and answers else None)
 
     say("bench: controller step per variant")
     res["controller_step_us"] = controller_step_us(args.profile, min(steps, 5000))

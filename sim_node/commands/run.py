@@ -26,6 +26,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one in 100-199)")
     p.add_argument("--real-time-factor", type=float, default=None,
                    help="lockstep pacing: 1.0 = real time, 0 = as fast as possible (default: the profile's)")
+    p.add_argument("--cpu-priority", type=int, default=None, metavar="P",
+                   help="realtime: SCHED_FIFO priority 1-99 of plant and controller, 0 for normal scheduling "
+                   "(default: 50, so the 1 kHz loop pre-empts the recorder and other work; the nodes say so if "
+                   "the system refuses)")
     p.add_argument("--compare", action="store_true", help="run proposed and pid, print both and their ratios")
     p.add_argument("--quiet", action="store_true", help="print only the tables")
     p.add_argument("--no-record", action="store_true", help="no bag (and so no report)")
@@ -41,6 +45,10 @@ def main(args: argparse.Namespace) -> int:
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         print("quadsil run: error: --domain-id must be in 0..232", file=sys.stderr)
         return 2
+    if args.cpu_priority is not None and not 0 <= args.cpu_priority <= 99:
+        print("quadsil run: error: --cpu-priority must be in 0..99", file=sys.stderr)
+        return 2
+    prio = None if args.cpu_priority is None else {"cpu_priority": args.cpu_priority}
     say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr))
     from sim_node.bag.recorder import new_run_dir
 
@@ -53,7 +61,8 @@ def main(args: argparse.Namespace) -> int:
         else:
             out = new_run_dir(args.runs_dir, name or _profile_variant(args.profile))
         r = run_sil(args.profile, name, args.duration, args.mode, out, composed=args.composed,
-                    domain_id=args.domain_id, real_time_factor=args.real_time_factor, log=say, record=record)
+                    domain_id=args.domain_id, real_time_factor=args.real_time_factor, log=say, record=record,
+                    controller_overrides=prio, plant_overrides=prio)
         results.append(r)
         if r.bag is not None and r.bag.is_dir() and not args.no_report:
             reports.append(_report([r.bag], r.out_dir / "report", say))
@@ -67,6 +76,12 @@ def main(args: argparse.Namespace) -> int:
             if rt and rt.get("rate_hz"):
                 say(f"{r.controller}: realtime {rt['rate_hz']:.1f} Hz, period jitter p50 {rt['jitter_p50_us']:.0f} us, "
                     f"p99 {rt['jitter_p99_us']:.0f} us, max {rt['jitter_max_us']:.0f} us")
+                a = s.get("answers") or {}
+                at = a.get("answer_time") or {}
+                if at.get("p50_us") is not None:
+                    say(f"{r.controller}: samples answered in time {a['in_time']}, late {a['late']}, never "
+                        f"{a['never']} (of {s.get('steps')}); answer time p50 {at['p50_us']:.0f} us, p99 "
+                        f"{at['p99_us']:.0f} us, max {at['max_us']:.0f} us after the tick")
         if r.diverged:
             say(f"{r.controller}: DIVERGED ({s.get('divergence')}) at t = {s.get('divergence_time'):.3f} s; "
                 f"kept {s.get('steps')} samples")

@@ -68,9 +68,12 @@ def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priori
             except subprocess.TimeoutExpired:
                 reader.kill()
     s = r.summary or {}
-    a = s.get("answers") or {}
-    at = a.get("answer_time") or {}
     n = s.get("steps") or 0
+    a = s.get("answers")
+    if a is None:       # a plant from before the answer accounting: missed = not there by the next tick
+        a = {"in_time": n - s.get("missed_commands", 0), "late": s.get("missed_commands"), "never": None,
+             "answer_time": s.get("latency")}
+    at = a.get("answer_time") or {}
     bad = (a.get("late", 0) or 0) + (a.get("never", 0) or 0)
     return {"exit_codes": r.exit_codes, "published": n, "in_time": a.get("in_time"), "late": a.get("late"),
             "never": a.get("never"), "late_or_never_pct": 100.0 * bad / n if n else None,

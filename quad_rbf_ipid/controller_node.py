@@ -324,7 +324,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
                 f"{why}: is the plant's step_size different from the controller's control_period? "
                 f"The law's integrals and adaptation assume one sample per control_period (set both equal)")
         u_prev = None
-        if self._last_k is None and k > 0:     # joining a running plant: take over the input it holds
+        if self._last_k is None and k > 0 and self.resets == 0:   # joining a running plant: take its input
             self._joining = True
             self.picked_up = k
             u_prev = self._applied_mean(k - 1, k)
@@ -442,7 +442,8 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         elif kind == RESYNC_AHEAD:
             self.get_logger().warning(f"odometry resumed at k = {k} after {k - (self._last_k or 0)} samples "
                                       f"(confirmed by {self.guard.confirm} in a row)")
-        if self._last_k is None and k > 0 and self._applied_mean(k - 1, k) is None:
+        if (self._last_k is None and k > 0 and self.applied_sub is not None and kind != RESYNC_BACK
+                and self._applied_mean(k - 1, k) is None):
             # joining a running plant: wait (at most JOIN_WAIT_S) for its report of the input it holds
             now_s = time.monotonic()
             if self._join_deadline is None:

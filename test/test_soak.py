@@ -4,6 +4,7 @@ the realtime part reports RSS curves.  (The 20-run / 5-minute figures are a benc
 import json
 import subprocess
 import sys
+import uuid
 
 import psutil
 import pytest
@@ -15,6 +16,8 @@ from conftest import REPO, make_ros_env, next_domain_id
 def test_soak_smoke(tmp_path):
     env = make_ros_env(next_domain_id(90, 99))
     env.pop("ROS_DOMAIN_ID")                      # run_sil picks a fresh domain per run
+    tag = f"soak-{uuid.uuid4().hex}"              # inherited by every process the soak starts
+    env["QUADSIL_TEST_TAG"] = tag
     before = {p.pid for p in psutil.process_iter()}
     p = subprocess.run([sys.executable, "-m", "sim_node.cli", "soak", "--runs", "2", "--run-duration", "1",
                         "--realtime-duration", "6", "--out", str(tmp_path)],
@@ -28,7 +31,14 @@ def test_soak_smoke(tmp_path):
     assert rt["exit_code"] == 0 and not rt["leftover_processes"]
     assert rt["realtime"]["rate_hz"] > 900
     assert rt["rss"]["plant_node"]["start_mib"] > 10 and rt["rss"]["controller_node"]["end_mib"] > 10
-    left = [q for q in psutil.process_iter(["pid", "cmdline"])
-            if q.info["pid"] not in before and any("sim_node" in c or "quad_rbf_ipid" in c
-                                                    for c in (q.info["cmdline"] or []))]
+    left = [q for q in psutil.process_iter(["pid", "cmdline"]) if q.info["pid"] not in before and _tagged(q, tag)]
     assert not left, [q.info["cmdline"] for q in left]
+
+
+def _tagged(proc: psutil.Process, tag: str) -> bool:
+    """Started (directly or not) by this test's soak: it carries the tag in its environment
+    (other work on the machine, e.g. a second checkout's tests, is not this test's leftover)."""
+    try:
+        return proc.environ().get("QUADSIL_TEST_TAG") == tag
+    except (psutil.AccessDenied, psutil.NoSuchProcess, psutil.ZombieProcess):
+        return False

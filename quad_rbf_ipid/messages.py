@@ -642,14 +642,20 @@ class RotorSpeedsCodec(JointStateCodec):
                          self._fixed.pack(0, 4, w[0], w[1], w[2], w[3], 0)))
 
     def decode_speeds(self, buf: bytes | memoryview) -> tuple[int, tuple[float, float, float, float]]:
-        """Serialized rotor_speeds -> (stamp [ns], w1..w4); names may come in any order."""
+        """Serialized rotor_speeds -> (stamp [ns], w1..w4); names may come in any order.
+
+        Raises :class:`MalformedMessage` for anything else (undecodable bytes, a bad stamp, names
+        other than rotor_1..rotor_4 once each, a velocity count that differs)."""
         pre = self._prefix
         if len(buf) == 12 + len(pre) + self._fixed.size and buf[1] == 1 and buf[12:12 + len(pre)] == pre:
             sec, nsec = _STAMP.unpack_from(buf, 4)
             v = self._fixed.unpack_from(buf, 12 + len(pre))
             if v[0] == 0 and v[1] == 4 and v[6] == 0 and nsec < NS_PER_S and sec >= 0:  # fast path: our layout
                 return sec * NS_PER_S + nsec, (v[2], v[3], v[4], v[5])
-        ns, names, _, vel, _ = self.decode(buf)
+        try:
+            ns, names, _, vel, _ = self.decode(buf)
+        except (ValueError, struct.error, UnicodeDecodeError, IndexError, OverflowError) as exc:
+            raise MalformedMessage(f"undecodable JointState ({exc})") from None
         decode_stamp(buf)                                  # raises for a bad stamp
         return ns, rotor_speeds_from_names(names, vel)
 

@@ -144,6 +144,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.never = 0               # realtime: never answered
         self.implausible = 0         # realtime: commands stamped after the newest published sample
         self.rejected = 0            # malformed rotor commands (held the last valid one)
+        self.bad_signals = 0         # malformed controller/reference or /internals (sample log rows left NaN)
         self.steps = 0               # samples published
         self.integrations = 0
         self.wall_s = 0.0
@@ -230,19 +231,33 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             self._cmd_k, self._cmd_w = k, w
 
     def _on_reference(self, data: bytes) -> None:
-        ns, v = self._ref_codec.decode_list(data)
+        try:
+            ns, v = self._ref_codec.decode_list(data)
+        except (ValueError, struct.error, UnicodeDecodeError, IndexError, OverflowError) as exc:
+            self._skip_signal("controller/reference", exc)
+            return
         self._ref_rows[step_index(ns, self.h_ns, strict=False)] = v
 
     def _on_internals(self, data: bytes) -> None:
-        if self._int_codec is None:                  # learn the number of RBF centres from the labels
-            from quad_rbf_ipid.messages import JointStateCodec
+        try:
+            if self._int_codec is None:              # learn the number of RBF centres from the labels
+                from quad_rbf_ipid.messages import JointStateCodec
 
-            names = JointStateCodec.decode(data)[1]
-            m = sum(1 for n in names if n.startswith("W_z_"))
-            self._int_codec = LabelledCodec(internals_labels(m))
-            self._n_centers = m
-        ns, v = self._int_codec.decode_list(data)
+                names = JointStateCodec.decode(data)[1]
+                m = sum(1 for n in names if n.startswith("W_z_"))
+                self._int_codec = LabelledCodec(internals_labels(m))
+                self._n_centers = m
+            ns, v = self._int_codec.decode_list(data)
+        except (ValueError, struct.error, UnicodeDecodeError, IndexError, OverflowError) as exc:
+            self._skip_signal("controller/internals", exc)
+            return
         self._int_rows[step_index(ns, self.h_ns, strict=False)] = v
+
+    def _skip_signal(self, topic: str, exc: Exception) -> None:
+        """A controller signal for the sample log that cannot be read: counted and skipped (NaN row)."""
+        self.bad_signals += 1
+        self.get_logger().warning(f"skipping malformed {topic} ({exc}); {self.bad_signals} so far",
+                                  throttle_duration_sec=1.0)
 
     # -- publishing ------------------------------------------------------------
     def _publish_sample(self, k: int) -> bool:
@@ -476,7 +491,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             "missed_commands": self.missed, "late_commands": self.late, "rejected_commands": self.rejected,
             "answers": {"in_time": self.in_time, "late": self.late, "never": self.never,
                         "implausible_stamps": self.implausible, "answer_time": self.latency.summary()},
-            "rotor_speed_limit": self.speed_limit,
+            "rotor_speed_limit": self.speed_limit, "malformed_signals": self.bad_signals,
             "wall_s": self.wall_s, "end_wait_s": self.end_wait_s, "steps_per_s": self.integrations / self.wall_s if self.wall_s > 0 else None,
             "realtime": {**st, "ticks": self.rt_stats.count} if self.mode == "realtime" else None,
             "latency": self.latency.summary(),

@@ -54,12 +54,13 @@ class ParamSpec:
     type: str
     default: Any
     description: str
-    lo: float | None = None          # inclusive lower bound (each element for arrays)
+    lo: float | None = None          # lower bound (each element for arrays), inclusive unless lo_open
     hi: float | None = None          # inclusive upper bound
     length: int | None = None        # required array length (None: any, >= 1)
     choices: tuple[str, ...] = ()
     read_only: bool = False
     field: str | None = None         # ControllerParams field it feeds (None: node-only)
+    lo_open: bool = False            # lo itself is excluded (x > lo): a division needs it strictly positive
 
     def expected(self) -> str:
         """Human description of what a valid value is."""
@@ -75,10 +76,33 @@ class ParamSpec:
         else:
             s = "one of " + ", ".join(self.choices) if self.choices else "a string"
         if self.lo is not None or self.hi is not None:
-            lo = "-inf" if self.lo is None else f"{self.lo:g}"
-            hi = "inf" if self.hi is None else f"{self.hi:g}"
-            s += f" in [{lo}, {hi}]"
+            s += f" in {self.range_text()}"
         return s
+
+    def range_text(self) -> str:
+        """``[lo, hi]``, or ``(lo, hi]`` for an open lower bound."""
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        return f"{'(' if self.lo_open or self.lo is None else '['}{lo}, {hi}{']' if self.hi is not None else ')'}"
+
+    def in_range(self, x: float) -> bool:
+        """``x`` within the bounds (NaN never is)."""
+        if self.lo is not None and not (x > self.lo if self.lo_open else x >= self.lo):
+            return False
+        return self.hi is None or x <= self.hi
+
+
+def short_repr(value: Any, limit: int = 120) -> str:
+    """``repr(value)`` cut to ``limit`` characters (a rejected 5 MB value is not echoed whole)."""
+    try:
+        s = repr(value) if not isinstance(value, (list, tuple)) or len(value) <= limit else \
+            repr(type(value)(value[:limit]))
+    except Exception:  # noqa: BLE001 - a hostile __repr__ must not replace the reason
+        s = f"<{type(value).__name__}>"
+    if len(s) <= limit:
+        return s
+    n = f" of {len(value)} elements" if isinstance(value, (list, tuple, str, bytes)) else ""
+    return s[:limit] + f"... ({type(value).__name__}{n})"
 
 
 def check_value(spec: ParamSpec, value: Any) -> Any:
@@ -87,10 +111,10 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
     Raises :class:`ProfileError` (with the key) naming expected and actual.
     """
     def bad(why: str = "") -> ProfileError:
-        return ProfileError(f"expected {spec.expected()}, got {value!r}" + (f" ({why})" if why else ""), key=spec.name)
+        return ProfileError(f"expected {spec.expected()}, got {short_repr(value)}" + (f" ({why})" if why else ""),
+                            key=spec.name)
 
-    def in_range(x: float) -> bool:
-        return (spec.lo is None or x >= spec.lo) and (spec.hi is None or x <= spec.hi)
+    in_range = spec.in_range
 
     t = spec.type
     if t == BOOL:
@@ -185,8 +209,9 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("position_loop.kd", DOUBLE, _D.pos_kd, "outer-loop velocity gain [1/s] (Eq. 43)", 0.0, 1e4, field="pos_kd"),
     _P("position_loop.min_thrust_ratio", DOUBLE, _D.pos_min_thrust_ratio,
        "guard: z_e + g is at least this fraction of g (Eq. 44)", 0.01, 1.0, field="pos_min_thrust_ratio"),
-    _P("gravity", DOUBLE, _D.gravity, "gravity used by the position loop and PID feed-forward [m/s²]", 0.0, 100.0,
-       field="gravity"),
+    _P("gravity", DOUBLE, _D.gravity, "gravity used by the position loop and PID feed-forward [m/s²]; the "
+       "position loop divides by min_thrust_ratio * gravity (and squares it), so it must be clearly positive: "
+       "0 and tiny values (5e-324 underflows to a division by zero) are excluded", 1e-3, 100.0, field="gravity"),
     _P("ipid.kp", DOUBLE_ARRAY, _D.ipid_kp, f"I-PID proportional gain [1/s²], {_AX} (Eq. 29)", 0.0, 1e6, length=4,
        field="ipid_kp"),
     _P("ipid.ki", DOUBLE_ARRAY, _D.ipid_ki, f"I-PID integral gain [1/s³], {_AX}", 0.0, 1e6, length=4, field="ipid_ki"),
@@ -381,12 +406,20 @@ def resolve_profile_path(profile: str) -> Path:
 
 def load_profile(profile: str, schemas: Mapping[str, Schema]) -> Profile:
     """Load and validate a profile by name or path."""
-    import yaml
-
     path = resolve_profile_path(profile)
-    try:
-        with open(path, encoding="utf-8") as f:
-            data = yaml.safe_load(f)
-    except yaml.YAMLError as exc:
-        raise ProfileError(f"not valid YAML: {exc}", path=str(path)) from None
+    data = read_yaml(path)
     return parse_profile(data, schemas, name=path.stem, path=str(path))
+
+
+def read_yaml(path: str | os.PathLike) -> Any:
+    """A YAML file parsed with :mod:`quad_rbf_ipid.safe_yaml`'s limits (size, depth, no anchors or
+    aliases, no duplicate keys, UTF-8 only); any problem is a one-line :class:`ProfileError` naming
+    the file."""
+    from quad_rbf_ipid.safe_yaml import YamlLimitError, load_yaml_file
+
+    try:
+        return load_yaml_file(path)
+    except YamlLimitError as exc:
+        raise ProfileError(str(exc), path=str(path)) from None
+    except OSError as exc:
+        raise ProfileError(f"cannot read: {exc.strerror or exc}", path=str(path)) from None

@@ -41,13 +41,14 @@ def constraints_text(spec: ParamSpec) -> str:
     if spec.type == DOUBLE_ARRAY:
         parts.append(f"length {spec.length}" if spec.length else "length >= 1")
         if spec.lo is not None or spec.hi is not None:
-            lo = "-inf" if spec.lo is None else f"{spec.lo:g}"
-            hi = "inf" if spec.hi is None else f"{spec.hi:g}"
-            parts.append(f"each element finite and in [{lo}, {hi}]")
+            parts.append(f"each element finite and in {spec.range_text()}")
         else:
             parts.append("each element finite")
     if spec.type == DOUBLE:
         parts.append("finite")
+        if spec.lo_open:
+            # a ROS FloatingPointRange is inclusive: the exclusive bound is enforced by check_value
+            parts.append(f"in {spec.range_text()}: strictly greater than {spec.lo:g}")
     return "; ".join(parts)
 
 

@@ -55,6 +55,12 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE
+    from sim_node.commands.common import check_caps
+
+    too_long = check_caps(args)
+    if too_long:
+        print(f"quadsil {args.command}: error: {too_long}", file=sys.stderr)
+        return EXIT_USAGE
     try:
         return int(args.func(args) or 0)
     except ProfileError as exc:

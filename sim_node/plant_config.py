@@ -11,7 +11,7 @@ from typing import Any, Mapping
 
 from quad_rbf_ipid.mixer import MixerParams
 from quad_rbf_ipid.profile import (
-    BOOL, CONTROLLER_SCHEMA, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ParamSpec, Profile, Schema, load_profile, make_schema,
+    BOOL, CONTROLLER_SCHEMA, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ParamSpec, Profile, ProfileError, Schema, load_profile, make_schema,
 )
 from sim_node.disturbances import DisturbanceParams
 from sim_node.dynamics import PlantParams, QuadrotorDynamics
@@ -30,7 +30,8 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
        choices=MODES, read_only=True),
     _P("real_time_factor", DOUBLE, 0.0, "lockstep pacing: 1.0 = real time, 0 = as fast as possible", 0.0, 1e3),
     _P("step_size", DOUBLE, 0.001, "integration step h [s] (RK4, zero-order hold)", 1e-5, 0.1, read_only=True),
-    _P("duration", DOUBLE, 20.0, "scenario length [s]; the plant stops after duration/h steps", 0.0, 1e6),
+    _P("duration", DOUBLE, 20.0, "scenario length [s]; the plant stops after duration/h steps (at least one "
+       "step)", 0.0, 1e6, lo_open=True),
     _P("command_timeout", DOUBLE, 1.0, "lockstep: wait this long [s] for the command of a step", 1e-3, 60.0),
     _P("missing_command_policy", STRING, "hold", "lockstep, after a timeout: hold the last command | stop the run",
        choices=MISSING_COMMAND_POLICIES),
@@ -91,6 +92,9 @@ def plant_setup(values: Mapping[str, Any]) -> PlantSetup:
     """Build a :class:`PlantSetup` from plant parameter values (defaults fill gaps)."""
     v = {k: s.default for k, s in PLANT_SCHEMA.items()}
     v.update(values)
+    if v["duration"] < v["step_size"]:
+        raise ProfileError(f"expected duration >= step_size (at least one step), got {v['duration']:g} s < "
+                           f"{v['step_size']:g} s", key="duration")
     ix, iy, iz = v["inertia"]
     return PlantSetup(
         params=PlantParams(m=v["mass"], Ix=ix, Iy=iy, Iz=iz, Jr=v["rotor_inertia"], g=v["gravity"]),

@@ -39,6 +39,7 @@ Output folder::
 from __future__ import annotations
 
 import json
+import math
 import os
 import random
 import signal
@@ -329,6 +330,8 @@ def run_sil(
     plant = plant_from_profile(prof)
     dur = float(plant.duration if duration is None else duration)
     n_steps = replace(plant, duration=dur).steps
+    if not (math.isfinite(dur) and n_steps >= 1):
+        raise ProfileError(f"duration {dur:g} s: expected at least one step of {plant.h:g} s")
     out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="quadsil-"))
     out.mkdir(parents=True, exist_ok=True)
     (out / "logs").mkdir(exist_ok=True)

@@ -32,14 +32,17 @@ SKIP_BY_DEFAULT = ("/rosout",)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from sim_node.commands.common import number
+
     p.add_argument("bag", help="bag directory")
-    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (0: as fast as possible)")
+    p.add_argument("--rate", type=number(float, 1e-3, 1e3, zero_ok=True), default=1.0,
+                   help="playback speed factor in [0.001, 1000] (0: as fast as possible)")
     p.add_argument("--loop", action="store_true", help="start over at the end (until Ctrl-C)")
     p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC", help="replay only these topics")
     p.add_argument("--wait-for", action="append", default=[], metavar="TOPIC",
                    help="wait until TOPIC has a subscriber before starting (repeatable)")
-    p.add_argument("--wait-timeout", type=float, default=30.0, help="give up waiting after this long [s]")
-    p.add_argument("--delay", type=float, default=0.2, help="pause after discovery before the first message [s]")
+    p.add_argument("--wait-timeout", type=number(float, 0.0, 3600.0), default=30.0, help="give up waiting after this long [s]")
+    p.add_argument("--delay", type=number(float, 0.0, 3600.0), default=0.2, help="pause after discovery before the first message [s]")
     p.add_argument("--no-clock", action="store_true", help="do not synthesize /clock for a bag without one")
     p.add_argument("--remap-prefix", default="", help="prefix for every replayed topic name (e.g. /replay)")
     p.add_argument("--quiet", action="store_true")

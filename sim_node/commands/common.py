@@ -1,13 +1,113 @@
-"""Options shared by the run-like subcommands (``sim``, ``run``)."""
+"""Options shared by the subcommands: run options (``sim``, ``run``) and checked argument types.
+
+Every numeric option of ``quadsil`` goes through :func:`number` (finite, in a
+stated range; ``argparse`` turns a refusal into ``usage ... error: ...`` and
+exit code 2) and every output folder through :func:`out_dir`.  Scenario
+lengths are capped at :data:`MAX_DURATION_S` unless ``--force`` is given
+(:func:`add_force`; the cap is applied after parsing by :func:`check_caps`,
+called once by ``quadsil``'s ``main``), because a headless run keeps every
+sample in memory (~1 KB per step at 1 kHz).
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
+import signal
+import tempfile
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from quad_rbf_ipid.laws.controller import VARIANTS
+from quad_rbf_ipid.profile import ProfileError
+
+#: longest scenario [s] accepted without --force (600 s = 600 000 samples at 1 kHz, ~0.6 GB headless)
+MAX_DURATION_S = 600.0
+#: the absolute limit, --force or not (the plant's `duration` parameter range)
+ABS_MAX_DURATION_S = 1e6
+
+
+def number(kind: type = float, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+           zero_ok: bool = False) -> Callable[[str], Any]:
+    """An argparse ``type=``: ``kind`` (float or int) parsed from text, finite, in the range.
+
+    ``lo_open``: ``lo`` itself is refused; ``zero_ok``: 0 is accepted besides the range (e.g.
+    ``--rate 0`` = as fast as possible).  The refusal names the range.
+    """
+    fmt = str if kind is int else (lambda x: f"{x:g}")
+    lo_txt = "-inf" if lo is None else fmt(lo)
+    hi_txt = "inf" if hi is None else fmt(hi)
+    rng = f"{'(' if lo_open or lo is None else '['}{lo_txt}, {hi_txt}{']' if hi is not None else ')'}"
+    want = ("an integer" if kind is int else "a number") + f" in {rng}" + (" or 0" if zero_ok else "")
+
+    def parse(text: str) -> Any:
+        try:
+            v = kind(text.strip())
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text[:40]!r}") from None
+        if kind is float and not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text[:40]!r} (not finite)")
+        if zero_ok and v == 0:
+            return v
+        if (lo is not None and (v <= lo if lo_open else v < lo)) or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text[:40]!r} (out of range)")
+        return v
+
+    parse.__name__ = "number"          # argparse names the type in "invalid number value"
+    return parse
+
+
+#: a scenario length [s]: > 0, finite, at most ABS_MAX_DURATION_S (the soft cap: check_caps)
+duration = number(float, 0.0, ABS_MAX_DURATION_S, lo_open=True)
+
+
+def out_dir(text: str) -> str:
+    """An argparse ``type=`` for an output folder: refused if it is an existing non-directory, or
+    if it (or, when it does not exist yet, its nearest existing parent) is not a writable directory.
+    Returns the text unchanged."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a folder path, got an empty string")
+    p = Path(text)
+    if p.exists() and not p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: exists and is not a directory")
+    probe = p
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: {probe} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK) or not _can_create_in(probe):
+        raise argparse.ArgumentTypeError(f"{text}: {probe} is not writable")
+    return text
+
+
+def _can_create_in(d: Path) -> bool:
+    """Really create (and drop) an unnamed file in ``d``: os.access says yes to root everywhere."""
+    try:
+        with tempfile.TemporaryFile(dir=d):
+            return True
+    except OSError:
+        return False
+
+
+def add_force(p: argparse.ArgumentParser, *caps: tuple[str, float]) -> None:
+    """``--force`` and the soft caps ``(dest, limit)`` of ``p``'s options (see :func:`check_caps`)."""
+    p.add_argument("--force", action="store_true",
+                   help=f"allow a scenario longer than {MAX_DURATION_S:g} s (memory grows with it)")
+    p.set_defaults(_caps=tuple(caps))
+
+
+def check_caps(args: argparse.Namespace) -> str | None:
+    """The first soft cap ``args`` exceeds without ``--force`` (an error text), or None."""
+    for dest, limit in getattr(args, "_caps", ()):
+        v = getattr(args, dest, None)
+        if v is not None and v > limit and not getattr(args, "force", False):
+            opt = "--" + dest.replace("_", "-")
+            return f"{opt} {v:g} is longer than {limit:g} s; pass --force to run it anyway"
+    return None
 
 #: ``--compare`` runs these two, in this order
 COMPARE = ("proposed", "pid")
@@ -19,8 +119,50 @@ def add_run_options(p: argparse.ArgumentParser, *, out_default: str | None = Non
                    help="control law (default: the profile's `variant`)")
     p.add_argument("--profile", default="paper",
                    help="profile name in config/ (paper, paper_literal, ...) or a YAML path (default: paper)")
-    p.add_argument("--duration", type=float, default=None, help="scenario length [s] (default: the profile's)")
-    p.add_argument("--out", default=out_default, help="output folder")
+    p.add_argument("--duration", type=duration, default=None,
+                   help=f"scenario length [s], > 0 (default: the profile's; over {MAX_DURATION_S:g} s needs --force)")
+    p.add_argument("--out", type=out_dir, default=out_default, help="output folder")
+    add_force(p, ("duration", MAX_DURATION_S))
+
+
+def simulate_interruptible(profile: str, controller: str | None, duration_s: float | None) -> tuple[Any, bool]:
+    """``sim_node.runner.run_profile``, but Ctrl-C (SIGINT) ends the run at the next 0.1 s of sim time
+    and keeps what was simulated (a second Ctrl-C aborts at once).  Returns (RunResult, interrupted).
+
+    A duration shorter than one step is refused (ProfileError) instead of running zero steps.
+    """
+    from dataclasses import replace
+
+    from sim_node.plant_config import load, plant_from_profile
+    from sim_node.runner import simulate
+
+    prof = load(profile)
+    cparams = prof.controller()
+    if controller:
+        cparams = replace(cparams, variant=controller)
+    plant = plant_from_profile(prof)
+    if duration_s is not None:
+        plant = replace(plant, duration=float(duration_s))
+    if plant.steps < 1:
+        raise ProfileError(f"--duration {plant.duration:g} s is shorter than one step ({plant.h:g} s)")
+    hit = {"n": 0}
+
+    def on_sigint(signum: int, frame: Any) -> None:  # noqa: ARG001
+        hit["n"] += 1
+        if hit["n"] > 1:
+            raise KeyboardInterrupt
+
+    try:
+        old = signal.signal(signal.SIGINT, on_sigint)
+    except ValueError:            # not the main thread: no handler, plain run
+        old = None
+    try:
+        r = simulate(plant, cparams, controller_name=cparams.variant, profile_name=prof.name,
+                     monitor=lambda k, cols: hit["n"] > 0, check_every=100)
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
+    return r, hit["n"] > 0
 
 
 def print_comparison(a: Mapping[str, Any], b: Mapping[str, Any], out: str | None) -> None:

@@ -11,13 +11,16 @@ from __future__ import annotations
 
 import argparse
 
+from sim_node.commands.common import MAX_DURATION_S, add_force, duration, out_dir
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="the paper's spiral over ROS 2: proposed vs PID, recorded, with report",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--profile", default="paper", help="profile (default: paper)")
-    p.add_argument("--duration", type=float, default=None, help="scenario length [s] (default: the profile's, 20 s)")
-    p.add_argument("--runs-dir", default="runs", help="where run folders are created (default: runs/)")
+    p.add_argument("--duration", type=duration, default=None, help="scenario length [s] (default: the profile's, 20 s)")
+    p.add_argument("--runs-dir", type=out_dir, default="runs", help="where run folders are created (default: runs/)")
+    add_force(p, ("duration", MAX_DURATION_S))
     p.set_defaults(func=main)
 
 
@@ -26,7 +29,7 @@ def main(args: argparse.Namespace) -> int:
 
     argv = ["run", "--compare", "--profile", args.profile, "--runs-dir", args.runs_dir]
     if args.duration is not None:
-        argv += ["--duration", str(args.duration)]
+        argv += ["--duration", repr(args.duration)] + (["--force"] if args.force else [])
     print(f"quadsil demo: quadsil {' '.join(argv)}", flush=True)
     code = quadsil(argv)
     if code == 3:

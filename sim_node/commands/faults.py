@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from quad_rbf_ipid import METRIC_AXES
+from sim_node.commands.common import MAX_DURATION_S, add_force, duration, number, out_dir
 
 #: name -> link fault on odom: drop / duplicate / corrupt probability, delay [s], and controller
 #: parameter overrides.  The controller runs with tde_feedback: auto (= applied in realtime) unless
@@ -41,9 +42,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--profile", default="paper")
     p.add_argument("--controller", default="proposed")
-    p.add_argument("--duration", type=float, default=10.0, help="seconds per scenario (default 10)")
-    p.add_argument("--out", default=None, help="folder for runs and faults.json (default: a temp folder)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--duration", type=duration, default=10.0, help="seconds per scenario (default 10)")
+    p.add_argument("--out", type=out_dir, default=None, help="folder for runs and faults.json (default: a temp folder)")
+    p.add_argument("--seed", type=number(int, 0, 2**63 - 1), default=0)
+    add_force(p, ("duration", MAX_DURATION_S))
     p.set_defaults(func=main)
 
 

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from quad_rbf_ipid.metrics import format_table
-from sim_node.commands.common import COMPARE, add_run_options, print_comparison
+from sim_node.commands.common import COMPARE, add_run_options, number, out_dir, print_comparison
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,15 +22,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
                    help="lockstep: deterministic, one step per command (default); realtime: wall-clock 1 kHz")
     p.add_argument("--composed", action="store_true", help="both nodes in one process on one EventsExecutor")
-    p.add_argument("--domain-id", type=int, default=None,
+    p.add_argument("--domain-id", type=number(int, 0, 232), default=None,
                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one in 100-199)")
-    p.add_argument("--real-time-factor", type=float, default=None,
+    p.add_argument("--real-time-factor", type=number(float, 0.0, 1e3), default=None,
                    help="lockstep pacing: 1.0 = real time, 0 = as fast as possible (default: the profile's)")
     p.add_argument("--compare", action="store_true", help="run proposed and pid, print both and their ratios")
     p.add_argument("--quiet", action="store_true", help="print only the tables")
     p.add_argument("--no-record", action="store_true", help="no bag (and so no report)")
     p.add_argument("--no-report", action="store_true", help="record, but do not write report/ (plots take ~5 s)")
-    p.add_argument("--runs-dir", default="runs", help="where run folders go when --out is not given (default: runs)")
+    p.add_argument("--runs-dir", type=out_dir, default="runs", help="where run folders go when --out is not given (default: runs)")
     p.set_defaults(func=main)
 
 

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from quad_rbf_ipid.metrics import format_table
-from sim_node.commands.common import COMPARE, add_run_options, print_comparison
+from sim_node.commands.common import COMPARE, add_run_options, print_comparison, simulate_interruptible
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,12 +21,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim_node.runner import run_profile, write_run
+    from sim_node.runner import write_run
 
     names = COMPARE if args.compare else (args.controller,)
     results = []
     for name in names:
-        r = run_profile(args.profile, name, args.duration)
+        r, interrupted = simulate_interruptible(args.profile, name, args.duration)   # Ctrl-C keeps the samples
         results.append(r)
         if args.out:
             out = Path(args.out) / r.controller if args.compare else Path(args.out)
@@ -39,9 +39,15 @@ def main(args: argparse.Namespace) -> int:
         if r.diverged:
             print(f"{r.controller}: DIVERGED ({r.divergence}) at t = {r.divergence_time:.3f} s; "
                   f"kept {r.steps} samples", file=sys.stderr)
+        if interrupted:
+            print(f"quadsil sim: interrupted at t = {r.steps * r.h:.3f} s; kept {r.steps} samples"
+                  + (f" in {args.out}" if args.out else ""), file=sys.stderr)
+            break
     for r in results:
         print(format_table(r.metrics))
         print()
-    if args.compare:
+    if args.compare and len(results) == 2:
         print_comparison(results[0].metrics, results[1].metrics, args.out)
+    if interrupted:
+        return 130
     return 3 if any(r.diverged for r in results) else 0

@@ -16,16 +16,19 @@ import threading
 import time
 from pathlib import Path
 
+from sim_node.commands.common import MAX_DURATION_S, add_force, duration, number, out_dir
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("soak", help="back-to-back lockstep runs and a long realtime run: memory, losses, leftovers",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--profile", default="paper")
     p.add_argument("--controller", default="proposed")
-    p.add_argument("--runs", type=int, default=20, help="lockstep runs back to back (default 20)")
-    p.add_argument("--run-duration", type=float, default=3.0, help="sim seconds per lockstep run (default 3)")
-    p.add_argument("--realtime-duration", type=float, default=300.0, help="realtime run length [s] (default 300)")
-    p.add_argument("--out", default=None, help="folder for the runs and soak.json (default: a temp folder)")
+    p.add_argument("--runs", type=number(int, 1, 10_000), default=20, help="lockstep runs back to back (default 20)")
+    p.add_argument("--run-duration", type=duration, default=3.0, help="sim seconds per lockstep run (default 3)")
+    p.add_argument("--realtime-duration", type=duration, default=300.0, help="realtime run length [s] (default 300)")
+    p.add_argument("--out", type=out_dir, default=None, help="folder for the runs and soak.json (default: a temp folder)")
+    add_force(p, ("run_duration", MAX_DURATION_S), ("realtime_duration", MAX_DURATION_S))
     p.set_defaults(func=main)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from sim_node.commands.common import MAX_DURATION_S, add_force, duration, number, out_dir
 from sim_node.variations import FACTORS
 
 
@@ -17,26 +18,27 @@ def register(sub: argparse._SubParsersAction) -> None:
         "so the numbers do not depend on --workers or --ray. Writes sweep.json, summary.txt, runs.csv and "
         "boxplot.png to --out and prints the table.")
     p.add_argument("--profile", default="paper", help="profile name or YAML path (default: paper)")
-    p.add_argument("--runs", type=int, default=50, help="runs per controller (default: 50)")
+    p.add_argument("--runs", type=number(int, 1, 1_000_000), default=50, help="runs per controller (default: 50)")
     p.add_argument("--controllers", default="proposed,pid", help="comma-separated variants (default: proposed,pid)")
-    p.add_argument("--seed", type=int, default=0, help="sweep seed (default: 0)")
-    p.add_argument("--duration", type=float, default=None, help="scenario length [s] (default: the profile's)")
-    p.add_argument("--out", default=None, help="output folder (default: runs/sweep-PROFILE)")
-    p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores; 1 = in-process)")
+    p.add_argument("--seed", type=number(int, 0, 2**63 - 1), default=0, help="sweep seed (default: 0)")
+    p.add_argument("--duration", type=duration, default=None, help="scenario length [s] (default: the profile's)")
+    p.add_argument("--out", type=out_dir, default=None, help="output folder (default: runs/sweep-PROFILE)")
+    p.add_argument("--workers", type=number(int, 1, 4096), default=None, help="local processes (default: all cores; 1 = in-process)")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
                    help="run on a Ray cluster (auto, host:port, ray://..., or 'local' to start one)")
     p.add_argument("--method", choices=("batch", "single"), default="batch",
                    help="batch: vectorised runs per work item (default); single: one run at a time")
-    p.add_argument("--chunk", type=int, default=None, help="runs per work item (default: from runs and workers)")
+    p.add_argument("--chunk", type=number(int, 1, 1_000_000), default=None, help="runs per work item (default: from runs and workers)")
     p.add_argument("--vary", default=",".join(FACTORS),
                    help=f"factors to vary, comma-separated (default: all of {','.join(FACTORS)})")
-    p.add_argument("--mass", type=float, default=0.3, help="mass half-range, relative (default: 0.3)")
-    p.add_argument("--inertia", type=float, default=0.3, help="inertia half-range per axis, relative (default: 0.3)")
-    p.add_argument("--disturbance", type=float, nargs=2, default=(0.0, 2.0), metavar=("LO", "HI"),
+    p.add_argument("--mass", type=number(float, 0.0, 0.9), default=0.3, help="mass half-range, relative (default: 0.3)")
+    p.add_argument("--inertia", type=number(float, 0.0, 0.9), default=0.3, help="inertia half-range per axis, relative (default: 0.3)")
+    p.add_argument("--disturbance", type=number(float, 0.0, 100.0), nargs=2, default=(0.0, 2.0), metavar=("LO", "HI"),
                    help="disturbance amplitude scale range (default: 0 2)")
     p.add_argument("--delays", default="0,1,2", help="actuation delays [steps] drawn from (default: 0,1,2)")
     p.add_argument("--no-plot", action="store_true", help="skip boxplot.png")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_force(p, ("duration", MAX_DURATION_S))
     p.set_defaults(func=main)
 
 

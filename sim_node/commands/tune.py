@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from sim_node.commands.common import MAX_DURATION_S, add_force, duration, number, out_dir
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -20,16 +22,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "for --profile.")
     p.add_argument("--controller", default="proposed,pid",
                    help="comma-separated controllers to tune (keys of the search-space file; default: proposed,pid)")
-    p.add_argument("--trials", type=int, default=100, help="trials per controller in this invocation (default: 100)")
+    p.add_argument("--trials", type=number(int, 1, 1_000_000), default=100, help="trials per controller in this invocation (default: 100)")
     p.add_argument("--objective", default="rmse_sum", choices=("rmse_sum", "rmse_after_3s_sum", "log_rmse_sum"),
                    help="rmse_sum: sum over the six axes of RMSE / scale (scales in the search-space file)")
     p.add_argument("--profile", default="paper", help="base profile: scenario, plant and untuned values (default: paper)")
     p.add_argument("--space", default=None, help="search-space YAML (default: config/search_spaces.yaml)")
-    p.add_argument("--seed", type=int, default=0, help="sampler seed (default: 0)")
-    p.add_argument("--out", default="runs/tune", help="output folder, holds study.db (default: runs/tune)")
-    p.add_argument("--duration", type=float, default=None, help="scored run length [s] (default: the profile's)")
-    p.add_argument("--batch", type=int, default=None, help="trials per round (default: the search-space file's)")
-    p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores; 1 = in-process)")
+    p.add_argument("--seed", type=number(int, 0, 2**63 - 1), default=0, help="sampler seed (default: 0)")
+    p.add_argument("--out", type=out_dir, default="runs/tune", help="output folder, holds study.db (default: runs/tune)")
+    p.add_argument("--duration", type=duration, default=None, help="scored run length [s] (default: the profile's)")
+    p.add_argument("--batch", type=number(int, 1, 100_000), default=None, help="trials per round (default: the search-space file's)")
+    p.add_argument("--workers", type=number(int, 1, 4096), default=None, help="local processes (default: all cores; 1 = in-process)")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
                    help="evaluate trials on a Ray cluster (auto, host:port, ray://..., or 'local')")
     p.add_argument("--write-tuned", default=None, metavar="PATH",
@@ -39,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--heldout-only", action="store_true",
                    help="no tuning: run --profile's proposed and pid on the held-out cases")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_force(p, ("duration", MAX_DURATION_S))
     p.set_defaults(func=main)
 
 

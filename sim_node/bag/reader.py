@@ -22,6 +22,7 @@ with its time; :func:`parameters_at` applies them up to a time.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import re
 from dataclasses import dataclass, field
@@ -33,8 +34,9 @@ import numpy as np
 from quad_rbf_ipid import CONTROL_AXES
 from quad_rbf_ipid import messages as _msgs
 from quad_rbf_ipid.messages import decode_stamp, odom_fields_to_state, state_to_odom_fields
-from sim_node.bag import (CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RUN_INFO, PARAMETERS_TOPIC, PROFILE_TOPIC,
-                          RUN_INFO_TOPIC)
+from sim_node.bag import (CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RECOVERED, CD_RUN_INFO, PARAMETERS_TOPIC,
+                          PROFILE_TOPIC, RUN_INFO_TOPIC)
+from sim_node.bag.integrity import BagError
 
 REF_LABELS = _msgs.REFERENCE_LABELS[0:12]
 XD_LABELS = _msgs.REFERENCE_LABELS[12:16]
@@ -72,27 +74,75 @@ _DIVERGED_RE = re.compile(r"diverged at t = ([-+0-9.eE]+) s \(k = (\d+)\): (.*);
 
 
 # --------------------------------------------------------------------------- bag access
+@contextlib.contextmanager
+def bag_errors(bag: str | Path):
+    """Any failure while reading ``bag`` becomes one :class:`BagError` line (never a traceback):
+    whatever rosbags, zstd or a CDR decoder raise on bytes that are not what they claim to be."""
+    try:
+        yield
+    except BagError:
+        raise
+    except (MemoryError, RecursionError, Exception) as exc:  # noqa: BLE001 - the reading boundary
+        text = " ".join(str(exc).split())[:160]
+        raise BagError(f"{bag}: cannot read the bag ({type(exc).__name__}: {text})") from None
+
+
 def open_reader(bag: str | Path, *, recover: bool = True):
-    """An opened-able AnyReader for ``bag`` (recovering a killed recorder's bag first if needed)."""
+    """An opened-able AnyReader for ``bag``: a killed recorder's bag is recovered first (if
+    ``recover``); a damaged one (checksums, metadata.yaml) raises BagDamaged; either way the bag's
+    checksums are verified before anything is read."""
     from rosbags.highlevel import AnyReader
 
-    from sim_node.bag.recover import ensure_readable
+    from sim_node.bag.recover import damage, ensure_readable, needs_recovery
 
     bag = Path(bag)
     if recover:
         ensure_readable(bag)
+    else:
+        why = needs_recovery(bag) or damage(bag)
+        if why is not None:
+            from sim_node.bag.integrity import BagDamaged
+
+            raise BagDamaged(f"{bag}: {why}; `quadsil bag-recover {bag}` keeps the intact part")
     return AnyReader([bag])
 
 
 def bag_custom_data(bag: str | Path) -> dict[str, str]:
+    """metadata.yaml's custom_data ({} if there is none; BagError if metadata.yaml is unusable)."""
     import yaml
+
+    from sim_node.bag.integrity import metadata_damage
 
     p = Path(bag) / "metadata.yaml"
     if not p.is_file():
         return {}
+    bad = metadata_damage(bag)
+    if bad is not None:
+        raise BagError(f"{bag}: {bad}")
     loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     info = (yaml.load(p.read_text(), Loader=loader) or {}).get("rosbag2_bagfile_information", {})
-    return dict(info.get("custom_data") or {})
+    return {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
+
+
+def recovered_note(bag: str | Path) -> str | None:
+    """What ``bag-recover`` did to ``bag`` (from custom_data), as one sentence; None if it is original."""
+    raw = bag_custom_data(bag).get(CD_RECOVERED)
+    if not raw:
+        return None
+    try:
+        d = json.loads(raw)
+    except ValueError:
+        return "recovered by bag-recover"
+    parts = []
+    dam = d.get("damaged_chunks") or []
+    if not dam and d.get("stop_reason") == "footer":
+        return None                      # complete file, only metadata/indexes rebuilt: nothing lost
+    if dam:
+        spans = ", ".join(f"{c['t0_ns'] / 1e9:.3f}-{c['t1_ns'] / 1e9:.3f} s" for c in dam[:5])
+        parts.append(f"{len(dam)} damaged chunk(s) dropped ({spans}{' ...' if len(dam) > 5 else ''})")
+    if d.get("kept_bytes") is not None and d.get("file_bytes") and d.get("stop_reason") != "footer":
+        parts.append(f"cut at byte {d['kept_bytes']} of {d['file_bytes']} ({d.get('stop_reason')})")
+    return "recovered by bag-recover" + (": " + "; ".join(parts) if parts else " (metadata rebuilt)")
 
 
 @dataclass
@@ -105,6 +155,7 @@ class BagRun:
     config: dict[str, Any]
     counts: dict[str, int]
     missing_steps: list[int] = field(default_factory=list)
+    recovered: str | None = None        # what bag-recover did to this bag (None: original)
     diverged: bool = False
     divergence: str | None = None
     controller: str = ""
@@ -157,6 +208,11 @@ def run_config(bag: str | Path, *, reader=None) -> dict[str, Any]:
     "value", "kind"}]}`` (``kind``: new | changed | deleted).
     """
     bag = Path(bag)
+    with bag_errors(bag):
+        return _run_config(bag, reader)
+
+
+def _run_config(bag: Path, reader) -> dict[str, Any]:
     cd = bag_custom_data(bag)
     out: dict[str, Any] = {"profile_yaml": cd.get(CD_PROFILE_YAML), "profile_path": cd.get(CD_PROFILE_PATH),
                            "run_info": json.loads(cd[CD_RUN_INFO]) if cd.get(CD_RUN_INFO) else {},
@@ -329,8 +385,18 @@ class _Odometry:
 
 
 def read_run(bag: str | Path, *, recover: bool = True) -> BagRun:
-    """Series (runner layout), configuration and counts of a recorded run."""
+    """Series (runner layout), configuration and counts of a recorded run.
+
+    Raises :class:`BagError` (one line) for a bag that is damaged or cannot be read; a bag that
+    ``bag-recover`` repaired reads as what it kept, with ``BagRun.recovered`` saying so."""
     bag = Path(bag)
+    with bag_errors(bag):
+        run = _read_run(bag, recover)
+        run.recovered = recovered_note(bag)
+        return run
+
+
+def _read_run(bag: Path, recover: bool) -> BagRun:
     r = open_reader(bag, recover=recover)
     r.open()
     try:
@@ -368,6 +434,8 @@ def read_run(bag: str | Path, *, recover: bool = True) -> BagRun:
         r.close()
 
     h = _step_size(config, sorted(states))
+    if not (isinstance(h, float) and 1e-6 <= h <= 1.0):
+        raise BagError(f"{bag}: step size {h!r} s from the bag is not plausible (expected 1e-6..1 s)")
     h_ns = int(round(h * 1e9))
     stamps = sorted(set(states) & set(refs) & set(ints)) if (refs and ints) else sorted(states)
     ks = [s // h_ns if s % h_ns == 0 else int(round(s / h_ns)) for s in stamps]
@@ -434,9 +502,9 @@ def _step_size(config: Mapping[str, Any], stamps: list[int]) -> float:
         return float(config["parameters"][cnode]["control_period"])
     if config.get("profile_yaml"):
         try:
-            import yaml
+            from quad_rbf_ipid.safe_yaml import load_yaml_text     # the bag's text: bounded, no aliases
 
-            d = yaml.safe_load(config["profile_yaml"])
+            d = load_yaml_text(config["profile_yaml"])
             return float(d["plant"]["ros__parameters"]["step_size"])
         except Exception:  # noqa: BLE001
             pass
@@ -448,6 +516,11 @@ def _step_size(config: Mapping[str, Any], stamps: list[int]) -> float:
 
 def topic_messages(bag: str | Path, topics: Iterable[str] | None = None) -> list[tuple[str, int, bytes]]:
     """(topic, log time ns, raw CDR) of ``bag`` in log-time order (all topics or the named ones)."""
+    with bag_errors(bag):
+        return _topic_messages(bag, topics)
+
+
+def _topic_messages(bag: str | Path, topics: Iterable[str] | None) -> list[tuple[str, int, bytes]]:
     r = open_reader(bag)
     r.open()
     try:

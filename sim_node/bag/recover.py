@@ -20,6 +20,16 @@ chunk every 0.25 s (wall) or 0.25 s of sim time (see
 :mod:`sim_node.bag.storage`).  A bag that is already complete is left alone
 (``status == "ok"``); a complete MCAP without metadata.yaml gets only its
 metadata rewritten (``status == "reindexed"``).
+
+Damage (a flipped bit, a broken disk block): the writer stores CRC-32s (see
+:mod:`sim_node.bag.integrity`).  A bag whose data section, summary or
+metadata.yaml does not check out is rewritten too (``status == "repaired"``):
+a Chunk whose records fail their CRC (or do not decompress) is dropped and the
+scan goes on with the next record, so only the damaged chunks' messages are
+lost; schemas and channels come from the summary when its CRC holds.  The
+dropped chunks (byte offset, time range, why) are listed in
+``custom_data["quadsil.recovered"]`` and in the result, so a report of the
+repaired bag can say what it lacks.
 """
 
 from __future__ import annotations
@@ -36,6 +46,7 @@ from typing import Any
 
 from sim_node.bag import (CD_PARAMETERS, CD_PROFILE_YAML, CD_RECOVERED, CD_RUN_INFO, PARAMETERS_TOPIC, PROFILE_TOPIC,
                           RUN_INFO_TOPIC)
+from sim_node.bag.integrity import BagDamaged, BagError, mcap_damage, metadata_damage
 
 MAGIC = b"\x89MCAP0\r\n"
 _U64 = struct.Struct("<Q")
@@ -44,8 +55,12 @@ _U16 = struct.Struct("<H")
 _REC = struct.Struct("<BQ")
 
 
-class RecoverError(Exception):
+class RecoverError(BagError):
     """The bag cannot be recovered (not an MCAP bag, no schema, ...)."""
+
+
+#: MCAP record opcodes (a scan that meets anything else has lost the record framing)
+KNOWN_OPCODES = frozenset(range(0x01, 0x11))
 
 
 @dataclass
@@ -61,6 +76,11 @@ class Scan:
     valid_end: int = 0               # offset after the last record that was kept
     stop_reason: str = ""
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)   # MCAP metadata records
+    damaged_chunks: list[dict[str, Any]] = field(default_factory=list)  # {byte, t0_ns, t1_ns, why}, skipped
+    data_crc_ok: bool | None = None  # Data End's CRC: matches / does not / absent (0) or no Data End
+    summary_schemas: dict[int, tuple[str, str, bytes]] = field(default_factory=dict)
+    summary_channels: dict[int, tuple[int, str, str, dict[str, str]]] = field(default_factory=dict)
+    summary_ok: bool = False         # footer's summary CRC matches (non-zero)
 
 
 def _string(buf, off: int) -> tuple[str, int]:
@@ -131,48 +151,70 @@ def scan_mcap(path: str | os.PathLike) -> Scan:
 
 
 def _scan_records(buf, scan: Scan) -> None:
+    import zlib
+
     size = scan.size
     off = 8
     scan.valid_end = off
+    in_summary = False
     while True:
         if off + 9 > size:
             scan.stop_reason = f"truncated record header at byte {off}" if off < size else "end of file without footer"
-            return
+            break
         op, n = _REC.unpack_from(buf, off)
         start, end = off + 9, off + 9 + n
+        if op not in KNOWN_OPCODES:
+            scan.stop_reason = f"unknown record 0x{op:02x} at byte {off} (damaged framing)"
+            break
         if end > size:
             scan.stop_reason = f"record 0x{op:02x} at byte {off} cut short ({size - start} of {n} bytes)"
-            return
+            break
         try:
             if op == 0x02:                                   # footer
                 scan.complete = end + 8 <= size and bytes(buf[end:end + 8]) == MAGIC
-                scan.valid_end = end
+                scan.valid_end = end + 8 if scan.complete else end
                 scan.stop_reason = "footer" if scan.complete else "footer without closing magic"
-                return
-            if op == 0x06:                                   # chunk
-                _scan_chunk(buf, start, end, scan)
+                if n == 20:
+                    s0, _so, crc = struct.unpack_from("<QQI", buf, start)
+                    scan.summary_ok = bool(crc) and in_summary and s0 > 0 and \
+                        zlib.crc32(buf[s0:start + 16]) == crc
+                break
+            if op == 0x0F and n >= 4:                        # data end
+                (crc,) = _U32.unpack_from(buf, start)
+                scan.data_crc_ok = None if crc == 0 else zlib.crc32(buf[:off]) == crc
+                in_summary = True
+            elif op == 0x06 and not in_summary:              # chunk
+                _scan_chunk(buf, off, start, end, scan)
+            elif in_summary:
+                _scan_top(buf, op, start, end, scan, summary=True)
             else:
                 _scan_top(buf, op, start, end, scan)
         except (struct.error, ValueError, UnicodeDecodeError, RecoverError) as exc:
             scan.stop_reason = f"record 0x{op:02x} at byte {off} does not decode: {exc}"
-            return
+            break
         off = end
         scan.valid_end = off
+    if scan.summary_ok:     # the summary's schemas and channels are checked; the data section's may not be
+        scan.schemas.update(scan.summary_schemas)
+        scan.channels = {cid: ch for cid, ch in scan.summary_channels.items()}
 
 
-def _scan_top(buf, op: int, start: int, end: int, scan: Scan, *, into: list | None = None) -> None:
+def _scan_top(buf, op: int, start: int, end: int, scan: Scan, *, into: list | None = None,
+              summary: bool = False) -> None:
     if op == 0x03:                                           # schema
         (sid,) = _U16.unpack_from(buf, start)
         name, o = _string(buf, start + 2)
         enc, o = _string(buf, o)
         (n,) = _U32.unpack_from(buf, o)
-        scan.schemas[sid] = (name, enc, bytes(buf[o + 4:o + 4 + n]))
+        (scan.summary_schemas if summary else scan.schemas)[sid] = (name, enc, bytes(buf[o + 4:o + 4 + n]))
     elif op == 0x04:                                         # channel
         cid, sid = struct.unpack_from("<HH", buf, start)
         topic, o = _string(buf, start + 4)
         enc, o = _string(buf, o)
         meta, o = _map(buf, o)
-        scan.channels[cid] = (sid, topic, enc, meta)
+        (scan.summary_channels if summary else scan.channels)[cid] = (sid, topic, enc, meta)
+    elif summary:
+        return                                               # chunk indexes, statistics, ...: not needed
     elif op == 0x05:                                         # message
         cid, _seq, log, pub = struct.unpack_from("<HIQQ", buf, start)
         (into if into is not None else scan.messages).append((cid, log, pub, bytes(buf[start + 22:end])))
@@ -182,19 +224,32 @@ def _scan_top(buf, op: int, start: int, end: int, scan: Scan, *, into: list | No
         scan.metadata[name] = meta
 
 
-def _scan_chunk(buf, start: int, end: int, scan: Scan) -> None:
-    _t0, _t1, usize, _crc = struct.unpack_from("<QQQI", buf, start)
-    comp, o = _string(buf, start + 28)
-    (clen,) = _U64.unpack_from(buf, o)
-    o += 8
-    if o + clen > end:
-        raise ValueError("chunk records exceed the chunk")
-    data = _decompress(bytes(buf[o:o + clen]), comp, usize)
-    if len(data) != usize:
-        raise ValueError(f"chunk decompressed to {len(data)} bytes, expected {usize}")
-    msgs: list = []
-    for op, s, e in _records(data, 0, len(data)):
-        _scan_top(data, op, s, e, scan, into=msgs)
+def _scan_chunk(buf, rec_off: int, start: int, end: int, scan: Scan) -> None:
+    """Messages of one Chunk record; a chunk that fails its CRC or does not decompress is skipped
+    (listed in ``scan.damaged_chunks``): its record length is intact, so the scan goes on."""
+    import zlib
+
+    t0, t1, usize, crc = struct.unpack_from("<QQQI", buf, start)
+    try:
+        comp, o = _string(buf, start + 28)
+        (clen,) = _U64.unpack_from(buf, o)
+        o += 8
+        if o + clen > end:
+            raise ValueError("chunk records exceed the chunk")
+        if usize > 1 << 31:
+            raise ValueError(f"implausible uncompressed size {usize}")
+        data = _decompress(bytes(buf[o:o + clen]), comp, usize)
+        if len(data) != usize:
+            raise ValueError(f"decompressed to {len(data)} bytes, expected {usize}")
+        if crc and zlib.crc32(data) != crc:
+            raise ValueError("records fail the chunk CRC")
+        msgs: list = []
+        for op, s, e in _records(data, 0, len(data)):
+            _scan_top(data, op, s, e, scan, into=msgs)
+    except Exception as exc:  # noqa: BLE001 - zstd/lz4 raise their own types; any failure = damaged chunk
+        scan.damaged_chunks.append({"byte": rec_off, "t0_ns": t0, "t1_ns": t1,
+                                    "why": " ".join(str(exc).split())[:120] or type(exc).__name__})
+        return
     scan.messages.extend(msgs)
 
 
@@ -219,6 +274,18 @@ def needs_recovery(bag: str | os.PathLike) -> str | None:
     return None
 
 
+def damage(bag: str | os.PathLike) -> str | None:
+    """Why a bag that :func:`needs_recovery` finds complete is still not trustworthy: a checksum or
+    structure failure in its MCAP file (:func:`sim_node.bag.integrity.mcap_damage`) or an unusable
+    metadata.yaml; None if it is intact."""
+    bag = Path(bag)
+    for f in bag_files(bag):
+        why = mcap_damage(f)
+        if why:
+            return why
+    return metadata_damage(bag)
+
+
 def _has_footer(path: Path) -> bool:
     size = path.stat().st_size
     if size < 8 + 9 + 20 + 8:
@@ -236,18 +303,24 @@ def _has_footer(path: Path) -> bool:
 @dataclass
 class RecoverResult:
     bag: Path
-    status: str                      # ok | reindexed | recovered
+    status: str                      # ok | reindexed | recovered | repaired
     messages: int = 0
     dropped_bytes: int = 0
     counts: dict[str, int] = field(default_factory=dict)
     last_stamp_ns: int | None = None
     reason: str = ""
+    damaged_chunks: list[dict[str, Any]] = field(default_factory=list)
 
     def describe(self) -> str:
         if self.status == "ok":
-            return f"{self.bag}: complete, nothing to do"
+            return f"{self.bag}: complete, checksums match, nothing to do"
         last = "-" if self.last_stamp_ns is None else f"{self.last_stamp_ns / 1e9:.3f} s"
-        return (f"{self.bag}: {self.status} ({self.reason}); {self.messages} messages kept, last at {last}, "
+        lost = ""
+        if self.damaged_chunks:
+            spans = ", ".join(f"{c['t0_ns'] / 1e9:.3f}-{c['t1_ns'] / 1e9:.3f} s" for c in self.damaged_chunks[:5])
+            more = f" and {len(self.damaged_chunks) - 5} more" if len(self.damaged_chunks) > 5 else ""
+            lost = f"{len(self.damaged_chunks)} damaged chunk(s) dropped ({spans}{more}), "
+        return (f"{self.bag}: {self.status} ({self.reason}); {lost}{self.messages} messages kept, last at {last}, "
                 f"{self.dropped_bytes} trailing bytes dropped: "
                 + ", ".join(f"{k} {v}" for k, v in self.counts.items()))
 
@@ -256,6 +329,11 @@ def recover(bag: str | os.PathLike, *, keep_original: bool = False, force: bool 
     """Make ``bag`` readable (see the module docstring).  Raises RecoverError if impossible."""
     bag = Path(bag)
     why = needs_recovery(bag)
+    if why is None:
+        why = damage(bag)
+        damaged = why is not None
+    else:
+        damaged = False
     if why is None and not force:
         return RecoverResult(bag=bag, status="ok")
     files = bag_files(bag)
@@ -267,10 +345,18 @@ def recover(bag: str | os.PathLike, *, keep_original: bool = False, force: bool 
     scan = scan_mcap(src)
     if not scan.channels:
         raise RecoverError(f"{src}: no channel survived ({scan.stop_reason}); nothing to recover")
-    status = "reindexed" if scan.complete else "recovered"
-    result = _rewrite(bag, src, scan, keep_original=keep_original and not scan.complete)
+    repaired = damaged and (bool(scan.damaged_chunks) or scan.data_crc_ok is False or not scan.complete)
+    status = "repaired" if repaired or scan.damaged_chunks else "reindexed" if scan.complete else "recovered"
+    try:
+        result = _rewrite(bag, src, scan, keep_original=keep_original and status != "reindexed")
+    except (OSError, BagError):
+        raise
+    except Exception as exc:  # noqa: BLE001 - whatever the kept records make the writer raise: one line
+        raise RecoverError(f"{src}: cannot rewrite what was kept ({type(exc).__name__}: "
+                           f"{' '.join(str(exc).split())[:160]})") from None
     result.status = status
     result.reason = why or "forced"
+    result.damaged_chunks = list(scan.damaged_chunks)
     return result
 
 
@@ -315,13 +401,15 @@ def _rewrite(bag: Path, src: Path, scan: Scan, *, keep_original: bool) -> Recove
     compression = "zstd"
     if meta_path.is_file():
         try:
-            info = YAML(typ="safe").load(meta_path.read_text())["rosbag2_bagfile_information"]
-            previous = info.get("custom_data") or None
+            if metadata_damage(bag) is None:     # a damaged metadata.yaml is rebuilt, not trusted
+                info = YAML(typ="safe").load(meta_path.read_text())["rosbag2_bagfile_information"]
+                previous = {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()} or None
         except Exception:  # noqa: BLE001
             previous = None
     custom = _custom_data(scan, previous)
     custom[CD_RECOVERED] = json.dumps({"from": src.name, "stop_reason": scan.stop_reason,
-                                       "kept_bytes": scan.valid_end, "file_bytes": scan.size})
+                                       "kept_bytes": scan.valid_end, "file_bytes": scan.size,
+                                       "damaged_chunks": scan.damaged_chunks})
     tmp_root = Path(tempfile.mkdtemp(prefix=".recover-", dir=bag.parent))
     try:
         out_bag = tmp_root / bag.name
@@ -375,13 +463,18 @@ def _rewrite(bag: Path, src: Path, scan: Scan, *, keep_original: bool) -> Recove
 
 
 def ensure_readable(bag: str | os.PathLike, *, quiet: bool = False) -> RecoverResult | None:
-    """Recover ``bag`` if it needs it (printing a note on stderr); None if it was fine."""
+    """Recover ``bag`` if a killed writer left it unfinished (printing a note on stderr); None if it
+    was complete.  A bag that is complete but damaged (checksums, metadata.yaml) is not changed:
+    :class:`BagDamaged` says so and points at ``quadsil bag-recover``, which keeps the intact part."""
     import sys
 
     why = needs_recovery(bag)
-    if why is None:
-        return None
-    res = recover(bag)
-    if not quiet:
-        print(f"note: {res.describe()}", file=sys.stderr)
+    res = None
+    if why is not None:
+        res = recover(bag)
+        if not quiet:
+            print(f"note: {res.describe()}", file=sys.stderr)
+    bad = damage(bag)
+    if bad is not None:
+        raise BagDamaged(f"{bag}: damaged: {bad}; `quadsil bag-recover {bag}` keeps the intact part")
     return res

@@ -66,6 +66,13 @@ def _qos_for(topic: str):
 
 def load(bag: str | Path, topics=None):
     """({topic: msgtype} replayed, [(topic, t_ns, raw)] in log-time order, whether the bag has /clock)."""
+    from sim_node.bag.reader import bag_errors
+
+    with bag_errors(bag):
+        return _load(bag, topics)
+
+
+def _load(bag: str | Path, topics=None):
     from sim_node.bag.reader import open_reader
 
     r = open_reader(bag)

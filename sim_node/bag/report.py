@@ -44,6 +44,7 @@ class Report:
     metrics: list[dict[str, Any]]
     figures: list[Path] = field(default_factory=list)
     text: str = ""
+    notes: list[str] = field(default_factory=list)     # e.g. "BAG: recovered by bag-recover: ..."
 
 
 def _labels(runs, labels: Sequence[str] | None) -> list[str]:
@@ -65,6 +66,9 @@ def make_report(bags: Sequence[str | Path], out: str | Path, *, labels: Sequence
     runs = [read_run(b) for b in bags]
     names = _labels(runs, labels)
     metrics = [r.metrics() for r in runs]
+    for r, m in zip(runs, metrics):
+        if r.recovered:        # a repaired bag: the numbers are of what it kept, and say so
+            m["partial"] = f"{r.recovered}; metrics cover the intact part only"
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if len(runs) == 1:
@@ -72,7 +76,8 @@ def make_report(bags: Sequence[str | Path], out: str | Path, *, labels: Sequence
     else:
         doc = {names[0]: metrics[0], names[1]: metrics[1]}
     (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
-    rep = Report(out=out, labels=names, metrics=metrics)
+    rep = Report(out=out, labels=names, metrics=metrics,
+                 notes=[f"{r.bag}: {r.recovered}; metrics cover the intact part only" for r in runs if r.recovered])
     if plots:
         rep.figures = plot_runs(runs, names, out)
     rep.text = _markdown(runs, names, metrics, rep.figures)
@@ -82,7 +87,7 @@ def make_report(bags: Sequence[str | Path], out: str | Path, *, labels: Sequence
 
 def tables(metrics: Sequence[dict[str, Any]]) -> str:
     """The text printed by ``quadsil report``: the table(s) and, for two runs, the comparisons."""
-    parts = [format_table(m) for m in metrics]
+    parts = [(f"PARTIAL DATA: {m['partial']}\n" if m.get("partial") else "") + format_table(m) for m in metrics]
     if len(metrics) == 2:
         parts.append(format_comparison(metrics[0], metrics[1], "rmse"))
         parts.append(format_comparison(metrics[0], metrics[1], "rmse_after_3s"))
@@ -99,6 +104,9 @@ def _markdown(runs, names, metrics, figures: Sequence[Path]) -> str:
                   f"* steps: {r.steps} (h = {r.h:g} s, {r.steps * r.h:g} s of sim time)"
                   + (f", missing steps: {len(r.missing_steps)}" if r.missing_steps else ""),
                   "* messages: " + ", ".join(f"`{k}` {v}" for k, v in r.counts.items()), ""]
+        if r.recovered:
+            lines += [f"**Partial data:** this bag was {r.recovered}; the metrics cover the intact part only"
+                      + (f" ({len(r.missing_steps)} steps missing)." if r.missing_steps else "."), ""]
         if r.diverged:
             lines += [f"**Diverged:** {r.divergence}", ""]
         changes = [c for c in r.config.get("changes", []) if c["kind"] != "new"]

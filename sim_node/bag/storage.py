@@ -21,6 +21,12 @@ storage, :class:`CrashSafeMcapStorage`, which differs from rosbags' stock
 * ``write`` is a lean fast path (one ``struct.pack`` per message; the stock
   path builds a BytesIO per message and looks the connection up with
   dataclass equality).
+* Checksums (the stock writer leaves every CRC 0, so no reader can tell a
+  flipped bit): each Chunk carries the CRC-32 of its uncompressed records,
+  the Data End record the CRC-32 of the whole data section (magic included,
+  as the MCAP spec and the ``mcap`` library's stream reader define it), and
+  the Footer the CRC-32 of the summary section.  :mod:`sim_node.bag.integrity`
+  checks them; ``mcap``'s readers check them with ``validate_crcs=True``.
 
 The bytes on disk are an ordinary MCAP file (chunked, indexed, with summary
 and footer after :meth:`close`); a file cut short by a kill is repaired by
@@ -36,6 +42,8 @@ from __future__ import annotations
 import os
 import struct
 import time
+import zlib
+from io import BytesIO
 from collections import defaultdict
 from pathlib import Path
 from typing import Sequence
@@ -43,7 +51,8 @@ from typing import Sequence
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
-from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
+from rosbags.rosbag2.storage_mcap import (McapWriter, PendingChunk, write_channel, write_record, write_schema,
+                                          write_string, write_uint16, write_uint32, write_uint64)
 from rosbags.typesys import Stores, get_typestore
 
 #: rosbag2 metadata version written (Jazzy's)
@@ -107,8 +116,35 @@ def cdr_stamp_ns(data: bytes | memoryview) -> int:
     return sec * 1_000_000_000 + nsec
 
 
+class CrcFile:
+    """A binary file opened for writing that keeps the CRC-32 of everything written (``crc``)."""
+
+    def __init__(self, raw, crc: int = 0) -> None:
+        self.raw, self.crc = raw, crc
+
+    def write(self, data) -> int:
+        self.crc = zlib.crc32(data, self.crc)
+        return self.raw.write(data)
+
+    def tell(self) -> int:
+        return self.raw.tell()
+
+    def flush(self) -> None:
+        self.raw.flush()
+
+    def fileno(self) -> int:
+        return self.raw.fileno()
+
+    def close(self) -> None:
+        self.raw.close()
+
+    @property
+    def closed(self) -> bool:
+        return self.raw.closed
+
+
 class CrashSafeMcapStorage(McapWriter):
-    """rosbags' MCAP storage with small, promptly flushed chunks (see the module docstring)."""
+    """rosbags' MCAP storage with small, promptly flushed, checksummed chunks (see the module docstring)."""
 
     def __init__(self, path: Path, compression: CompressionMode, *, chunk_bytes: int = 256 * 1024,
                  chunk_span_ns: int = 250_000_000, flush_period_s: float = 0.25) -> None:
@@ -119,6 +155,9 @@ class CrashSafeMcapStorage(McapWriter):
         self._opened_at = time.monotonic()
         self.chunks_closed = 0
         self.bio.flush()
+        with self.path.open("rb") as f:            # magic + header, written by the stock __init__
+            head = f.read(self.bio.tell())
+        self.bio = CrcFile(self.bio, zlib.crc32(head))   # type: ignore[assignment]
 
     # schemas and channels: top level, flushed at once
     def add_msgtype(self, connection: Connection) -> None:
@@ -163,9 +202,48 @@ class CrashSafeMcapStorage(McapWriter):
             self.close_chunk()
 
     def close_chunk(self) -> None:
+        """The stock close_chunk, with the CRC-32 of the uncompressed records in the Chunk record."""
         if not self.chunk.msgs:
             return
-        super().close_chunk()
+        ch = self.chunk
+        data = ch.bio.getvalue()
+        rec = BytesIO()
+        write_uint64(rec, ch.message_start_time)
+        write_uint64(rec, ch.message_end_time)
+        write_uint64(rec, len(data))
+        write_uint32(rec, zlib.crc32(data))
+        compressed = self.compressor(data)
+        write_string(rec, self.compression)
+        write_uint64(rec, len(compressed))
+        rec.write(compressed)
+        chunk_start = self.bio.tell()
+        write_record(self.bio, 0x06, rec)
+        chunk_end = self.bio.tell()
+        offsets: list[tuple[int, int]] = []
+        for cid, msgs in ch.msgs.items():                   # message indexes
+            offsets.append((cid, self.bio.tell()))
+            rec = BytesIO()
+            write_uint16(rec, cid)
+            write_uint32(rec, len(msgs) * 16)
+            for ts, offset in msgs:
+                write_uint64(rec, ts)
+                write_uint64(rec, offset)
+            write_record(self.bio, 0x07, rec)
+        rec = BytesIO()                                     # its chunk index (summary)
+        write_uint64(rec, ch.message_start_time)
+        write_uint64(rec, ch.message_end_time)
+        write_uint64(rec, chunk_start)
+        write_uint64(rec, chunk_end - chunk_start)
+        write_uint32(rec, len(offsets) * 10)
+        for cid, offset in offsets:
+            write_uint16(rec, cid)
+            write_uint64(rec, offset)
+        write_uint64(rec, self.bio.tell() - chunk_end)
+        write_string(rec, self.compression)
+        write_uint64(rec, len(compressed))
+        write_uint64(rec, len(data))
+        self.chunks.append(rec)
+        self.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
         self.chunks_closed += 1
         self.bio.flush()
         self._opened_at = time.monotonic()
@@ -176,27 +254,76 @@ class CrashSafeMcapStorage(McapWriter):
             self.close_chunk()
 
     def close(self, version: int, metadata: str) -> None:
-        if not self.chunk.msgs:           # stock close() would write an empty chunk
-            self.chunk = PendingChunk(2**63 - 1, 0, type(self.chunk.bio)(), defaultdict(list))
+        """The stock close() (metadata, summary, footer), with data-section and summary CRCs, fsynced."""
+        _ = version
+        self.close_chunk()
         bio = self.bio
-        super_close = super().close
-        # the stock close() ends with bio.close(): fsync just before that
-        real_close = bio.close
+        metadata_start = bio.tell()
+        rec = BytesIO()
+        write_string(rec, "rosbag2")
+        sub = BytesIO()
+        write_string(sub, "serialized_metadata")
+        write_string(sub, metadata)
+        write_uint32(rec, sub.tell())
+        rec.write(sub.getbuffer())
+        write_record(bio, 0x0C, rec)
+        metadata_end = bio.tell()
+        rec = BytesIO()
+        write_uint32(rec, bio.crc)                          # Data End: CRC of the data section
+        write_record(bio, 0x0F, rec)
 
-        def fsync_close() -> None:
-            bio.flush()
-            try:
-                os.fsync(bio.fileno())
-            except OSError:
-                pass
-            real_close()
-
-        bio.close = fsync_close  # type: ignore[method-assign]
+        bio.crc = 0                                          # from here: the summary's CRC
+        schema_start = bio.tell()
+        for schema in self.schemas:
+            write_schema(bio, schema)
+        channel_start = bio.tell()
+        for channel in self.channels:
+            write_channel(bio, channel, self.schemas)
+        chunk_start = bio.tell()
+        for chunk in self.chunks:
+            write_record(bio, 0x08, chunk)
+        metadata_index_start = bio.tell()
+        rec = BytesIO()
+        write_uint64(rec, metadata_start)
+        write_uint64(rec, metadata_end - metadata_start)
+        write_string(rec, "rosbag2")
+        write_record(bio, 0x0D, rec)
+        statistics_start = bio.tell()
+        rec = BytesIO()
+        write_uint64(rec, sum(self.channel_stats.values()))
+        write_uint16(rec, len(self.schemas))
+        write_uint32(rec, len(self.channels))
+        write_uint32(rec, 0)                                 # attachments
+        write_uint32(rec, 1)                                 # metadata
+        write_uint32(rec, len(self.chunks))
+        write_uint64(rec, self.message_start_time)
+        write_uint64(rec, self.message_end_time)
+        write_uint32(rec, len(self.channel_stats) * 10)
+        for cid, count in sorted(self.channel_stats.items()):
+            write_uint16(rec, cid)
+            write_uint64(rec, count)
+        write_record(bio, 0x0B, rec)
+        summary_offset_start = bio.tell()
+        groups = [(0x03, schema_start, channel_start), (0x04, channel_start, chunk_start),
+                  (0x08, chunk_start, metadata_index_start), (0x0D, metadata_index_start, statistics_start),
+                  (0x0B, statistics_start, summary_offset_start)]
+        for op, start, end in groups:
+            if end != start or op in (0x0D, 0x0B):
+                rec = BytesIO()
+                rec.write(bytes((op,)))
+                write_uint64(rec, start)
+                write_uint64(rec, end - start)
+                write_record(bio, 0x0E, rec)
+        footer = struct.pack("<BQQQ", 0x02, 20, schema_start, summary_offset_start)
+        bio.write(footer)
+        bio.raw.write(struct.pack("<I", bio.crc))            # summary CRC: summary + footer fields before it
+        bio.raw.write(b"\x89MCAP0\r\n")
+        bio.flush()
         try:
-            super_close(version, metadata)
-        finally:
-            if not bio.closed:
-                real_close()
+            os.fsync(bio.fileno())
+        except OSError:
+            pass
+        bio.close()
 
 
 class BagWriter(Writer):

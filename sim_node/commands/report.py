@@ -46,9 +46,11 @@ def main(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else default_out(bags)
     try:
         rep = make_report(bags, out, labels=args.labels, plots=not args.no_plots)
-    except (RecoverError, ValueError) as exc:
+    except (RecoverError, ValueError) as exc:     # BagError included: one line, no numbers
         print(f"quadsil report: error: {exc}", file=sys.stderr)
         return 1
+    for note in rep.notes:
+        print(f"quadsil report: note: {note}", file=sys.stderr)
     print(tables(rep.metrics))
     print(f"\nwrote {out}/ (report.md, metrics.json" + (f", {len(rep.figures)} figures" if rep.figures else "")
           + ")", file=sys.stderr)

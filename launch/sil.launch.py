@@ -13,9 +13,18 @@ finishes, the whole launch is shut down (the controller and recorder get
 SIGINT and exit cleanly).  `quadsil run` (sim_node.sil) does the same without
 the launch system.  Unless you set FASTRTPS_DEFAULT_PROFILES_FILE yourself, the
 nodes get the package's config/fastdds_sil.xml (2 s participant lease).
+
+If ``ros2 launch`` itself is killed (even with SIGKILL, which gives it no
+chance to stop its processes), the nodes do not run on: each is started
+through ``python -m sim_node.parent_watch`` (a launch ``prefix``), which sets
+the Linux parent-death signal to SIGINT and then execs the node, so the nodes
+stop as on Ctrl-C and the recorder closes its bag.  That is as far as ROS
+allows: launch has no parent-death option of its own, and a process started
+by something else (a component container, a remote machine) is not covered.
 """
 
 import os
+import sys
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
@@ -49,17 +58,20 @@ def generate_launch_description():
                               description='bag directory to create ({stamp} = start time; must not exist)'),
     ]
 
+    # end with ros2 launch, even if it is SIGKILLed (sim_node.parent_watch: PR_SET_PDEATHSIG + exec)
+    follow_parent = f'{sys.executable} -m sim_node.parent_watch --parent {os.getpid()} --signal INT --'
+
     recorder = Node(
-        package=PACKAGE, executable='recorder', name='recorder', output='screen',
+        package=PACKAGE, executable='recorder', name='recorder', output='screen', prefix=follow_parent,
         parameters=[{'output_dir': output_dir, 'profile_path': profile}],
         condition=IfCondition(record),
     )
     controller = Node(
-        package=PACKAGE, executable='controller', name='controller', output='screen',
+        package=PACKAGE, executable='controller', name='controller', output='screen', prefix=follow_parent,
         parameters=[profile, {'variant': variant, 'mode': mode}],
     )
     plant = Node(
-        package=PACKAGE, executable='plant', name='plant', output='screen',
+        package=PACKAGE, executable='plant', name='plant', output='screen', prefix=follow_parent,
         parameters=[profile, {
             'mode': mode,
             'wait_for_subscribers': ParameterValue(

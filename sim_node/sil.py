@@ -8,7 +8,10 @@ plus ``-p`` overrides), or both nodes in one process on one EventsExecutor
 waits for the plant to finish, stops the other processes with SIGINT and
 collects every exit code.  No process outlives the call, whatever happens
 (plant failure, timeout, Ctrl-C or SIGTERM of the caller): survivors get
-SIGINT, then SIGTERM, then SIGKILL.
+SIGINT, then SIGTERM, then SIGKILL.  Not even a SIGKILL of the caller: every
+child runs under :mod:`sim_node.parent_watch` (Linux parent-death signal), so
+it gets SIGINT when the caller dies and stops as it would on Ctrl-C (the
+recorder drains and closes its bag).
 
 Isolation: a fresh ``ROS_DOMAIN_ID`` (unless one is given or already set) and
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``.
@@ -227,10 +230,14 @@ class _Children:
 
     def start(self, name: str, argv: Sequence[str], env: Mapping[str, str], log: Path, stop_timeout: float,
               append: bool = False) -> None:
+        """Start ``argv`` under :mod:`sim_node.parent_watch`: it gets SIGINT (its clean stop; the
+        recorder closes its bag) if this process dies, even by SIGKILL, instead of running on."""
+        from sim_node.parent_watch import wrap
+
         self.specs[name] = (list(argv), dict(env), log, stop_timeout)
         f = open(log, "ab" if append else "wb")
         self._files.append(f)
-        self.procs[name] = subprocess.Popen(list(argv), env=dict(env), stdout=f, stderr=subprocess.STDOUT,
+        self.procs[name] = subprocess.Popen(wrap(list(argv)), env=dict(env), stdout=f, stderr=subprocess.STDOUT,
                                             stdin=subprocess.DEVNULL)
 
     def stop(self, name: str) -> int | None:

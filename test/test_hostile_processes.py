@@ -1,0 +1,83 @@
+"""Issue 13, row 8: children of `quadsil run` end when it dies, even by SIGKILL, and the bag stays
+readable.  A real `quadsil run` (plant, controller, recorder over Fast DDS) is killed mid-run."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import pytest
+
+from conftest import REPO, make_ros_env, next_domain_id, wait_for_text
+
+psutil = pytest.importorskip("psutil")
+
+
+def _ended(p: "psutil.Process") -> bool:
+    """Gone, or a zombie nobody reaped yet (it runs no code any more)."""
+    try:
+        return p.status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
+def test_sigkill_of_quadsil_run_ends_every_child_and_keeps_the_bag(tmp_path):
+    from sim_node.bag.reader import read_run
+    from sim_node.bag.recover import damage, needs_recovery
+
+    dom = next_domain_id(60, 70)
+    out = tmp_path / "run"
+    log = open(tmp_path / "quadsil.log", "wb")
+    p = subprocess.Popen([sys.executable, "-m", "sim_node.cli", "run", "--duration", "60", "--real-time-factor",
+                          "1.0", "--out", str(out), "--no-report", "--domain-id", str(dom)],
+                         env=make_ros_env(dom), stdout=log, stderr=subprocess.STDOUT, cwd=REPO,
+                         stdin=subprocess.DEVNULL)
+    kids: list = []
+    try:
+        wait_for_text(out / "logs" / "plant.log", "peers matched", timeout=90)
+        time.sleep(1.5)                                     # some recorded sim time
+        kids = psutil.Process(p.pid).children(recursive=True)
+        names = {" ".join(k.cmdline()) for k in kids}
+        for module in ("sim_node.plant_node", "quad_rbf_ipid.controller_node", "sim_node.bag.recorder"):
+            assert any(module in n for n in names), names
+        p.kill()                                            # SIGKILL: quadsil cannot stop them itself
+        p.wait(10)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not all(_ended(k) for k in kids):
+            time.sleep(0.2)
+        alive = [" ".join(k.cmdline()) for k in kids if not _ended(k)]
+        assert not alive, alive
+    finally:
+        log.close()
+        for k in kids:                                      # never leave anything behind, pass or fail
+            try:
+                k.kill()
+            except psutil.Error:
+                pass
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    bag = out / "bag"
+    # the recorder got SIGINT and closed its bag: complete and intact, no recovery needed
+    assert needs_recovery(bag) is None and damage(bag) is None
+    run = read_run(bag, recover=False)
+    assert run.steps > 500 and not run.recovered          # > 0.5 s of the 1.5+ s recorded at real time
+
+
+def test_parent_watch_refuses_to_start_when_the_parent_is_gone():
+    """The fork/prctl race: a wrapper whose stated parent is not its parent does not run the command."""
+    r = subprocess.run([sys.executable, "-m", "sim_node.parent_watch", "--parent", "1", "--", sys.executable,
+                        "-c", "print('ran')"], capture_output=True, text=True, timeout=30, cwd=REPO)
+    assert r.returncode == 1 and "ran" not in r.stdout and "is gone" in r.stderr
+
+
+def test_parent_watch_execs_the_command():
+    """With the right parent the wrapper is replaced by the command (same pid, its exit code)."""
+    import os
+
+    code = "import os, sys; print(os.getpid()); sys.exit(7)"
+    p = subprocess.Popen([sys.executable, "-m", "sim_node.parent_watch", "--parent", str(os.getpid()), "--",
+                          sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=REPO)
+    out, _ = p.communicate(timeout=30)
+    assert p.returncode == 7 and int(out.strip()) == p.pid

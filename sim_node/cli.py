@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "sim_node.commands.replay",    # replay: republish a bag
     "sim_node.commands.bag_recover",  # bag-recover: make a killed recorder's bag readable
     "sim_node.commands.faults",    # faults: fault-injection table
+    "sim_node.commands.fuzz",      # fuzz: hostile-input table
     "sim_node.commands.soak",      # soak: back-to-back runs, long realtime run, memory
     "sim_node.commands.tune",      # tune: Optuna tuning
     "sim_node.commands.sweep",     # sweep: Monte Carlo robustness

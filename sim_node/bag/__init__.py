@@ -3,7 +3,11 @@
 * :mod:`sim_node.bag.recorder` -- the ``recorder`` node/executable (raw CDR bytes
   straight into the bag; small, promptly flushed chunks so a SIGKILL loses at
   most ~0.25 s).
-* :mod:`sim_node.bag.storage` -- the MCAP writer behind it (no ROS imports).
+* :mod:`sim_node.bag.storage` -- the MCAP writer behind it (no ROS imports);
+  chunk, data-section and summary CRC-32s are written.
+* :mod:`sim_node.bag.integrity` -- checksum / metadata checks run before any
+  read, and :class:`~sim_node.bag.integrity.BagError`, the one clear error of
+  every bag reader.
 * :mod:`sim_node.bag.recover` -- ``quadsil bag-recover BAG``: make a bag whose
   writer was killed readable again (like ``ros2 bag reindex``, plus repairing
   the MCAP file itself).

@@ -13,7 +13,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Read a run's bag (rosbag2, MCAP) and compute the SPEC §8 metrics exactly as the live run "
         "did; write metrics.json, the paper's figures (PNG) and report.md into --out.  With two bags "
         "(e.g. proposed and pid) print one comparison table and overlay both runs in every figure.  A bag "
-        "left by a killed recorder is recovered first (see `quadsil bag-recover`).")
+        "left by a killed recorder is recovered first (see `quadsil bag-recover`).  A damaged bag (checksums, "
+        "metadata.yaml) is refused with one error line and exit 1, no numbers; after `quadsil bag-recover` "
+        "its report covers the intact part and says so (PARTIAL DATA).")
     p.add_argument("bags", nargs="+", metavar="BAG", help="bag directory (one, or two to compare)")
     p.add_argument("--out", default=None,
                    help="output folder (default: BAG/../report; for two bags runs/<A>/bag, runs/<B>/bag: "

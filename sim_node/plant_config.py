@@ -39,7 +39,8 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("mass", DOUBLE, _PP.m, "vehicle mass m [kg] (Table 1)", 1e-6, 1e3),
     _P("inertia", DOUBLE_ARRAY, (_PP.Ix, _PP.Iy, _PP.Iz), "I_x, I_y, I_z [kg·m²] (Table 1)", 1e-9, 1e3, length=3),
     _P("rotor_inertia", DOUBLE, _PP.Jr, "rotor inertia J_r [kg·m²] (Table 1)", 0.0, 1.0),
-    _P("gravity", DOUBLE, _PP.g, "gravity g [m/s²]", 0.0, 100.0),
+    _P("gravity", DOUBLE, _PP.g, "gravity g [m/s²]; clearly positive, as the controller's (a hover "
+       "thrust m g, and a hover speed, must exist)", 1e-3, 100.0),
     _P("mixer.b", DOUBLE, _MP.b, "thrust factor b [N·s²] (Eq. 40)", 1e-12, 1.0),
     _P("mixer.l", DOUBLE, _MP.l, "arm length l [m] (Eq. 40)", 1e-6, 10.0),
     _P("mixer.d", DOUBLE, _MP.d, "yaw drag factor d [N·m·s²] (Eq. 40)", 1e-12, 1.0),

@@ -291,10 +291,18 @@ class Recorder:
         self.profile_path = p_prof.value
         profile_text = None
         if self.profile_path:
+            from quad_rbf_ipid.safe_yaml import MAX_BYTES, YamlLimitError, decode_text
+
             try:
-                profile_text = Path(self.profile_path).read_text()
+                with open(self.profile_path, "rb") as f:
+                    raw = f.read(MAX_BYTES + 1)
+                if len(raw) > MAX_BYTES:
+                    raise YamlLimitError(f"larger than {MAX_BYTES} bytes")
+                profile_text = decode_text(raw)            # UTF-8 only, as the profile loader
             except OSError as exc:
                 raise RecorderSetupError(f"profile_path {self.profile_path}: {exc.strerror or exc}") from None
+            except YamlLimitError as exc:
+                raise RecorderSetupError(f"profile_path {self.profile_path}: {exc}") from None
         run_info: dict[str, Any] = {}
         if p_info.value:
             try:

@@ -116,6 +116,11 @@ def run(args: argparse.Namespace, *, context=None) -> int:
     if not msgs:
         print(f"replay: {bag}: nothing to replay", file=sys.stderr)
         return 0
+    from sim_node.bag.reader import recovered_note
+
+    note = recovered_note(bag)
+    if note:                                  # a repaired bag: say what it lacks before replaying it
+        print(f"replay: note: {bag}: {note}; replaying the intact part", file=sys.stderr)
     synth_clock = not bag_has_clock and not args.no_clock
     own_init = context is None and not rclpy.ok()
     if own_init:

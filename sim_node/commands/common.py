@@ -66,7 +66,8 @@ duration = number(float, 0.0, ABS_MAX_DURATION_S, lo_open=True)
 def out_dir(text: str) -> str:
     """An argparse ``type=`` for an output folder: refused if it is an existing non-directory, or
     if it (or, when it does not exist yet, its nearest existing parent) is not a writable directory.
-    Returns the text unchanged."""
+    Returns the text unchanged.  Only for options whose default is None: argparse runs ``type`` on a
+    string default too, so a default folder would be checked even when another option replaces it."""
     if not text.strip():
         raise argparse.ArgumentTypeError("expected a folder path, got an empty string")
     p = Path(text)

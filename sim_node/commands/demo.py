@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from sim_node.commands.common import MAX_DURATION_S, add_force, duration, out_dir
+from sim_node.commands.common import MAX_DURATION_S, add_force, duration
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--profile", default="paper", help="profile (default: paper)")
     p.add_argument("--duration", type=duration, default=None, help="scenario length [s] (default: the profile's, 20 s)")
-    p.add_argument("--runs-dir", type=out_dir, default="runs", help="where run folders are created (default: runs/)")
+    p.add_argument("--runs-dir", default="runs", help="where run folders are created (default: runs/)")
     add_force(p, ("duration", MAX_DURATION_S))
     p.set_defaults(func=main)
 

@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="print only the tables")
     p.add_argument("--no-record", action="store_true", help="no bag (and so no report)")
     p.add_argument("--no-report", action="store_true", help="record, but do not write report/ (plots take ~5 s)")
-    p.add_argument("--runs-dir", type=out_dir, default="runs", help="where run folders go when --out is not given (default: runs)")
+    p.add_argument("--runs-dir", default="runs", help="where run folders go when --out is not given (default: runs)")
     p.set_defaults(func=main)
 
 
@@ -41,6 +41,12 @@ def main(args: argparse.Namespace) -> int:
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         print("quadsil run: error: --domain-id must be in 0..232", file=sys.stderr)
         return 2
+    if not args.out:                     # checked here, not as a type: argparse would check the default too
+        try:
+            out_dir(args.runs_dir)
+        except argparse.ArgumentTypeError as exc:
+            print(f"quadsil run: error: argument --runs-dir: {exc}", file=sys.stderr)
+            return 2
     say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr))
     from sim_node.bag.recorder import new_run_dir
 

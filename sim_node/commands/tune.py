@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from sim_node.commands.common import MAX_DURATION_S, add_force, duration, number, out_dir
+from sim_node.commands.common import MAX_DURATION_S, add_force, duration, number
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--profile", default="paper", help="base profile: scenario, plant and untuned values (default: paper)")
     p.add_argument("--space", default=None, help="search-space YAML (default: config/search_spaces.yaml)")
     p.add_argument("--seed", type=number(int, 0, 2**63 - 1), default=0, help="sampler seed (default: 0)")
-    p.add_argument("--out", type=out_dir, default="runs/tune", help="output folder, holds study.db (default: runs/tune)")
+    p.add_argument("--out", default="runs/tune", help="output folder, holds study.db (default: runs/tune)")
     p.add_argument("--duration", type=duration, default=None, help="scored run length [s] (default: the profile's)")
     p.add_argument("--batch", type=number(int, 1, 100_000), default=None, help="trials per round (default: the search-space file's)")
     p.add_argument("--workers", type=number(int, 1, 4096), default=None, help="local processes (default: all cores; 1 = in-process)")

@@ -387,6 +387,8 @@ def fuzz_parameters(*, n: int = 5000, seed: int = 0, budget_s: float = 20.0) -> 
                 st.count("check_value: accepted, in range")
             else:
                 st.findings.append(f"{spec.name} = {value!r:.60}: accepted out of range / wrong type")
+        if i % 10 == 0:
+            _through_a_profile_file(spec, schema is PLANT_SCHEMA, value, st)
         try:
             defaults = {k: s.default for k, s in schema.items()}
             changes, reason = validate_changes(schema, defaults, [_Param(spec.name, value)], cross)
@@ -396,6 +398,33 @@ def fuzz_parameters(*, n: int = 5000, seed: int = 0, budget_s: float = 20.0) -> 
         except Exception as exc:  # noqa: BLE001
             st.findings.append(f"live set {spec.name} = {value!r:.60}: {type(exc).__name__}: {exc}")
     return st
+
+
+def _through_a_profile_file(spec: Any, plant: bool, value: Any, st: FuzzStats) -> None:
+    """``value`` as YAML text in a profile section, parsed and validated as a profile file is."""
+    import yaml
+
+    from quad_rbf_ipid.profile import ProfileError, parse_profile
+    from quad_rbf_ipid.safe_yaml import YamlLimitError, load_yaml_text
+    from sim_node.plant_config import SCHEMAS
+
+    nested: Any = value
+    for part in reversed(spec.name.split(".")):
+        nested = {part: nested}
+    try:
+        text = yaml.safe_dump({"plant" if plant else "controller": {"ros__parameters": nested}})
+    except yaml.YAMLError:
+        return                                             # not representable in YAML (object(), ...)
+    try:
+        parse_profile(load_yaml_text(text), SCHEMAS, name="fuzz", path="fuzz.yaml")
+        st.count("profile file: accepted")
+    except (ProfileError, YamlLimitError) as exc:
+        if not str(exc):
+            st.findings.append(f"profile {spec.name} = {value!r:.60}: empty reason")
+        else:
+            st.count("profile file: rejected with a reason")
+    except Exception as exc:  # noqa: BLE001 - that is the finding
+        st.findings.append(f"profile {spec.name} = {value!r:.60}: {type(exc).__name__}: {exc}")
 
 
 # --------------------------------------------------------------------------- row 8: SIGKILL of quadsil run

@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "sim_node.commands.replay",    # replay: republish a bag
     "sim_node.commands.bag_recover",  # bag-recover: make a killed recorder's bag readable
     "sim_node.commands.faults",    # faults: fault-injection table
+    "sim_node.commands.fuzz",      # fuzz: hostile-input table
     "sim_node.commands.soak",      # soak: back-to-back runs, long realtime run, memory
     "sim_node.commands.tune",      # tune: Optuna tuning
     "sim_node.commands.sweep",     # sweep: Monte Carlo robustness
@@ -54,6 +55,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
+        return EXIT_USAGE
+    from sim_node.commands.common import check_caps
+
+    too_long = check_caps(args)
+    if too_long:
+        print(f"quadsil {args.command}: error: {too_long}", file=sys.stderr)
         return EXIT_USAGE
     try:
         return int(args.func(args) or 0)

@@ -12,7 +12,7 @@ from typing import Any, Mapping
 
 from quad_rbf_ipid.mixer import MixerParams
 from quad_rbf_ipid.profile import (
-    BOOL, CONTROLLER_SCHEMA, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ParamSpec, Profile, Schema, load_profile, make_schema,
+    BOOL, CONTROLLER_SCHEMA, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ParamSpec, Profile, ProfileError, Schema, load_profile, make_schema,
 )
 from sim_node.disturbances import DisturbanceParams
 from sim_node.dynamics import PlantParams, QuadrotorDynamics
@@ -33,7 +33,8 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
        choices=MODES, read_only=True),
     _P("real_time_factor", DOUBLE, 0.0, "lockstep pacing: 1.0 = real time, 0 = as fast as possible", 0.0, 1e3),
     _P("step_size", DOUBLE, 0.001, "integration step h [s] (RK4, zero-order hold)", 1e-5, 0.1, read_only=True),
-    _P("duration", DOUBLE, 20.0, "scenario length [s]; the plant stops after duration/h steps", 0.0, 1e6),
+    _P("duration", DOUBLE, 20.0, "scenario length [s]; the plant stops after duration/h steps (at least one "
+       "step)", 0.0, 1e6, lo_open=True),
     _P("command_timeout", DOUBLE, 1.0, "lockstep: wait this long [s] for the command of a step", 1e-3, 60.0),
     _P("missing_command_policy", STRING, "hold", "lockstep, after a timeout: hold the last command | stop the run",
        choices=MISSING_COMMAND_POLICIES),
@@ -41,7 +42,8 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("mass", DOUBLE, _PP.m, "vehicle mass m [kg] (Table 1)", 1e-6, 1e3),
     _P("inertia", DOUBLE_ARRAY, (_PP.Ix, _PP.Iy, _PP.Iz), "I_x, I_y, I_z [kg·m²] (Table 1)", 1e-9, 1e3, length=3),
     _P("rotor_inertia", DOUBLE, _PP.Jr, "rotor inertia J_r [kg·m²] (Table 1)", 0.0, 1.0),
-    _P("gravity", DOUBLE, _PP.g, "gravity g [m/s²]", 0.0, 100.0),
+    _P("gravity", DOUBLE, _PP.g, "gravity g [m/s²]; clearly positive, as the controller's (a hover "
+       "thrust m g, and a hover speed, must exist)", 1e-3, 100.0),
     _P("mixer.b", DOUBLE, _MP.b, "thrust factor b [N·s²] (Eq. 40)", 1e-12, 1.0),
     _P("mixer.l", DOUBLE, _MP.l, "arm length l [m] (Eq. 40)", 1e-6, 10.0),
     _P("mixer.d", DOUBLE, _MP.d, "yaw drag factor d [N·m·s²] (Eq. 40)", 1e-12, 1.0),
@@ -107,6 +109,9 @@ def plant_setup(values: Mapping[str, Any]) -> PlantSetup:
     """Build a :class:`PlantSetup` from plant parameter values (defaults fill gaps)."""
     v = {k: s.default for k, s in PLANT_SCHEMA.items()}
     v.update(values)
+    if v["duration"] < v["step_size"]:
+        raise ProfileError(f"expected duration >= step_size (at least one step), got {v['duration']:g} s < "
+                           f"{v['step_size']:g} s", key="duration")
     ix, iy, iz = v["inertia"]
     return PlantSetup(
         params=PlantParams(m=v["mass"], Ix=ix, Iy=iy, Iz=iz, Jr=v["rotor_inertia"], g=v["gravity"]),

@@ -32,14 +32,17 @@ SKIP_BY_DEFAULT = ("/rosout",)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from sim_node.commands.common import number
+
     p.add_argument("bag", help="bag directory")
-    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (0: as fast as possible)")
+    p.add_argument("--rate", type=number(float, 1e-3, 1e3, zero_ok=True), default=1.0,
+                   help="playback speed factor in [0.001, 1000] (0: as fast as possible)")
     p.add_argument("--loop", action="store_true", help="start over at the end (until Ctrl-C)")
     p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC", help="replay only these topics")
     p.add_argument("--wait-for", action="append", default=[], metavar="TOPIC",
                    help="wait until TOPIC has a subscriber before starting (repeatable)")
-    p.add_argument("--wait-timeout", type=float, default=30.0, help="give up waiting after this long [s]")
-    p.add_argument("--delay", type=float, default=0.2, help="pause after discovery before the first message [s]")
+    p.add_argument("--wait-timeout", type=number(float, 0.0, 3600.0), default=30.0, help="give up waiting after this long [s]")
+    p.add_argument("--delay", type=number(float, 0.0, 3600.0), default=0.2, help="pause after discovery before the first message [s]")
     p.add_argument("--no-clock", action="store_true", help="do not synthesize /clock for a bag without one")
     p.add_argument("--remap-prefix", default="", help="prefix for every replayed topic name (e.g. /replay)")
     p.add_argument("--quiet", action="store_true")
@@ -63,6 +66,13 @@ def _qos_for(topic: str):
 
 def load(bag: str | Path, topics=None):
     """({topic: msgtype} replayed, [(topic, t_ns, raw)] in log-time order, whether the bag has /clock)."""
+    from sim_node.bag.reader import bag_errors
+
+    with bag_errors(bag):
+        return _load(bag, topics)
+
+
+def _load(bag: str | Path, topics=None):
     from sim_node.bag.reader import open_reader
 
     r = open_reader(bag)
@@ -106,6 +116,11 @@ def run(args: argparse.Namespace, *, context=None) -> int:
     if not msgs:
         print(f"replay: {bag}: nothing to replay", file=sys.stderr)
         return 0
+    from sim_node.bag.reader import recovered_note
+
+    note = recovered_note(bag)
+    if note:                                  # a repaired bag: say what it lacks before replaying it
+        print(f"replay: note: {bag}: {note}; replaying the intact part", file=sys.stderr)
     synth_clock = not bag_has_clock and not args.no_clock
     own_init = context is None and not rclpy.ok()
     if own_init:

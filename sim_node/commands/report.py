@@ -13,7 +13,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Read a run's bag (rosbag2, MCAP) and compute the SPEC §8 metrics exactly as the live run "
         "did; write metrics.json, the paper's figures (PNG) and report.md into --out.  With two bags "
         "(e.g. proposed and pid) print one comparison table and overlay both runs in every figure.  A bag "
-        "left by a killed recorder is recovered first (see `quadsil bag-recover`).")
+        "left by a killed recorder is recovered first (see `quadsil bag-recover`).  A damaged bag (checksums, "
+        "metadata.yaml) is refused with one error line and exit 1, no numbers; after `quadsil bag-recover` "
+        "its report covers the intact part and says so (PARTIAL DATA).")
     p.add_argument("bags", nargs="+", metavar="BAG", help="bag directory (one, or two to compare)")
     p.add_argument("--out", default=None,
                    help="output folder (default: BAG/../report; for two bags runs/<A>/bag, runs/<B>/bag: "
@@ -46,9 +48,11 @@ def main(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else default_out(bags)
     try:
         rep = make_report(bags, out, labels=args.labels, plots=not args.no_plots)
-    except (RecoverError, ValueError) as exc:
+    except (RecoverError, ValueError) as exc:     # BagError included: one line, no numbers
         print(f"quadsil report: error: {exc}", file=sys.stderr)
         return 1
+    for note in rep.notes:
+        print(f"quadsil report: note: {note}", file=sys.stderr)
     print(tables(rep.metrics))
     print(f"\nwrote {out}/ (report.md, metrics.json" + (f", {len(rep.figures)} figures" if rep.figures else "")
           + ")", file=sys.stderr)

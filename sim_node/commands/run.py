@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from quad_rbf_ipid.metrics import format_table
-from sim_node.commands.common import COMPARE, add_run_options, print_comparison
+from sim_node.commands.common import COMPARE, add_run_options, number, out_dir, print_comparison
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,11 +22,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
                    help="lockstep: deterministic, one step per command (default); realtime: wall-clock 1 kHz")
     p.add_argument("--composed", action="store_true", help="both nodes in one process on one EventsExecutor")
-    p.add_argument("--domain-id", type=int, default=None,
+    p.add_argument("--domain-id", type=number(int, 0, 232), default=None,
                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one in 100-199)")
-    p.add_argument("--real-time-factor", type=float, default=None,
+    p.add_argument("--real-time-factor", type=number(float, 0.0, 1e3), default=None,
                    help="lockstep pacing: 1.0 = real time, 0 = as fast as possible (default: the profile's)")
-    p.add_argument("--cpu-priority", type=int, default=None, metavar="P",
+    p.add_argument("--cpu-priority", type=number(int, 0, 99), default=None, metavar="P",
                    help="realtime: SCHED_FIFO priority 1-99 of plant and controller, 0 for normal scheduling "
                    "(default: 50, so the 1 kHz loop pre-empts the recorder and other work; the nodes say so if "
                    "the system refuses)")
@@ -45,9 +45,12 @@ def main(args: argparse.Namespace) -> int:
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         print("quadsil run: error: --domain-id must be in 0..232", file=sys.stderr)
         return 2
-    if args.cpu_priority is not None and not 0 <= args.cpu_priority <= 99:
-        print("quadsil run: error: --cpu-priority must be in 0..99", file=sys.stderr)
-        return 2
+    if not args.out:                     # checked here, not as a type: argparse would check the default too
+        try:
+            out_dir(args.runs_dir)
+        except argparse.ArgumentTypeError as exc:
+            print(f"quadsil run: error: argument --runs-dir: {exc}", file=sys.stderr)
+            return 2
     prio = None if args.cpu_priority is None else {"cpu_priority": args.cpu_priority}
     say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr))
     from sim_node.bag.recorder import new_run_dir

@@ -71,7 +71,7 @@ from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, MalformedMessage, OdometryCodec, OdometryLimits, RotorSpeedsCodec,
     decode_stamp, internals_labels, internals_values, reference_values, rotor_command_problem, step_index, step_ns,
 )
-from quad_rbf_ipid.scheduling import set_fifo_priority
+from quad_rbf_ipid.scheduling import set_cpu_core, set_fifo_priority
 from quad_rbf_ipid.sample_guard import DUPLICATE, JUMP, RESYNC_AHEAD, RESYNC_BACK, SampleGuard
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help, summary
@@ -279,9 +279,11 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
 
             self.timer = self.create_timer(max(self.h, v["watchdog_timeout"] / 4.0), self._on_watchdog,
                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
-        why = set_fifo_priority(v["cpu_priority"])
-        if why is not None:
-            self.get_logger().warning(f"cpu_priority {v['cpu_priority']}: {why}; running at normal priority")
+        for name, apply, fallback in (("cpu_core", set_cpu_core, "unpinned"),
+                                      ("cpu_priority", set_fifo_priority, "at normal priority")):
+            why = apply(v[name])
+            if why is not None:
+                self.get_logger().warning(f"{name} {v[name]}: {why}; running {fallback}")
         self.get_logger().info(
             f"controller ready: variant {v['variant']}, mode {self.mode}, h = {self.h:g} s; "
             "parameters:\n" + summary(v, CONTROLLER_SCHEMA, list(SUMMARY_KEYS)))
@@ -634,21 +636,6 @@ def close_executor(executor: Any, nodes: Sequence[Any]) -> None:
         pass
 
 
-def freeze_heap() -> None:
-    """Collect once, then move everything alive into the collector's permanent generation.
-
-    Called when a node is built, before its loop starts: the interpreter,
-    rclpy, numpy and the node are then no longer traversed by the cyclic
-    garbage collector.  Without it a full collection (every ~70 000 container
-    allocations, about once a second at 1 kHz) walks every object of the
-    process and stalls the loop for milliseconds: a realtime tail source.
-    """
-    import gc
-
-    gc.collect()
-    gc.freeze()
-
-
 def init_ros(argv: list[str]) -> None:
     """``rclpy.init`` without rclpy's signal handlers; SIGINT and SIGTERM raise KeyboardInterrupt.
 
@@ -695,7 +682,6 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_USAGE
         executor = EventsExecutor()
         executor.add_node(node)
-        freeze_heap()
         spin_until(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -278,6 +278,8 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
        "body rate beyond this [rad/s] is malformed (skipped)", 1e-3, 1e9, read_only=True),
     _P("cpu_priority", INTEGER, 0, "SCHED_FIFO priority of the node's threads (1-99; 0: normal scheduling); "
        "if the system refuses, the node says so and runs at normal priority", 0, 99, read_only=True),
+    _P("cpu_core", INTEGER, -1, "pin the node's threads to this CPU core (-1: any core); if the system refuses, "
+       "the node says so and runs unpinned", -1, 1023, read_only=True),
 ])
 
 

@@ -1,15 +1,43 @@
-"""CPU scheduling of a node's threads: SCHED_FIFO for a realtime loop (Linux).
+"""CPU scheduling of a node's threads: SCHED_FIFO and a pinned core for a realtime loop (Linux).
 
 A 1 kHz loop on a shared machine misses its deadline whenever the kernel
 gives the core to something else (the bag recorder, a compiler, a busy
 loop) for more than the slack of a period.  A real-time policy for the
 loop's process, as ros2_control and PX4 run their control threads, lets the
-loop pre-empt normal work.  Pure ``os``: no ROS imports.
+loop pre-empt normal work; pinning the plant and the controller to cores of
+their own keeps them from queueing behind each other.  Pure ``os``: no ROS
+imports.
 """
 
 from __future__ import annotations
 
 import os
+
+
+def _threads() -> list[int]:
+    try:
+        return [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return [0]
+
+
+def set_cpu_core(core: int) -> str | None:
+    """Pin every thread of this process to CPU ``core`` (-1 does nothing); None on success, else why not."""
+    if core < 0:
+        return None
+    if not hasattr(os, "sched_setaffinity"):
+        return "CPU affinity is not available on this system"
+    allowed = os.sched_getaffinity(0)
+    if core not in allowed:
+        return f"core {core} is not one of this process's cores {sorted(allowed)}"
+    for tid in _threads():
+        try:
+            os.sched_setaffinity(tid, {core})
+        except ProcessLookupError:
+            continue
+        except OSError as exc:
+            return f"cannot pin to core {core} ({exc.strerror or exc})"
+    return None
 
 
 def set_fifo_priority(priority: int) -> str | None:
@@ -23,12 +51,8 @@ def set_fifo_priority(priority: int) -> str | None:
         return None
     if not hasattr(os, "sched_setscheduler"):
         return "SCHED_FIFO is not available on this system"
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        tids = [0]
     param = os.sched_param(int(priority))
-    for tid in tids:
+    for tid in _threads():
         try:
             os.sched_setscheduler(tid, os.SCHED_FIFO, param)
         except ProcessLookupError:          # a thread that ended meanwhile

@@ -64,6 +64,8 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
        "sqrt(m g / 4 b) of this plant", 0.0, 1e6),
     _P("cpu_priority", INTEGER, 0, "SCHED_FIFO priority of the node's threads (1-99; 0: normal scheduling); "
        "if the system refuses, the node says so and runs at normal priority", 0, 99, read_only=True),
+    _P("cpu_core", INTEGER, -1, "pin the node's threads to this CPU core (-1: any core); if the system refuses, "
+       "the node says so and runs unpinned", -1, 1023, read_only=True),
     _P("wait_for_subscribers", INTEGER, 1, "before step 0, wait until `odom` has this many subscriptions "
        "(1 = controller; 2 with a recorder)", 0, 64, read_only=True),
     _P("ack_timeout", DOUBLE, 5.0, "at the end, wait this long [s] for subscribers to acknowledge", 0.0, 600.0),

@@ -51,7 +51,7 @@ from typing import Any, Callable, Sequence
 
 from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.controller_node import (
-    LazyPublisher, PeriodStats, build_arg_parser, close_executor, freeze_heap, init_ros, lockstep_qos,
+    LazyPublisher, PeriodStats, build_arg_parser, close_executor, init_ros, lockstep_qos,
     non_ros_args, spin_once, spin_until, writer_qos,
 )
 from quad_rbf_ipid.messages import (
@@ -60,7 +60,7 @@ from quad_rbf_ipid.messages import (
 )
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help
-from quad_rbf_ipid.scheduling import set_fifo_priority
+from quad_rbf_ipid.scheduling import set_cpu_core, set_fifo_priority
 from quad_rbf_ipid.timing_stats import DurationHistogram
 from sim_node.paths import check_inside
 from sim_node.plant_config import PLANT_SCHEMA, plant_setup, rotor_speed_limit
@@ -164,9 +164,11 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             f"disturbance scale {self.values['disturbance.scale']:g}, "
             f"initial state {format_value(self.values['initial_state'])}, rotor speed limit "
             f"{self.speed_limit:.0f} rad/s")
-        why = set_fifo_priority(self.values["cpu_priority"])
-        if why is not None:
-            self.get_logger().warning(f"cpu_priority {self.values['cpu_priority']}: {why}; running at normal priority")
+        for name, apply, fallback in (("cpu_core", set_cpu_core, "unpinned"),
+                                      ("cpu_priority", set_fifo_priority, "at normal priority")):
+            why = apply(self.values[name])
+            if why is not None:
+                self.get_logger().warning(f"{name} {self.values[name]}: {why}; running {fallback}")
 
     # -- parameters ----------------------------------------------------------
     def _check_live(self, merged: Any) -> None:
@@ -616,7 +618,6 @@ def run_plant_process(argv: list[str] | None, prog: str, description: str, epilo
         executor = EventsExecutor()
         for n in nodes:
             executor.add_node(n)
-        freeze_heap()
         code = plant.run(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         if plant is not None:

@@ -366,6 +366,9 @@ def run_sil(
     ctl_params: dict[str, Any] = {"variant": variant, "mode": mode, "publish_internals": True}
     if mode == "realtime":           # the 1 kHz loop pre-empts the recorder and other work (README: realtime)
         plant_params["cpu_priority"] = ctl_params["cpu_priority"] = REALTIME_CPU_PRIORITY
+        cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+        if len(cores) >= 2 and not composed:     # plant and controller on cores of their own
+            plant_params["cpu_core"], ctl_params["cpu_core"] = cores[0], cores[1]
     plant_params.update(plant_overrides or {})
     ctl_params.update(controller_overrides or {})
     for name in plant_params:

@@ -1,0 +1,1176 @@
+"""One compiled kernel for every headless run (issue 10): the SPEC §10 loop in numba.
+
+The project keeps exactly two implementations of the closed loop:
+
+* the readable pure-Python reference — :class:`quad_rbf_ipid.laws.controller.Controller`
+  over :class:`sim_node.dynamics.QuadrotorDynamics`, stepped by
+  :func:`sim_node.runner.simulate` (and by the ROS nodes);
+* this kernel, which performs the same floating-point operations in the same
+  order (a test holds it to the reference at 1e-9 on state and applied U at
+  every step, for every variant, profile, trajectory and variation).
+
+What one kernel step does (SPEC §10, one run ``r``, sample ``k``, ``t_k = k h``):
+
+1. the true state at ``t_k``; the controller sees it plus odometry noise
+   (:class:`sim_node.variations.NoiseStream`, the same random streams);
+2. reference (Eq. 41 spiral, hover, step, figure-eight; SPEC §4) and the
+   position loop (Eqs. 43–44, SPEC §5) → ``X_d``, ``X_d_dot``, ``X_d_dd``;
+3. per axis ``e``, ``e_dot``, ``∫e``, the acceleration estimate (velocity
+   difference or position second difference, SPEC §6), then the law: PID
+   (§7) or I-PID/TDE (Eq. 29) with the RBF term (Eqs. 11–12) and the
+   adaptive robust term (Eqs. 18–19) with or without the reverse-saturation
+   filter (Eq. 26);
+4. saturation (§2) → applied U; the TDE memory (``total`` / ``ipid_only``);
+5. adaptation (Eqs. 27–28, explicit Euler);
+6. inverse mixer (Eq. 40) → rotor speeds; actuation delay (a FIFO of
+   ``delay_steps`` samples, rotors at rest before the first command);
+   ``tde_feedback: applied`` feeds the delayed input back as u(t-h);
+7. forward mixer with the plant's coefficients, RK4 of Eq. 5 with the Eq. 42
+   disturbances in every stage; divergence check (SPEC §10) of the new state.
+
+Every numeric parameter (plant, controller, variation) and every structural
+switch (variant, memory, estimate, trajectory type, delay, noise) is per run,
+so any set of runs can share one call.  Runs go in parallel over the cores
+(``prange``); nothing mixes runs, so a run's numbers never depend on its
+neighbours.  The loop is resumable: it advances every run over a block of
+samples (:data:`BLOCK`, the noise block of :mod:`sim_node.variations`) and
+keeps the whole loop state in arrays, so noise is drawn per block in Python
+with numpy's own Generator and a caller may stop runs between blocks
+(pruning).  Metrics (SPEC §8/§10) are accumulated on the fly; the full
+series is recorded only when asked (``record=True``: ``quadsil sim``, tests).
+A sweep therefore holds only ``O(runs in a chunk)`` numbers.
+
+Engine choice: :func:`engine` is ``"kernel"`` when numba imports and the
+kernel compiles, else ``"python"`` (the reference path, announced once on
+stderr).  ``QUADSIL_ENGINE=python`` forces the reference path.  Compiled code
+is cached (``@njit(cache=True)``); when the installed package directory is
+not writable (a colcon install into a system prefix) the cache goes to
+``$NUMBA_CACHE_DIR`` or, if unset, ``$XDG_CACHE_HOME/quad_rbf_ipid/numba``
+(``~/.cache/...``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from quad_rbf_ipid import mixer as mix
+from quad_rbf_ipid.laws.controller import _VARIANT_TERMS, ControllerParams
+from quad_rbf_ipid.metrics import AFTER_S, INPUTS, TOLERANCE
+from quad_rbf_ipid import METRIC_AXES
+from sim_node.plant_config import PlantSetup
+from sim_node.runner import ATTITUDE_LIMIT, POSITION_LIMIT, RunResult, _jsonable, divergence_reason, metrics_from_series
+from sim_node.variations import NOISE_BLOCK, NOMINAL, NoiseStream, Variation
+
+#: samples per kernel call (= the noise block, so noise draws match the reference)
+BLOCK = NOISE_BLOCK
+ENGINES = ("kernel", "python")
+
+# ---------------------------------------------------------------------------
+# layout of the per-run arrays (module-level ints: compile-time constants in numba)
+# ---------------------------------------------------------------------------
+# float parameters P[r, :]
+(M_INV, G, IX_INV, IY_INV, IZ_INV, CYZ, CZX, CXY, JR, KDRAG, KD3, KD4, KD5) = range(13)
+FA = 13        # 6 sine amplitudes (scaled)
+FF = 19        # 6 frequencies [rad/s]
+FP = 25        # 6 phases [rad]
+FC = 31        # 6 offsets (scaled)
+GI3, GI4, GI5 = 37, 38, 39          # 1 or 1/I (attitude_as_torque)
+PB, PLB, PD = 40, 41, 42            # plant mixer b, l*b, d
+H = 43                               # step [s]
+TR, TOM, TDEC, TCLIMB, TPSI, TCX, TCY, TCZ, TSTEPT = 44, 45, 46, 47, 48, 49, 50, 51, 52
+TSS = 53       # 4 step sizes
+POS_KP, POS_KD, POS_G, POS_FLOOR = 57, 58, 59, 60
+KP, KI, KDD, MB = 61, 65, 69, 73     # I-PID gains and M_bar (4 each)
+PKP, PKI, PKD = 77, 81, 85           # PID gains (4 each)
+MG = 89                              # PID hover feed-forward m g [N]
+RK, HG, SG = 90, 94, 98              # RBF -1/(2 b_w²), h gamma, sigma (4 each)
+MU1, MU2, HK, BETA, THR, RHO0 = 102, 106, 110, 114, 118, 122
+P12, P22 = 126, 127
+CB, CL, CD = 128, 129, 130           # controller mixer b, l, d
+UZLO, UZHI, TQ = 131, 132, 133       # saturation (TQ: 3)
+TOP = 136                            # w_max² (physical_rotors)
+AFTER_T, TOL = 137, 138              # metric window start [s] and band
+NP_FIXED = 139
+# then W0 (M) and the centres per axis (4 M) start at NP_FIXED
+
+# integer switches I[r, :]
+I_PID, I_RBF, I_ROB, I_FILT, I_IPIDONLY, I_VD, I_PHYS, I_TRAJ, I_DELAY, I_NOISY, I_APPLIED, I_M = range(12)
+NI = 12
+TRAJ_CODES = {"spiral": 0, "hover": 1, "step": 2, "figure_eight": 3}
+
+# loop state Z[r, :]
+S0_ = 0          # 12 state
+ZIG, ZIGP, ZUP, ZRHO, ZV1, ZX1, ZX2 = 12, 16, 20, 24, 28, 32, 36
+ZPHI1, ZPHI2, ZTH1, ZTH2 = 40, 41, 42, 43
+ZEXTRA, ZULAST = 44, 48
+NZ_FIXED = 52    # then W (4 M)
+
+# metric accumulators A[r, :]
+A_SS, A_SSA, A_MAXA, A_LASTBAD, A_FIRSTGOOD = 0, 6, 12, 18, 24
+A_PSIMAX, A_PSIREF, A_EFF, A_CHAT, A_NCHAT, A_NAFTER, A_COUNT = 30, 31, 32, 36, 40, 41, 42
+NA = 43
+
+# status T[r, :]: active, samples done (logged), diverged
+T_ACTIVE, T_DONE, T_DIV = 0, 1, 2
+NT = 3
+
+# record columns (REC[r, k, :]), in the order of runner.simulate's series
+REC_COLS = (("state", 12), ("ref", 12), ("x_d", 4), ("x_d_dot", 4), ("x_d_dd", 4), ("e", 4), ("e_dot", 4),
+            ("u", 4), ("u_raw", 4), ("rotor_speeds", 4), ("dH", 4), ("eps", 4), ("eps_f", 4), ("rho", 4))
+R_STATE, R_REF, R_XD, R_XD1, R_XD2, R_E, R_ED, R_U, R_URAW, R_W, R_DH, R_EPS, R_EPSF, R_RHO = (
+    0, 12, 24, 28, 32, 36, 40, 44, 48, 52, 56, 60, 64, 68)
+R_WTS = 72       # then W (4 M), axis-major
+NREC_FIXED = 72
+
+
+# ---------------------------------------------------------------------------
+# numba set-up (cache location, import) and the engine choice
+# ---------------------------------------------------------------------------
+
+def _dir_writable(p: Path) -> bool:
+    try:
+        p.mkdir(exist_ok=True)
+        return os.access(p, os.W_OK)
+    except OSError:
+        return False
+
+
+def _cache_dir_fallback(here: Path | None = None, env: Any = None,
+                        writable: Callable[[Path], bool] = _dir_writable) -> None:
+    """Point numba's cache at a user directory when this package's directory is not writable.
+
+    numba caches next to the source (``__pycache__``) by default; for a
+    read-only install (colcon into a system prefix) ``NUMBA_CACHE_DIR`` is set
+    to ``$XDG_CACHE_HOME/quad_rbf_ipid/numba`` (``~/.cache/...``) before numba
+    is imported.  A ``NUMBA_CACHE_DIR`` set by the user is kept.
+    """
+    env = os.environ if env is None else env
+    if env.get("NUMBA_CACHE_DIR"):
+        return
+    here = Path(__file__).resolve().parent if here is None else Path(here)
+    if not writable(here / "__pycache__"):
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+        env["NUMBA_CACHE_DIR"] = str(base / "quad_rbf_ipid" / "numba")
+
+
+_NUMBA_ERROR: str | None = None
+try:
+    if os.environ.get("QUADSIL_ENGINE", "").strip().lower() == "python":
+        raise ImportError("QUADSIL_ENGINE=python")
+    _cache_dir_fallback()
+    import numba
+    from numba import njit, prange
+except Exception as exc:  # noqa: BLE001 - any failure means: reference path
+    numba = None
+    _NUMBA_ERROR = f"{type(exc).__name__}: {exc}"
+
+    def njit(*a, **k):           # type: ignore[no-redef]
+        def deco(f):
+            return f
+        return deco if not (a and callable(a[0])) else a[0]
+
+    prange = range               # type: ignore[assignment]
+
+
+_STATE: dict[str, Any] = {"checked": False, "ok": False, "error": _NUMBA_ERROR, "told": False}
+
+
+def _say_once(msg: str) -> None:
+    if not _STATE["told"]:
+        _STATE["told"] = True
+        print(msg, file=sys.stderr)
+
+
+def kernel_available() -> bool:
+    """True when the compiled kernel imports and compiles (checked once per process)."""
+    if not _STATE["checked"]:
+        _STATE["checked"] = True
+        if numba is None:
+            _STATE["ok"] = False
+        else:
+            try:
+                _warm()
+                _STATE["ok"] = True
+            except Exception as exc:  # noqa: BLE001 - compilation failed: reference path
+                _STATE["ok"] = False
+                _STATE["error"] = f"{type(exc).__name__}: {exc}"
+    return bool(_STATE["ok"])
+
+
+def engine(requested: str | None = None) -> str:
+    """The engine a headless run uses: ``kernel`` if asked (default) and available, else ``python``.
+
+    A fallback from an asked-for (or default) kernel is said once per process on stderr.
+    """
+    req = (requested or os.environ.get("QUADSIL_ENGINE") or "kernel").strip().lower()
+    if req not in ENGINES:
+        raise ValueError(f"unknown engine {req!r}; expected one of {', '.join(ENGINES)}")
+    if req == "python":
+        return "python"
+    if kernel_available():
+        return "kernel"
+    _say_once(f"quadsil: compiled kernel unavailable ({_STATE['error']}); running the reference Python path")
+    return "python"
+
+
+def set_threads(n: int) -> None:
+    """Threads the parallel kernel uses in this process (no-op without numba)."""
+    if numba is not None:
+        numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+
+
+# ---------------------------------------------------------------------------
+# the compiled loop
+# ---------------------------------------------------------------------------
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):  # noqa: C901 - one loop on purpose
+    """Advance run ``r`` over samples ``k0 <= k < min(k1, n)`` (SPEC §10); see the module docstring."""
+    if T[r, T_ACTIVE] == 0:
+        return
+    p = P[r]
+    z = Z[r]
+    a = A[r]
+    M = I[r, I_M]
+    is_pid = I[r, I_PID] != 0
+    use_rbf = I[r, I_RBF] != 0
+    use_rob = I[r, I_ROB] != 0
+    filtered = I[r, I_FILT] != 0
+    ipid_only = I[r, I_IPIDONLY] != 0
+    vd = I[r, I_VD] != 0
+    phys = I[r, I_PHYS] != 0
+    traj = I[r, I_TRAJ]
+    dsteps = I[r, I_DELAY]
+    noisy = I[r, I_NOISY] != 0
+    applied = I[r, I_APPLIED] != 0
+    L = dsteps + 1
+    h = p[H]
+    hh = 0.5 * h
+    h6 = h / 6.0
+    hsq = h * h
+    # plant constants (sim_node.dynamics.QuadrotorDynamics._build_fused)
+    m_inv = p[M_INV]
+    g = p[G]
+    ix_inv = p[IX_INV]
+    iy_inv = p[IY_INV]
+    iz_inv = p[IZ_INV]
+    cyz = p[CYZ]
+    czx = p[CZX]
+    cxy = p[CXY]
+    jr = p[JR]
+    kd = p[KDRAG]
+    kd3 = p[KD3]
+    kd4 = p[KD4]
+    kd5 = p[KD5]
+    gi3 = p[GI3]
+    gi4 = p[GI4]
+    gi5 = p[GI5]
+    a0 = p[FA]
+    a1 = p[FA + 1]
+    a2 = p[FA + 2]
+    a3 = p[FA + 3]
+    a4 = p[FA + 4]
+    a5 = p[FA + 5]
+    f0 = p[FF]
+    f1 = p[FF + 1]
+    f2 = p[FF + 2]
+    f3 = p[FF + 3]
+    f4 = p[FF + 4]
+    f5 = p[FF + 5]
+    p0 = p[FP]
+    p1 = p[FP + 1]
+    p2 = p[FP + 2]
+    p3 = p[FP + 3]
+    p4 = p[FP + 4]
+    p5 = p[FP + 5]
+    c0 = p[FC]
+    c1 = p[FC + 1]
+    c2 = p[FC + 2]
+    c3 = p[FC + 3]
+    c4 = p[FC + 4]
+    c5 = p[FC + 5]
+    pb = p[PB]
+    plb = p[PLB]
+    pd = p[PD]
+    cb = p[CB]
+    cl = p[CL]
+    cd = p[CD]
+    w0_at = NP_FIXED
+    cen_at = NP_FIXED + M
+    zw = NZ_FIXED
+    x = np.empty(4)
+    v = np.empty(4)
+    xd = np.empty(4)
+    xd1 = np.empty(4)
+    xd2 = np.empty(4)
+    e = np.empty(4)
+    ed = np.empty(4)
+    ae = np.empty(4)
+    ur = np.empty(4)
+    u = np.empty(4)
+    dh = np.zeros(4)
+    eps = np.zeros(4)
+    epsf = np.zeros(4)
+    extra = np.zeros(4)
+    epb = np.zeros(4)
+    w = np.empty(4)
+    sm = np.empty(12)
+    ref = np.empty(12)
+    kend = min(k1, n)
+    for k in range(k0, kend):
+        t = k * h
+        s = z[0:12]
+        # 1. measurement (true state + odometry noise)
+        if noisy:
+            j = k % NOISE.shape[1]
+            for i in range(12):
+                sm[i] = s[i] + NOISE[r, j, i]
+        else:
+            for i in range(12):
+                sm[i] = s[i]
+        # 2. reference (quad_rbf_ipid.trajectory) and position loop (Eqs. 43-44)
+        if traj == 0:
+            ex = math.exp(-p[TDEC] * t)
+            R_ = p[TR]
+            dec = p[TDEC]
+            am = R_ * (1.0 - ex)
+            ad = R_ * dec * ex
+            add = -R_ * dec * dec * ex
+            om_ = p[TOM]
+            sn = math.sin(om_ * t)
+            cs = math.cos(om_ * t)
+            ref[0] = p[TCX] + am * sn
+            ref[1] = p[TCY] + am * cs
+            ref[2] = p[TCZ] + p[TCLIMB] * t
+            ref[3] = ad * sn + am * om_ * cs
+            ref[4] = ad * cs - am * om_ * sn
+            ref[5] = p[TCLIMB]
+            ref[6] = add * sn + 2.0 * ad * om_ * cs - am * om_ * om_ * sn
+            ref[7] = add * cs - 2.0 * ad * om_ * sn - am * om_ * om_ * cs
+            ref[8] = 0.0
+            ref[9] = p[TPSI]
+        elif traj == 1 or traj == 2:
+            rx = p[TCX]
+            ry = p[TCY]
+            rz = p[TCZ]
+            rp = p[TPSI]
+            if traj == 2 and t >= p[TSTEPT]:
+                rx = rx + p[TSS]
+                ry = ry + p[TSS + 1]
+                rz = rz + p[TSS + 2]
+                rp = rp + p[TSS + 3]
+            ref[0] = rx
+            ref[1] = ry
+            ref[2] = rz
+            for i in range(3, 9):
+                ref[i] = 0.0
+            ref[9] = rp
+        else:
+            R_ = p[TR]
+            om_ = p[TOM]
+            s1 = math.sin(om_ * t)
+            cc1 = math.cos(om_ * t)
+            s2 = math.sin(2.0 * om_ * t)
+            cc2 = math.cos(2.0 * om_ * t)
+            ref[0] = p[TCX] + R_ * s1
+            ref[1] = p[TCY] + 0.5 * R_ * s2
+            ref[2] = p[TCZ] + p[TCLIMB] * t
+            ref[3] = R_ * om_ * cc1
+            ref[4] = R_ * om_ * cc2
+            ref[5] = p[TCLIMB]
+            ref[6] = -R_ * om_ * om_ * s1
+            ref[7] = -2.0 * R_ * om_ * om_ * s2
+            ref[8] = 0.0
+            ref[9] = p[TPSI]
+        ref[10] = 0.0
+        ref[11] = 0.0
+        pkp = p[POS_KP]
+        pkd = p[POS_KD]
+        xe = ref[6] + pkp * (ref[0] - sm[0]) + pkd * (ref[3] - sm[6])
+        ye = ref[7] + pkp * (ref[1] - sm[1]) + pkd * (ref[4] - sm[7])
+        ze = ref[8] + pkp * (ref[2] - sm[2]) + pkd * (ref[5] - sm[8])
+        az = ze + p[POS_G]
+        if az < p[POS_FLOOR]:
+            az = p[POS_FLOOR]
+        ve = math.sqrt(xe * xe + ye * ye + az * az)
+        psi = sm[5]
+        sp = math.sin(psi)
+        cp = math.cos(psi)
+        phi = (xe * sp - ye * cp) / ve
+        theta = (xe * cp + ye * sp) / az
+        if k == 0:
+            phid = 0.0
+            phidd = 0.0
+            thd = 0.0
+            thdd = 0.0
+        else:
+            phid = (phi - z[ZPHI1]) / h
+            thd = (theta - z[ZTH1]) / h
+            if k == 1:
+                phidd = 0.0
+                thdd = 0.0
+            else:
+                phidd = (phi - 2.0 * z[ZPHI1] + z[ZPHI2]) / hsq
+                thdd = (theta - 2.0 * z[ZTH1] + z[ZTH2]) / hsq
+        z[ZPHI2] = z[ZPHI1]
+        z[ZPHI1] = phi
+        z[ZTH2] = z[ZTH1]
+        z[ZTH1] = theta
+        xd[0] = ref[2]
+        xd[1] = phi
+        xd[2] = theta
+        xd[3] = ref[9]
+        xd1[0] = ref[5]
+        xd1[1] = phid
+        xd1[2] = thd
+        xd1[3] = ref[10]
+        xd2[0] = ref[8]
+        xd2[1] = phidd
+        xd2[2] = thdd
+        xd2[3] = ref[11]
+        # 3. errors, acceleration estimate (SPEC §6), the law
+        for i in range(4):
+            x[i] = sm[2 + i]
+            v[i] = sm[8 + i]
+            e[i] = xd[i] - x[i]
+            ed[i] = xd1[i] - v[i]
+        if vd:
+            for i in range(4):
+                ae[i] = 0.0 if k == 0 else (v[i] - z[ZV1 + i]) / h
+        else:
+            for i in range(4):
+                ae[i] = 0.0 if k < 2 else (x[i] - 2.0 * z[ZX1 + i] + z[ZX2 + i]) / hsq
+        for i in range(4):
+            z[ZV1 + i] = v[i]
+            z[ZX2 + i] = z[ZX1 + i]
+            z[ZX1 + i] = x[i]
+        if is_pid:
+            for i in range(4):
+                z[ZIGP + i] += e[i] * h
+                ur[i] = p[PKP + i] * e[i] + p[PKI + i] * z[ZIGP + i] + p[PKD + i] * ed[i]
+                dh[i] = 0.0
+                eps[i] = 0.0
+                epsf[i] = 0.0
+                extra[i] = 0.0
+            ur[0] = (p[MG] + ur[0]) / (math.cos(sm[3]) * math.cos(sm[4]))
+        else:
+            if use_rbf or use_rob:
+                for i in range(4):
+                    epb[i] = p[P12] * e[i] + p[P22] * ed[i]
+            for i in range(4):
+                if use_rbf:                                       # Eqs. 11-12, then Eq. 27
+                    ei = e[i]
+                    di = ed[i]
+                    kk = p[RK + i]
+                    q = epb[i]
+                    hg = p[HG + i]
+                    sg = p[SG + i]
+                    acc = 0.0
+                    for jj in range(M):
+                        c = p[cen_at + i * M + jj]
+                        wv = z[zw + i * M + jj]
+                        aa = ei - c
+                        bb = di - c
+                        gg = math.exp(kk * (aa * aa + bb * bb))
+                        acc += wv * gg
+                        z[zw + i * M + jj] = wv + hg * (q * gg - sg * wv)
+                    dh[i] = acc
+                else:
+                    dh[i] = 0.0
+                if use_rob:                                       # Eqs. 18-19, 26, then Eq. 28
+                    si = p[MU1 + i] * e[i] + p[MU2 + i] * ed[i]
+                    rr = z[ZRHO + i]
+                    vv = rr * si
+                    eps[i] = vv
+                    if filtered:
+                        thr = p[THR + i]
+                        epsf[i] = vv if (vv > thr or vv < -thr) else 0.0
+                    else:
+                        epsf[i] = vv
+                    z[ZRHO + i] = rr + p[HK + i] * (epb[i] * si - p[BETA + i] * rr)
+                    extra[i] = dh[i] + epsf[i]
+                else:
+                    eps[i] = 0.0
+                    epsf[i] = 0.0
+                    extra[i] = dh[i]
+                z[ZIG + i] += e[i] * h                            # Eq. 29
+                ur[i] = z[ZUP + i] + p[MB + i] * (
+                    xd2[i] - ae[i] + p[KP + i] * e[i] + p[KI + i] * z[ZIG + i] + p[KDD + i] * ed[i] + extra[i])
+        # 4. saturation (SPEC §2) and the TDE memory
+        lo = p[UZLO]
+        hi = p[UZHI]
+        uz = ur[0]
+        u[0] = lo if uz < lo else (hi if uz > hi else uz)
+        for i in range(1, 4):
+            tq = p[TQ + i - 1]
+            ui = ur[i]
+            u[i] = -tq if ui < -tq else (tq if ui > tq else ui)
+        for i in range(4):
+            z[ZEXTRA + i] = extra[i]
+            if ipid_only and not is_pid:
+                z[ZUP + i] = u[i] - p[MB + i] * extra[i]
+            else:
+                z[ZUP + i] = u[i]
+        # 6. inverse mixer (Eq. 40, controller's coefficients)
+        ss_ = u[0] / cb
+        yy = u[3] / cd
+        pp = u[1] / (cl * cb)
+        qq = u[2] / (cl * cb)
+        a13 = 0.5 * (ss_ - yy)
+        a24 = 0.5 * (ss_ + yy)
+        q1 = 0.5 * (a13 + pp)
+        q3 = 0.5 * (a13 - pp)
+        q4 = 0.5 * (a24 + qq)
+        q2 = 0.5 * (a24 - qq)
+        if phys:
+            top = p[TOP]
+            q1 = 0.0 if q1 < 0.0 else (top if q1 > top else q1)
+            q2 = 0.0 if q2 < 0.0 else (top if q2 > top else q2)
+            q3 = 0.0 if q3 < 0.0 else (top if q3 > top else q3)
+            q4 = 0.0 if q4 < 0.0 else (top if q4 > top else q4)
+            w[0] = math.sqrt(q1)
+            w[1] = math.sqrt(q2)
+            w[2] = math.sqrt(q3)
+            w[3] = math.sqrt(q4)
+        else:
+            w[0] = math.sqrt(q1) if q1 >= 0.0 else -math.sqrt(-q1)
+            w[1] = math.sqrt(q2) if q2 >= 0.0 else -math.sqrt(-q2)
+            w[2] = math.sqrt(q3) if q3 >= 0.0 else -math.sqrt(-q3)
+            w[3] = math.sqrt(q4) if q4 >= 0.0 else -math.sqrt(-q4)
+        # log sample k: metrics (true state) and, if asked, the series
+        es0 = ref[0] - s[0]
+        es1 = ref[1] - s[1]
+        es2 = ref[2] - s[2]
+        es3 = phi - s[3]
+        es4 = theta - s[4]
+        es5 = ref[9] - s[5]
+        after = t >= p[AFTER_T]
+        tol = p[TOL]
+        for i in range(6):
+            ev = es0
+            if i == 1:
+                ev = es1
+            elif i == 2:
+                ev = es2
+            elif i == 3:
+                ev = es3
+            elif i == 4:
+                ev = es4
+            elif i == 5:
+                ev = es5
+            e2 = ev * ev
+            a[A_SS + i] += e2
+            av = abs(ev)
+            if after:
+                a[A_SSA + i] += e2
+                if av > a[A_MAXA + i]:
+                    a[A_MAXA + i] = av
+            if av >= tol:
+                a[A_LASTBAD + i] = k
+            if av < tol and a[A_FIRSTGOOD + i] < 0.0:
+                a[A_FIRSTGOOD + i] = k
+        if after:
+            a[A_NAFTER] += 1.0
+        if s[5] > a[A_PSIMAX]:
+            a[A_PSIMAX] = s[5]
+        a[A_PSIREF] = ref[9]
+        for i in range(4):
+            a[A_EFF + i] += abs(u[i])
+            if after and k >= 1:
+                a[A_CHAT + i] += abs(u[i] - z[ZULAST + i])
+            z[ZULAST + i] = u[i]
+        if after and k >= 1:
+            a[A_NCHAT] += 1.0
+        a[A_COUNT] += 1.0
+        if record:
+            rec = REC[r, k]
+            for i in range(12):
+                rec[R_STATE + i] = s[i]
+                rec[R_REF + i] = ref[i]
+            for i in range(4):
+                rec[R_XD + i] = xd[i]
+                rec[R_XD1 + i] = xd1[i]
+                rec[R_XD2 + i] = xd2[i]
+                rec[R_E + i] = e[i]
+                rec[R_ED + i] = ed[i]
+                rec[R_U + i] = u[i]
+                rec[R_URAW + i] = ur[i]
+                rec[R_W + i] = w[i]
+                rec[R_DH + i] = dh[i]
+                rec[R_EPS + i] = eps[i]
+                rec[R_EPSF + i] = epsf[i]
+                rec[R_RHO + i] = z[ZRHO + i]
+            for i in range(4 * M):
+                rec[R_WTS + i] = z[zw + i]
+        T[r, T_DONE] = k + 1
+        # actuation delay: the command of step k reaches the plant at step k + d
+        if dsteps > 0:
+            slot = k % L
+            for i in range(4):
+                HIST[r, slot, i] = w[i]
+            old = (k - dsteps + L) % L
+            for i in range(4):
+                w[i] = HIST[r, old, i]
+        # forward mixer (plant's coefficients, Eq. 40)
+        w1 = w[0]
+        w2 = w[1]
+        w3 = w[2]
+        w4 = w[3]
+        b1 = w1 * abs(w1)
+        b2 = w2 * abs(w2)
+        b3 = w3 * abs(w3)
+        b4 = w4 * abs(w4)
+        uz = pb * (b1 + b2 + b3 + b4)
+        uph = plb * (b1 - b3)
+        uth = plb * (b4 - b2)
+        ups = pd * (-b1 + b2 - b3 + b4)
+        om = w1 - w2 + w3 - w4
+        if applied and not is_pid:     # u(t-h) := what the controller's mixer makes of the applied speeds
+            clb = cl * cb
+            fb = (cb * (b1 + b2 + b3 + b4), clb * (b1 - b3), clb * (b4 - b2), cd * (-b1 + b2 - b3 + b4))
+            for i in range(4):
+                if ipid_only:
+                    z[ZUP + i] = fb[i] - p[MB + i] * extra[i]
+                else:
+                    z[ZUP + i] = fb[i]
+        # 7. RK4 of Eq. 5 with Eq. 42 in every stage (sim_node.dynamics, fused form)
+        f = uz * m_inv
+        jo = jr * om
+        tm = t + hh
+        te = t + h
+        fo0 = a0 * math.sin(f0 * t + p0) + c0
+        fo1 = a1 * math.sin(f1 * t + p1) + c1
+        fo2 = a2 * math.sin(f2 * t + p2) + c2
+        fo3 = gi3 * (a3 * math.sin(f3 * t + p3) + c3)
+        fo4 = gi4 * (a4 * math.sin(f4 * t + p4) + c4)
+        fo5 = gi5 * (a5 * math.sin(f5 * t + p5) + c5)
+        fm0 = a0 * math.sin(f0 * tm + p0) + c0
+        fm1 = a1 * math.sin(f1 * tm + p1) + c1
+        fm2 = a2 * math.sin(f2 * tm + p2) + c2
+        fm3 = gi3 * (a3 * math.sin(f3 * tm + p3) + c3)
+        fm4 = gi4 * (a4 * math.sin(f4 * tm + p4) + c4)
+        fm5 = gi5 * (a5 * math.sin(f5 * tm + p5) + c5)
+        fe0 = a0 * math.sin(f0 * te + p0) + c0
+        fe1 = a1 * math.sin(f1 * te + p1) + c1
+        fe2 = a2 * math.sin(f2 * te + p2) + c2
+        fe3 = gi3 * (a3 * math.sin(f3 * te + p3) + c3)
+        fe4 = gi4 * (a4 * math.sin(f4 * te + p4) + c4)
+        fe5 = gi5 * (a5 * math.sin(f5 * te + p5) + c5)
+        X = s[0]
+        Y = s[1]
+        Zp = s[2]
+        ph = s[3]
+        th = s[4]
+        ps = s[5]
+        xdv = s[6]
+        ydv = s[7]
+        zdv = s[8]
+        phd = s[9]
+        thd_ = s[10]
+        psd = s[11]
+        # stage 1
+        cph = math.cos(ph)
+        sph = math.sin(ph)
+        sth = math.sin(th)
+        cps = math.cos(ps)
+        sps = math.sin(ps)
+        ka0 = (cph * sth * cps + sph * sps) * f + fo0 - kd * xdv
+        ka1 = (cph * sth * sps - sph * cps) * f + fo1 - kd * ydv
+        ka2 = cph * math.cos(th) * f - g + fo2 - kd * zdv
+        ka3 = (thd_ * psd * cyz - jo * thd_ + uph) * ix_inv + fo3 - kd3 * phd
+        ka4 = (phd * psd * czx + jo * phd + uth) * iy_inv + fo4 - kd4 * thd_
+        ka5 = (thd_ * phd * cxy + ups) * iz_inv + fo5 - kd5 * psd
+        xd2_ = xdv + hh * ka0
+        yd2 = ydv + hh * ka1
+        zd2 = zdv + hh * ka2
+        phd2 = phd + hh * ka3
+        thd2 = thd_ + hh * ka4
+        psd2 = psd + hh * ka5
+        # stage 2
+        ph_ = ph + hh * phd
+        th_ = th + hh * thd_
+        ps_ = ps + hh * psd
+        cph = math.cos(ph_)
+        sph = math.sin(ph_)
+        sth = math.sin(th_)
+        cps = math.cos(ps_)
+        sps = math.sin(ps_)
+        kb0 = (cph * sth * cps + sph * sps) * f + fm0 - kd * xd2_
+        kb1 = (cph * sth * sps - sph * cps) * f + fm1 - kd * yd2
+        kb2 = cph * math.cos(th_) * f - g + fm2 - kd * zd2
+        kb3 = (thd2 * psd2 * cyz - jo * thd2 + uph) * ix_inv + fm3 - kd3 * phd2
+        kb4 = (phd2 * psd2 * czx + jo * phd2 + uth) * iy_inv + fm4 - kd4 * thd2
+        kb5 = (thd2 * phd2 * cxy + ups) * iz_inv + fm5 - kd5 * psd2
+        xd3 = xdv + hh * kb0
+        yd3 = ydv + hh * kb1
+        zd3 = zdv + hh * kb2
+        phd3 = phd + hh * kb3
+        thd3 = thd_ + hh * kb4
+        psd3 = psd + hh * kb5
+        # stage 3
+        ph_ = ph + hh * phd2
+        th_ = th + hh * thd2
+        ps_ = ps + hh * psd2
+        cph = math.cos(ph_)
+        sph = math.sin(ph_)
+        sth = math.sin(th_)
+        cps = math.cos(ps_)
+        sps = math.sin(ps_)
+        kc0 = (cph * sth * cps + sph * sps) * f + fm0 - kd * xd3
+        kc1 = (cph * sth * sps - sph * cps) * f + fm1 - kd * yd3
+        kc2 = cph * math.cos(th_) * f - g + fm2 - kd * zd3
+        kc3 = (thd3 * psd3 * cyz - jo * thd3 + uph) * ix_inv + fm3 - kd3 * phd3
+        kc4 = (phd3 * psd3 * czx + jo * phd3 + uth) * iy_inv + fm4 - kd4 * thd3
+        kc5 = (thd3 * phd3 * cxy + ups) * iz_inv + fm5 - kd5 * psd3
+        xd4 = xdv + h * kc0
+        yd4 = ydv + h * kc1
+        zd4 = zdv + h * kc2
+        phd4 = phd + h * kc3
+        thd4 = thd_ + h * kc4
+        psd4 = psd + h * kc5
+        # stage 4
+        ph_ = ph + h * phd3
+        th_ = th + h * thd3
+        ps_ = ps + h * psd3
+        cph = math.cos(ph_)
+        sph = math.sin(ph_)
+        sth = math.sin(th_)
+        cps = math.cos(ps_)
+        sps = math.sin(ps_)
+        kq0 = (cph * sth * cps + sph * sps) * f + fe0 - kd * xd4
+        kq1 = (cph * sth * sps - sph * cps) * f + fe1 - kd * yd4
+        kq2 = cph * math.cos(th_) * f - g + fe2 - kd * zd4
+        kq3 = (thd4 * psd4 * cyz - jo * thd4 + uph) * ix_inv + fe3 - kd3 * phd4
+        kq4 = (phd4 * psd4 * czx + jo * phd4 + uth) * iy_inv + fe4 - kd4 * thd4
+        kq5 = (thd4 * phd4 * cxy + ups) * iz_inv + fe5 - kd5 * psd4
+        z[0] = X + h6 * (xdv + 2.0 * (xd2_ + xd3) + xd4)
+        z[1] = Y + h6 * (ydv + 2.0 * (yd2 + yd3) + yd4)
+        z[2] = Zp + h6 * (zdv + 2.0 * (zd2 + zd3) + zd4)
+        z[3] = ph + h6 * (phd + 2.0 * (phd2 + phd3) + phd4)
+        z[4] = th + h6 * (thd_ + 2.0 * (thd2 + thd3) + thd4)
+        z[5] = ps + h6 * (psd + 2.0 * (psd2 + psd3) + psd4)
+        z[6] = xdv + h6 * (ka0 + 2.0 * (kb0 + kc0) + kq0)
+        z[7] = ydv + h6 * (ka1 + 2.0 * (kb1 + kc1) + kq1)
+        z[8] = zdv + h6 * (ka2 + 2.0 * (kb2 + kc2) + kq2)
+        z[9] = phd + h6 * (ka3 + 2.0 * (kb3 + kc3) + kq3)
+        z[10] = thd_ + h6 * (ka4 + 2.0 * (kb4 + kc4) + kq4)
+        z[11] = psd + h6 * (ka5 + 2.0 * (kb5 + kc5) + kq5)
+        # divergence (SPEC §10) of the state at t_{k+1}, checked there by the reference loop
+        if k + 1 < n and _diverged(z):
+            T[r, T_ACTIVE] = 0
+            T[r, T_DIV] = 1
+            return
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _diverged(s):
+    """SPEC §10: non-finite state, |phi| or |theta| > pi/2, or |position| > 100 m."""
+    for i in range(12):
+        if not math.isfinite(s[i]):
+            return True
+    if abs(s[3]) > ATTITUDE_LIMIT or abs(s[4]) > ATTITUDE_LIMIT:
+        return True
+    return math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) > POSITION_LIMIT
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _start(Z, T, n):
+    """Divergence check of the initial states (sample 0)."""
+    for r in range(Z.shape[0]):
+        if n > 0 and _diverged(Z[r]):
+            T[r, T_ACTIVE] = 0
+            T[r, T_DIV] = 1
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def advance_serial(k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):
+    """Every run over samples [k0, k1), one after the other (one core)."""
+    for r in range(P.shape[0]):
+        _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def advance_parallel(k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):
+    """Every run over samples [k0, k1), runs spread over the cores (``prange``)."""
+    for r in prange(P.shape[0]):
+        _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record)
+
+
+# ---------------------------------------------------------------------------
+# packing: PlantSetup + ControllerParams + Variation → arrays
+# ---------------------------------------------------------------------------
+
+@dataclass
+class Case:
+    """One run of a batch: plant, controller parameters and an optional variation."""
+
+    plant: PlantSetup
+    cparams: ControllerParams
+    variation: Variation | None = None
+    name: str = ""
+
+
+@dataclass
+class BatchResult:
+    """One run of :func:`simulate_many`: SPEC §8 metrics (the layout of compute_metrics) and how it went."""
+
+    metrics: dict[str, Any]
+    diverged: bool
+    divergence: str | None
+    divergence_time: float | None
+    steps: int
+    steps_planned: int
+    stopped: int | None = None
+    series: dict[str, np.ndarray] | None = None
+    wall_s: float = 0.0
+
+
+def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(P, I, Z0) of one case; constants computed with the very expressions of the reference."""
+    cp = c.cparams
+    var = c.variation or NOMINAL
+    pl = var.apply(c.plant)
+    if abs(pl.h - cp.h) > 1e-15:
+        raise ValueError(f"plant step_size {pl.h} s differs from controller control_period {cp.h} s")
+    if len(cp.rbf_centers) != M:
+        raise ValueError("all runs of one call need the same number of RBF centres")
+    P = np.zeros(NP_FIXED + 5 * M)
+    pp, dp = pl.params, pl.disturbance
+    h = pl.h
+    ix_inv, iy_inv, iz_inv = 1.0 / pp.Ix, 1.0 / pp.Iy, 1.0 / pp.Iz
+    sc = dp.scale
+    kd = sc * dp.k_drag
+    gi3, gi4, gi5 = (ix_inv, iy_inv, iz_inv) if dp.attitude_as_torque else (1.0, 1.0, 1.0)
+    P[M_INV], P[G], P[IX_INV], P[IY_INV], P[IZ_INV] = 1.0 / pp.m, pp.g, ix_inv, iy_inv, iz_inv
+    P[CYZ], P[CZX], P[CXY], P[JR] = pp.Iy - pp.Iz, pp.Iz - pp.Ix, pp.Ix - pp.Iy, pp.Jr
+    P[KDRAG], P[KD3], P[KD4], P[KD5] = kd, kd * gi3, kd * gi4, kd * gi5
+    P[FA:FA + 6] = [sc * x for x in dp.amplitude]
+    P[FF:FF + 6] = dp.frequency
+    P[FP:FP + 6] = dp.phase
+    P[FC:FC + 6] = [sc * x for x in dp.offset]
+    P[GI3], P[GI4], P[GI5] = gi3, gi4, gi5
+    P[PB], P[PLB], P[PD] = pl.mixer.b, pl.mixer.l * pl.mixer.b, pl.mixer.d
+    P[H] = h
+    P[TR], P[TOM], P[TDEC], P[TCLIMB], P[TPSI] = (cp.trajectory_radius, cp.trajectory_omega, cp.trajectory_decay,
+                                                  cp.trajectory_climb_rate, cp.trajectory_psi)
+    P[TCX], P[TCY], P[TCZ] = (float(v) for v in cp.trajectory_center)
+    P[TSTEPT] = cp.trajectory_step_time
+    P[TSS:TSS + 4] = [float(v) for v in cp.trajectory_step_size]
+    P[POS_KP], P[POS_KD], P[POS_G] = cp.pos_kp, cp.pos_kd, cp.gravity
+    P[POS_FLOOR] = cp.pos_min_thrust_ratio * cp.gravity
+    P[KP:KP + 4], P[KI:KI + 4], P[KDD:KDD + 4], P[MB:MB + 4] = cp.ipid_kp, cp.ipid_ki, cp.ipid_kd, cp.m_bar
+    P[PKP:PKP + 4], P[PKI:PKI + 4], P[PKD:PKD + 4] = cp.pid_kp, cp.pid_ki, cp.pid_kd
+    P[MG] = cp.mass * cp.gravity
+    P[RK:RK + 4] = [-0.5 / (b * b) for b in cp.rbf_width]
+    P[HG:HG + 4] = [h * x for x in cp.rbf_gamma]
+    P[SG:SG + 4] = cp.rbf_sigma
+    P[MU1:MU1 + 4], P[MU2:MU2 + 4] = cp.mu1, cp.mu2
+    P[HK:HK + 4] = [h * x for x in cp.kappa]
+    P[BETA:BETA + 4], P[THR:THR + 4], P[RHO0:RHO0 + 4] = cp.beta, cp.threshold, cp.rho0
+    P[P12], P[P22] = cp.p12, cp.p22
+    P[CB], P[CL], P[CD] = cp.mixer_b, cp.mixer_l, cp.mixer_d
+    P[UZLO], P[UZHI] = cp.u_z_min, cp.u_z_max
+    P[TQ:TQ + 3] = tuple(cp.torque_max)
+    w_max = cp.w_max if cp.w_max > 0.0 else mix.hover_w_max(mix.MixerParams(cp.mixer_b, cp.mixer_l, cp.mixer_d),
+                                                           cp.u_z_max)
+    P[TOP] = w_max * w_max
+    P[AFTER_T] = AFTER_S - 1e-9 * max(1.0, AFTER_S)          # quad_rbf_ipid.metrics.after_window
+    P[TOL] = TOLERANCE
+    P[NP_FIXED:NP_FIXED + M] = cp.rbf_w0
+    for i in range(4):
+        P[NP_FIXED + M + i * M:NP_FIXED + M + (i + 1) * M] = [c * cp.rbf_center_scale[i] for c in cp.rbf_centers]
+    I = np.zeros(NI, dtype=np.int64)
+    use_rbf, use_rob, filtered = _VARIANT_TERMS.get(cp.variant, (False, False, True))
+    I[I_PID] = cp.variant == "pid"
+    I[I_RBF], I[I_ROB], I[I_FILT] = use_rbf, use_rob, filtered
+    I[I_IPIDONLY] = cp.memory == "ipid_only"
+    I[I_VD] = cp.accel_estimate == "velocity_difference"
+    I[I_PHYS] = bool(cp.physical_rotors)
+    I[I_TRAJ] = TRAJ_CODES[cp.trajectory_type]
+    I[I_DELAY] = int(var.delay_steps)
+    I[I_NOISY] = var.has_noise
+    I[I_APPLIED] = cp.tde_feedback == "applied"
+    I[I_M] = M
+    Z = np.zeros(NZ_FIXED + 4 * M)
+    Z[0:12] = pl.initial_state
+    Z[ZRHO:ZRHO + 4] = cp.rho0
+    for i in range(4):
+        Z[NZ_FIXED + i * M:NZ_FIXED + (i + 1) * M] = cp.rbf_w0
+    return P, I, Z
+
+
+def _acc_init(R: int) -> np.ndarray:
+    A = np.zeros((R, NA))
+    A[:, A_MAXA:A_MAXA + 6] = -np.inf
+    A[:, A_LASTBAD:A_LASTBAD + 6] = -1.0
+    A[:, A_FIRSTGOOD:A_FIRSTGOOD + 6] = -1.0
+    A[:, A_PSIMAX] = -np.inf
+    return A
+
+
+def _metrics(a: np.ndarray, h: float, *, controller: str, profile: str, duration_s: float, diverged: bool,
+             divergence: str | None) -> dict[str, Any]:
+    """SPEC §8 metrics dict of one run's accumulators (the layout of quad_rbf_ipid.metrics.compute_metrics)."""
+    n = int(a[A_COUNT])
+    na = int(a[A_NAFTER])
+    axes = {}
+    for i, ax in enumerate(METRIC_AXES):
+        lb, fg = int(a[A_LASTBAD + i]), int(a[A_FIRSTGOOD + i])
+        if lb < 0:
+            settling: float | None = 0.0
+        elif lb == n - 1:
+            settling = None
+        else:
+            settling = float((lb + 1) * h)
+        axes[ax] = {
+            "rmse": float(math.sqrt(a[A_SS + i] / n)) if n else None,
+            "rmse_after_3s": float(math.sqrt(a[A_SSA + i] / na)) if na else None,
+            "max_abs_after_3s": float(a[A_MAXA + i]) if na else None,
+            "settling_time": settling,
+            "first_reach": float(fg * h) if fg >= 0 else None,
+        }
+    psi_r = float(a[A_PSIREF]) if n else 1.0
+    scale = abs(psi_r) if psi_r != 0.0 else 1.0
+    out: dict[str, Any] = {
+        "controller": controller, "profile": profile, "duration_s": float(duration_s), "steps": n, "axes": axes,
+        "psi_overshoot_pct": float((a[A_PSIMAX] - psi_r) / scale * 100.0) if n else None,
+        "diverged": bool(diverged),
+    }
+    if divergence:
+        out["divergence"] = divergence
+    if n:
+        nc = int(a[A_NCHAT])
+        out["control_effort"] = {nm: float(a[A_EFF + i] * h) for i, nm in enumerate(INPUTS)}
+        out["chattering"] = {nm: (float(a[A_CHAT + i] / nc) if nc else None) for i, nm in enumerate(INPUTS)}
+    return out
+
+
+def _series(rec: np.ndarray, k_done: int, h: float, M: int) -> dict[str, np.ndarray]:
+    """One run's recorded columns in the layout of :class:`sim_node.runner.RunResult` series."""
+    rec = rec[:k_done]
+    out = {"t": np.arange(k_done, dtype=float) * h}
+    for name, width in REC_COLS:
+        at = {"state": R_STATE, "ref": R_REF, "x_d": R_XD, "x_d_dot": R_XD1, "x_d_dd": R_XD2, "e": R_E,
+              "e_dot": R_ED, "u": R_U, "u_raw": R_URAW, "rotor_speeds": R_W, "dH": R_DH, "eps": R_EPS,
+              "eps_f": R_EPSF, "rho": R_RHO}[name]
+        out[name] = np.ascontiguousarray(rec[:, at:at + width])
+    out["W"] = np.ascontiguousarray(rec[:, R_WTS:R_WTS + 4 * M]).reshape(k_done, 4, M)
+    return out
+
+
+#: ``monitor(r, k, ss) -> bool``: called between blocks (``k`` = a multiple of :data:`BLOCK`) for
+#: every run ``r`` still going, with ``ss[a]`` = Σ e² of metric axis a over its ``k`` logged
+#: samples; True stops the run (``stopped = k``, not a divergence).  The same on both engines.
+Monitor = Callable[[int, int, np.ndarray], bool]
+
+
+def simulate_many(
+    cases: Sequence[Case],
+    *,
+    steps: int | None = None,
+    record: bool = False,
+    monitor: Monitor | None = None,
+    parallel: bool | None = None,
+    engine_name: str | None = None,
+) -> list[BatchResult]:
+    """Run every case (SPEC §10 each); results in input order.
+
+    ``steps``: samples per run (default: the first plant's duration / h; all
+    runs of one call share it).  ``record``: also return each run's full
+    series.  ``parallel``: spread runs over the cores (default: when more than
+    one run).  ``engine_name``: ``kernel`` / ``python`` (see :func:`engine`).
+    """
+    if not cases:
+        return []
+    n = cases[0].plant.steps if steps is None else int(steps)
+    if engine(engine_name) == "python":
+        return [_reference_case(c, n, record, monitor, r) for r, c in enumerate(cases)]
+    arr = _alloc(cases, n, record)
+    P, Iv, Z, HIST, A, T, NOISE, REC = (arr[k] for k in ("P", "I", "Z", "HIST", "A", "T", "NOISE", "REC"))
+    R = len(cases)
+    M = int(Iv[0, I_M])
+    h = float(P[0, H])
+    vars_ = [c.variation or NOMINAL for c in cases]
+    streams = [NoiseStream(v.noise_std, v.noise_seed) if v.has_noise else None for v in vars_]
+    any_noise = any(s is not None for s in streams)
+    par = (R > 1) if parallel is None else bool(parallel)
+    adv = _parallel_entry() if par else advance_serial
+    stopped: list[int | None] = [None] * R
+    t0 = time.perf_counter()
+    _start(Z, T, n)
+    # one call for the whole run when nothing happens between blocks
+    step = BLOCK if (any_noise or monitor is not None) else max(n, 1)
+    for k0 in range(0, n, step):
+        if monitor is not None and k0:
+            for r in np.nonzero(T[:, T_ACTIVE] == 1)[0]:
+                if monitor(int(r), k0, A[r, A_SS:A_SS + 6].copy()):
+                    stopped[r] = k0
+                    T[r, T_ACTIVE] = 0
+        if not T[:, T_ACTIVE].any():
+            break
+        if any_noise:
+            for r, st in enumerate(streams):
+                if st is not None:
+                    NOISE[r] = st.next_block()
+        adv(k0, k0 + step, n, P, Iv, Z, HIST, A, T, NOISE, REC, record)
+    wall = time.perf_counter() - t0
+    out = []
+    for r, c in enumerate(cases):
+        diverged = bool(T[r, T_DIV])
+        k_done = int(T[r, T_DONE])
+        reason = divergence_reason(tuple(Z[r, 0:12].tolist())) if diverged else None
+        t_div = (k_done * h) if diverged else None
+        name = c.name or c.cparams.variant
+        series = _series(REC[r], k_done, h, M) if record else None
+        m = _metrics(A[r], h, controller=name, profile="", duration_s=n * h, diverged=diverged,
+                     divergence=(f"{reason} at t = {t_div:.3f} s" if diverged else None))
+        if stopped[r] is not None:
+            m["stopped"] = stopped[r]
+        if c.variation is not None:
+            m["variation"] = c.variation.to_dict()
+        out.append(BatchResult(metrics=m, diverged=diverged, divergence=reason, divergence_time=t_div,
+                               steps=k_done, steps_planned=n, stopped=stopped[r], series=series, wall_s=wall / R))
+    return out
+
+
+def _alloc(cases: Sequence[Case], n: int, record: bool) -> dict[str, np.ndarray]:
+    """Every array one :func:`simulate_many` call works on (per run: parameters, loop state,
+    metric accumulators, delay FIFO, one noise block; the series only with ``record``)."""
+    M = len(cases[0].cparams.rbf_centers)
+    R = len(cases)
+    packed = [_pack(c, M) for c in cases]
+    Iv = np.ascontiguousarray(np.stack([x[1] for x in packed]))
+    T = np.zeros((R, NT), dtype=np.int64)
+    T[:, T_ACTIVE] = 1
+    noisy = any((c.variation or NOMINAL).has_noise for c in cases)
+    return {
+        "P": np.ascontiguousarray(np.stack([x[0] for x in packed])),
+        "I": Iv,
+        "Z": np.ascontiguousarray(np.stack([x[2] for x in packed])),
+        "HIST": np.zeros((R, int(Iv[:, I_DELAY].max()) + 1, 4)),
+        "A": _acc_init(R),
+        "T": T,
+        "NOISE": np.zeros((R, BLOCK if noisy else 1, 12)),
+        "REC": np.zeros((R, n if record else 0, NREC_FIXED + 4 * M)),
+    }
+
+
+def state_bytes(cases: Sequence[Case], *, steps: int, record: bool = False) -> int:
+    """Bytes of the arrays :func:`simulate_many` allocates for ``cases`` (memory budget of a sweep chunk)."""
+    return int(sum(a.nbytes for a in _alloc(cases, int(steps), record).values()))
+
+
+def _reference_case(c: Case, n: int, record: bool, monitor: Monitor | None, index: int = 0) -> BatchResult:
+    """The reference path for one case (what :func:`simulate_many` does without the kernel)."""
+    from sim_node.variations import simulate_variation
+
+    mon = None
+    if monitor is not None:
+        def mon(k: int, cols: dict[str, list]) -> bool:
+            s = np.asarray(cols["state"])
+            r = np.asarray(cols["ref"])
+            xd = np.asarray(cols["x_d"])
+            e = np.stack([r[:, 0] - s[:, 0], r[:, 1] - s[:, 1], r[:, 2] - s[:, 2],
+                          xd[:, 1] - s[:, 3], xd[:, 2] - s[:, 4], r[:, 9] - s[:, 5]], axis=1)
+            return bool(monitor(index, k, np.sum(e * e, axis=0)))
+    res = simulate_variation(c.plant, c.cparams, c.variation, steps=n, controller_name=c.name or c.cparams.variant,
+                             monitor=mon, check_every=BLOCK)
+    m = dict(res.metrics)
+    if c.variation is None:
+        m.pop("variation", None)
+    return BatchResult(metrics=m, diverged=res.diverged, divergence=res.divergence,
+                       divergence_time=res.divergence_time, steps=res.steps, steps_planned=n,
+                       stopped=m.get("stopped"), series=res.series if record else None, wall_s=res.wall_s)
+
+
+def simulate(
+    plant: PlantSetup,
+    cparams: ControllerParams,
+    variation: Variation | None = None,
+    *,
+    steps: int | None = None,
+    controller_name: str = "",
+    profile_name: str = "",
+    engine_name: str | None = None,
+) -> RunResult:
+    """One recorded run, a drop-in for :func:`sim_node.runner.simulate` / ``simulate_variation``.
+
+    The series come from the kernel; the metrics are computed from them by
+    the same :func:`sim_node.runner.metrics_from_series` as the reference, so
+    ``metrics.json`` is the reference's to the printed precision.
+    """
+    if engine(engine_name) == "python":
+        from sim_node.runner import simulate as reference
+        from sim_node.variations import simulate_variation
+
+        if variation is None:
+            return reference(plant, cparams, steps=steps, controller_name=controller_name, profile_name=profile_name)
+        return simulate_variation(plant, cparams, variation, steps=steps, controller_name=controller_name,
+                                  profile_name=profile_name)
+    n = plant.steps if steps is None else int(steps)
+    t0 = time.perf_counter()
+    (b,) = simulate_many([Case(plant, cparams, variation, controller_name)], steps=n, record=True, parallel=False)
+    wall = time.perf_counter() - t0
+    metrics = metrics_from_series(
+        b.series, h=plant.h, controller=controller_name or cparams.variant, profile=profile_name,
+        duration_s=n * plant.h, diverged=b.diverged,
+        divergence=(f"{b.divergence} at t = {b.divergence_time:.3f} s" if b.diverged else None))
+    var = variation or NOMINAL
+    if variation is not None:
+        metrics["variation"] = var.to_dict()
+    params = {"controller": _jsonable(asdict(cparams)), "plant": _jsonable(asdict(plant)), "engine": "kernel"}
+    if variation is not None:
+        params["variation"] = var.to_dict()
+    return RunResult(
+        controller=controller_name or cparams.variant, profile=profile_name, h=plant.h, steps_planned=n,
+        series=b.series, metrics=metrics, diverged=b.diverged, divergence=b.divergence,
+        divergence_time=b.divergence_time, wall_s=wall, params=params)
+
+
+def _warm() -> None:
+    """Compile (or load from the cache) every entry point on a tiny case."""
+    P = np.zeros((1, NP_FIXED + 5))
+    Iv = np.zeros((1, NI), dtype=np.int64)
+    Iv[0, I_M] = 1
+    Z = np.zeros((1, NZ_FIXED + 4))
+    Z[0, 2] = 1.0
+    P[0, H] = 0.001
+    P[0, CB] = P[0, CL] = P[0, CD] = 1.0
+    HIST = np.zeros((1, 1, 4))
+    A = _acc_init(1)
+    T = np.ones((1, NT), dtype=np.int64)
+    T[:, T_DIV] = 0
+    NOISE = np.zeros((1, 1, 12))
+    REC = np.zeros((1, 0, NREC_FIXED + 4))
+    _start(Z, T, 1)
+    advance_serial(0, 1, 1, P, Iv, Z, HIST, A, T, NOISE, REC, False)
+
+
+def _parallel_entry():
+    """The prange entry point, compiled (or loaded) on first use; the serial one if that fails."""
+    if _STATE.get("parallel") is None:
+        try:
+            P = np.zeros((1, NP_FIXED + 5))
+            Iv = np.zeros((1, NI), dtype=np.int64)
+            Iv[0, I_M] = 1
+            T = np.zeros((1, NT), dtype=np.int64)
+            advance_parallel(0, 1, 1, P, Iv, np.zeros((1, NZ_FIXED + 4)), np.zeros((1, 1, 4)), _acc_init(1), T,
+                             np.zeros((1, 1, 12)), np.zeros((1, 0, NREC_FIXED + 4)), False)
+            _STATE["parallel"] = advance_parallel
+        except Exception as exc:  # noqa: BLE001 - no threading layer: one core
+            print(f"quadsil: parallel kernel unavailable ({type(exc).__name__}: {exc}); using one core",
+                  file=sys.stderr)
+            _STATE["parallel"] = advance_serial
+    return _STATE["parallel"]
+
+
+__all__ = ["BLOCK", "BatchResult", "Case", "ENGINES", "engine", "kernel_available", "set_threads",
+           "simulate", "simulate_many"]

@@ -1,0 +1,261 @@
+"""The compiled kernel (sim_node.kernel) held to the pure-Python reference (runner / variations).
+
+Equality is asserted at 1e-9 on the state and the applied U at every step
+(and on every other logged signal), for every variant × profile × trajectory
+type and for the sweep's variations.  Runs are short (0.6–1 s of sim time)
+to keep the suite quick; paper_literal diverges at ~0.8 s, so its cases also
+check that both paths stop at the same sample with the same reason.
+"""
+
+import os
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim_node import kernel as K
+from sim_node.plant_config import load, plant_from_profile
+from sim_node.runner import simulate as reference
+from sim_node.variations import NOMINAL, Variation, VariationSpec, draw_variation, simulate_variation
+from quad_rbf_ipid.laws.controller import VARIANTS
+
+pytestmark = [pytest.mark.timeout(300),
+              pytest.mark.skipif(not K.kernel_available(), reason=f"kernel unavailable: {K._STATE['error']}")]
+
+TOL = 1e-9
+TRAJECTORIES = {
+    "spiral": {},
+    "hover": {"trajectory_center": (0.2, -0.1, 0.5), "trajectory_psi": 0.3},
+    "step": {"trajectory_step_time": 0.3, "trajectory_step_size": (0.2, -0.2, 0.3, 0.4)},
+    "figure_eight": {"trajectory_omega": 0.8, "trajectory_climb_rate": 0.05, "trajectory_psi": 0.5},
+}
+
+
+@pytest.fixture(scope="module")
+def profiles():
+    out = {}
+    for name in ("paper", "paper_literal", "tuned"):
+        prof = load(name)
+        out[name] = (plant_from_profile(prof), prof.controller())
+    return out
+
+
+def assert_same(ref_series, k_series, *, keys=None):
+    """Every logged signal (state and applied U first) equal at every step to TOL; same length."""
+    assert ref_series["t"].shape == k_series["t"].shape
+    for key in keys or ("state", "u", *[k for k in ref_series if k not in ("state", "u")]):
+        a, b = np.asarray(ref_series[key]), np.asarray(k_series[key])
+        assert a.shape == b.shape, key
+        if a.size:
+            diff = np.abs(a - b)
+            step = int(np.unravel_index(np.argmax(diff), diff.shape)[0])
+            assert np.max(diff) <= TOL, f"{key}: {np.max(diff):.3g} at step {step}"
+
+
+@pytest.mark.parametrize("trajectory", list(TRAJECTORIES))
+@pytest.mark.parametrize("profile", ["paper", "paper_literal", "tuned"])
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_kernel_equals_reference(profiles, variant, profile, trajectory):
+    plant, cp = profiles[profile]
+    cp = replace(cp, variant=variant, trajectory_type=trajectory, **TRAJECTORIES[trajectory])
+    steps = 1000 if profile == "paper_literal" else 600
+    a = reference(plant, cp, steps=steps)
+    b = K.simulate(plant, cp, steps=steps)
+    assert_same(a.series, b.series)
+    assert (a.diverged, a.divergence, a.divergence_time) == (b.diverged, b.divergence, b.divergence_time)
+    assert a.metrics == b.metrics
+
+
+def test_paper_literal_divergence_is_reached(profiles):
+    plant, cp = profiles["paper_literal"]
+    b = K.simulate(plant, cp, steps=1000)
+    assert b.diverged and 0.5 < b.divergence_time < 1.0 and b.steps == round(b.divergence_time / plant.h)
+
+
+OPTIONS = {
+    "ipid_only": {"memory": "ipid_only"},
+    "second_difference": {"accel_estimate": "position_second_difference"},
+    "physical_rotors": {"physical_rotors": True},
+    "centre_scale": {"rbf_center_scale": (0.5, 0.2, 0.2, 0.3), "rbf_width": (0.8, 0.3, 0.3, 0.5)},
+}
+
+
+@pytest.mark.parametrize("variant", ["proposed", "pid", "robust_unfiltered"])
+@pytest.mark.parametrize("option", list(OPTIONS))
+def test_kernel_equals_reference_options(profiles, variant, option):
+    plant, cp = profiles["paper"]
+    cp = replace(cp, variant=variant, **OPTIONS[option])
+    a = reference(plant, cp, steps=500)
+    b = K.simulate(plant, cp, steps=500)
+    assert_same(a.series, b.series)
+
+
+def test_attitude_disturbance_as_torque(profiles):
+    plant, cp = profiles["paper"]
+    plant = replace(plant, disturbance=replace(plant.disturbance, attitude_as_torque=True, phase=(0.1,) * 6))
+    a = reference(plant, cp, steps=400)
+    b = K.simulate(plant, cp, steps=400)
+    assert_same(a.series, b.series)
+
+
+VARIATIONS = {
+    "mass_inertia": Variation(mass_scale=1.25, inertia_scale=(0.8, 1.2, 0.9)),
+    "disturbance": Variation(disturbance_scale=1.7),
+    "noise": Variation(noise_std=(0.002,) * 3 + (0.001,) * 3 + (0.003,) * 3 + (0.002,) * 3, noise_seed=1234),
+    "delay1": Variation(delay_steps=1),
+    "delay2": Variation(delay_steps=2),
+    "initial": Variation(initial_offset=(0.05, -0.08, 0.1, 0.03, -0.02, 0.1) + (0.0,) * 6),
+}
+
+
+@pytest.mark.parametrize("variant", ["proposed", "pid"])
+@pytest.mark.parametrize("name", list(VARIATIONS))
+def test_kernel_equals_reference_variations(profiles, variant, name):
+    plant, cp = profiles["paper"]
+    cp = replace(cp, variant=variant)
+    v = VARIATIONS[name]
+    steps = 2100 if name == "noise" else 600      # noise: across two block boundaries of the random stream
+    a = simulate_variation(plant, cp, v, steps=steps)
+    b = K.simulate(plant, cp, v, steps=steps)
+    assert_same(a.series, b.series)
+    assert a.metrics == b.metrics
+
+
+@pytest.mark.parametrize("memory", ["total", "ipid_only"])
+def test_applied_feedback_under_delay(profiles, memory):
+    plant, cp = profiles["paper"]
+    cp = replace(cp, tde_feedback="applied", memory=memory)
+    v = Variation(delay_steps=2)
+    a = simulate_variation(plant, cp, v, steps=600)
+    b = K.simulate(plant, cp, v, steps=600)
+    assert_same(a.series, b.series)
+
+
+@pytest.fixture(scope="module")
+def sweep_cases(profiles):
+    plant, cp = profiles["paper"]
+    spec = VariationSpec()
+    cases = []
+    for i in range(6):
+        for variant in ("proposed", "pid"):
+            cases.append(K.Case(plant, replace(cp, variant=variant), draw_variation(spec, 5, i)))
+    return cases
+
+
+def test_batch_equals_reference_on_sweep_draws(sweep_cases):
+    """simulate_many (prange over runs) against simulate_variation run by run, series and metrics."""
+    steps = 3100                 # past t = 3 s: the "after 3 s" metrics are exercised too
+    res = K.simulate_many(sweep_cases, steps=steps, record=True)
+    for c, b in zip(sweep_cases, res):
+        a = simulate_variation(c.plant, c.cparams, c.variation, steps=steps)
+        assert_same(a.series, b.series)
+        assert (a.diverged, a.divergence, a.divergence_time, a.steps) == (
+            b.diverged, b.divergence, b.divergence_time, b.steps)
+        # streamed metrics: same definitions, summed in another order (rounding only)
+        for ax, m in a.metrics["axes"].items():
+            for key, val in m.items():
+                got = b.metrics["axes"][ax][key]
+                assert (val is None) == (got is None), (ax, key)
+                if val is not None:
+                    assert got == pytest.approx(val, rel=1e-9, abs=1e-12), (ax, key)
+        assert b.metrics["psi_overshoot_pct"] == pytest.approx(a.metrics["psi_overshoot_pct"], rel=1e-9, abs=1e-12)
+        for key in ("control_effort", "chattering"):
+            for inp, val in a.metrics[key].items():
+                got = b.metrics[key][inp]
+                assert (val is None) == (got is None), (key, inp)
+                if val is not None:
+                    assert got == pytest.approx(val, rel=1e-9, abs=1e-12), (key, inp)
+
+
+def test_batch_divergence_and_neighbours(profiles, sweep_cases):
+    plant_l, cp_l = profiles["paper_literal"]
+    cases = sweep_cases[:4] + [K.Case(plant_l, cp_l)]
+    together = K.simulate_many(cases, steps=1000)
+    alone = [K.simulate_many([c], steps=1000)[0] for c in cases]
+    serial = K.simulate_many(cases, steps=1000, parallel=False)
+    for x, y, s in zip(together, alone, serial):
+        assert x.metrics == y.metrics == s.metrics
+    lit = together[-1]
+    ref = reference(plant_l, cp_l, steps=1000)
+    assert lit.diverged and lit.divergence == ref.divergence and lit.divergence_time == ref.divergence_time
+    assert lit.steps == ref.steps
+
+
+def test_monitor_stops_runs_between_blocks(sweep_cases):
+    for eng in ("kernel", "python"):
+        calls = []
+
+        def monitor(r, k, ss):
+            calls.append((r, k))
+            assert ss.shape == (6,) and np.all(ss > 0)
+            return r == 0
+
+        res = K.simulate_many(sweep_cases[:2], steps=2500, monitor=monitor, engine_name=eng)
+        assert calls == [(0, 1000), (1, 1000), (1, 2000)], eng
+        assert res[0].stopped == 1000 and res[0].steps == 1000 and res[0].metrics["stopped"] == 1000
+        assert res[1].stopped is None and res[1].steps == 2500
+
+
+def test_python_engine_is_the_reference(sweep_cases):
+    c = sweep_cases[0]
+    (r,) = K.simulate_many([c], steps=300, engine_name="python", record=True)
+    a = simulate_variation(c.plant, c.cparams, c.variation, steps=300)
+    assert np.array_equal(r.series["state"], a.series["state"])
+    assert K.engine("python") == "python"
+    with pytest.raises(ValueError):
+        K.engine("fortran")
+
+
+def _run_py(code: str, env: dict[str, str]) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=240,
+                          env={**os.environ, **env})
+
+
+def test_forced_fallback_says_so_once():
+    """QUADSIL_ENGINE=python: numba is not even imported; headless runs use the reference, said once."""
+    code = ("import sys\nfrom sim_node import kernel as K\nfrom sim_node.plant_config import load, plant_from_profile\n"
+            "p = load('paper')\nr = K.simulate(plant_from_profile(p), p.controller(), steps=50, engine_name='kernel')\n"
+            "K.simulate(plant_from_profile(p), p.controller(), steps=50)\n"
+            "print(K.engine(), 'numba' in sys.modules, r.steps)\n")
+    out = _run_py(code, {"QUADSIL_ENGINE": "python"})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["python", "False", "50"]
+    # the explicit kernel request could not be met: said once, with the reason
+    assert out.stderr.count("compiled kernel unavailable (ImportError: QUADSIL_ENGINE=python)") == 1
+    broken = ("import sys\nsys.modules['numba'] = None\nfrom sim_node import kernel as K\n"
+              "from sim_node.plant_config import load, plant_from_profile\np = load('paper')\n"
+              "for _ in range(2):\n    K.simulate(plant_from_profile(p), p.controller(), steps=50)\n"
+              "print(K.engine())\n")
+    out = _run_py(broken, {"QUADSIL_ENGINE": ""})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "python"
+    assert out.stderr.count("compiled kernel unavailable") == 1
+
+
+def test_cache_dir_for_a_read_only_install(tmp_path, monkeypatch):
+    ro = tmp_path / "pkg"
+    ro.mkdir()
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    env: dict[str, str] = {}
+    K._cache_dir_fallback(ro, env, writable=lambda p: False)
+    assert env["NUMBA_CACHE_DIR"] == str(tmp_path / "xdg" / "quad_rbf_ipid" / "numba")
+    env = {}
+    K._cache_dir_fallback(ro, env, writable=lambda p: True)
+    assert "NUMBA_CACHE_DIR" not in env                   # in-tree cache (numba's default)
+    env = {"NUMBA_CACHE_DIR": "/somewhere"}
+    K._cache_dir_fallback(ro, env, writable=lambda p: False)
+    assert env["NUMBA_CACHE_DIR"] == "/somewhere"          # the user's choice wins
+
+
+def test_memory_of_a_streamed_batch_is_per_run_not_per_sample():
+    """Without record the per-run arrays do not grow with the run length (sweeps stream metrics)."""
+    prof = load("paper")
+    plant, cp = plant_from_profile(prof), prof.controller()
+    cases = [K.Case(plant, cp)] * 3
+    per_run = K.state_bytes(cases, steps=20000, record=False) / 3
+    assert per_run < 4096
+    assert K.state_bytes(cases, steps=20000, record=True) > 3 * 20000 * 72 * 8

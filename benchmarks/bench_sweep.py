@@ -1,4 +1,4 @@
-"""Sweep throughput: runs per second of the single-run loop, all local cores and the batch path.
+"""Sweep throughput: runs per second of the reference loop and the compiled kernel, 1 process and all cores.
 
     PYTHONPATH=. python benchmarks/bench_sweep.py [--runs 32] [--duration 2] [--profile tuned]
 
@@ -44,20 +44,20 @@ def main() -> None:
     print(f"{'mode':<44} {'runs/s':>9} {'x one run':>10}")
     print(f"{'one headless run (runner.simulate)':<44} {one:9.3f} {1.0:10.2f}")
 
-    def measure(label: str, backend, method: str, chunk: int | None = None) -> None:
+    def measure(label: str, backend, engine: str, chunk: int | None = None) -> None:
         cfg = SweepConfig(profile=a.profile, runs=a.runs, controllers=(a.controller,), seed=0,
-                          duration=a.duration, method=method, chunk=chunk)
+                          duration=a.duration, engine=engine, chunk=chunk)
         t = time.perf_counter()
         run_sweep(cfg, backend, progress=False)
         rate = a.runs / (time.perf_counter() - t)
         print(f"{label:<44} {rate:9.3f} {rate / one:10.2f}", flush=True)
 
-    measure("sweep, single-run loop, 1 process", SerialBackend(), "single")
+    measure("sweep, reference loop, 1 process", SerialBackend(), "python")
     with LocalBackend(workers) as be:
         be.map(abs, list(range(workers)))             # start the pool outside the timing
-        measure(f"sweep, single-run loop, {workers} processes", be, "single")
-        measure(f"sweep, batch path, {workers} processes", be, "batch", chunk=-(-a.runs // workers))
-    measure(f"sweep, batch path, 1 process ({a.runs} runs at once)", SerialBackend(), "batch", chunk=a.runs)
+        measure(f"sweep, reference loop, {workers} processes", be, "python")
+        measure(f"sweep, kernel, {workers} processes", be, "kernel", chunk=-(-a.runs // workers))
+    measure(f"sweep, kernel, 1 process, prange ({a.runs} runs at once)", SerialBackend(), "kernel", chunk=a.runs)
 
 
 if __name__ == "__main__":

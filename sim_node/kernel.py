@@ -55,7 +55,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -64,6 +64,7 @@ import numpy as np
 from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.controller import _VARIANT_TERMS, ControllerParams
 from quad_rbf_ipid.metrics import AFTER_S, INPUTS, TOLERANCE
+from quad_rbf_ipid.profile import Profile
 from quad_rbf_ipid import METRIC_AXES
 from sim_node.plant_config import PlantSetup
 from sim_node.runner import ATTITUDE_LIMIT, POSITION_LIMIT, RunResult, _jsonable, divergence_reason, metrics_from_series
@@ -232,12 +233,27 @@ def set_threads(n: int) -> None:
 # ---------------------------------------------------------------------------
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _diverged(s):
+    """SPEC §10: non-finite state, |phi| or |theta| > pi/2, or |position| > 100 m."""
+    for i in range(12):
+        if not math.isfinite(s[i]):
+            return True
+    if abs(s[3]) > ATTITUDE_LIMIT or abs(s[4]) > ATTITUDE_LIMIT:
+        return True
+    return math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) > POSITION_LIMIT
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):  # noqa: C901 - one loop on purpose
     """Advance run ``r`` over samples ``k0 <= k < min(k1, n)`` (SPEC §10); see the module docstring."""
     if T[r, T_ACTIVE] == 0:
         return
     p = P[r]
     z = Z[r]
+    if k0 == 0 and n > 0 and _diverged(z):     # the initial state (sample 0)
+        T[r, T_ACTIVE] = 0
+        T[r, T_DIV] = 1
+        return
     a = A[r]
     M = I[r, I_M]
     is_pid = I[r, I_PID] != 0
@@ -771,26 +787,6 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):  # noqa: 
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _diverged(s):
-    """SPEC §10: non-finite state, |phi| or |theta| > pi/2, or |position| > 100 m."""
-    for i in range(12):
-        if not math.isfinite(s[i]):
-            return True
-    if abs(s[3]) > ATTITUDE_LIMIT or abs(s[4]) > ATTITUDE_LIMIT:
-        return True
-    return math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) > POSITION_LIMIT
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _start(Z, T, n):
-    """Divergence check of the initial states (sample 0)."""
-    for r in range(Z.shape[0]):
-        if n > 0 and _diverged(Z[r]):
-            T[r, T_ACTIVE] = 0
-            T[r, T_DIV] = 1
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
 def advance_serial(k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):
     """Every run over samples [k0, k1), one after the other (one core)."""
     for r in range(P.shape[0]):
@@ -1005,7 +1001,6 @@ def simulate_many(
     adv = _parallel_entry() if par else advance_serial
     stopped: list[int | None] = [None] * R
     t0 = time.perf_counter()
-    _start(Z, T, n)
     # one call for the whole run when nothing happens between blocks
     step = BLOCK if (any_noise or monitor is not None) else max(n, 1)
     for k0 in range(0, n, step):
@@ -1135,6 +1130,29 @@ def simulate(
         divergence_time=b.divergence_time, wall_s=wall, params=params)
 
 
+def run_profile(
+    profile: str | Profile,
+    controller: str | None = None,
+    duration: float | None = None,
+    *,
+    engine_name: str | None = None,
+) -> RunResult:
+    """:func:`sim_node.runner.run_profile` on the chosen engine (default: the kernel when available)."""
+    from sim_node.plant_config import load, plant_from_profile
+    from sim_node.runner import run_profile as reference_run_profile
+
+    if engine(engine_name) == "python":
+        return reference_run_profile(profile, controller, duration)
+    prof = load(profile) if isinstance(profile, str) else profile
+    cparams = prof.controller()
+    if controller:
+        cparams = replace(cparams, variant=controller)
+    plant = plant_from_profile(prof)
+    if duration is not None:
+        plant = replace(plant, duration=float(duration))
+    return simulate(plant, cparams, controller_name=cparams.variant, profile_name=prof.name, engine_name="kernel")
+
+
 def _warm() -> None:
     """Compile (or load from the cache) every entry point on a tiny case."""
     P = np.zeros((1, NP_FIXED + 5))
@@ -1150,7 +1168,6 @@ def _warm() -> None:
     T[:, T_DIV] = 0
     NOISE = np.zeros((1, 1, 12))
     REC = np.zeros((1, 0, NREC_FIXED + 4))
-    _start(Z, T, 1)
     advance_serial(0, 1, 1, P, Iv, Z, HIST, A, T, NOISE, REC, False)
 
 

@@ -223,7 +223,8 @@ def write_run(result: RunResult, out: str | Path) -> Path:
     """Write timeseries.npz, metrics.json and run.json into ``out`` (created)."""
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(d / "timeseries.npz", **result.series)
+    # uncompressed: writing must not dominate a compiled run (the bag is the archive)
+    np.savez(d / "timeseries.npz", **result.series)
     (d / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
     info = {
         "controller": result.controller, "profile": result.profile, "h": result.h,

@@ -8,10 +8,17 @@ initial-state offsets, all drawn at once.
 
 Runs are cut into chunks (consecutive run indices of one controller) and the
 chunks go to a :class:`sim_node.parallel.Backend` (in-process, local process
-pool or Ray).  A chunk is evaluated by the batch path (:mod:`sim_node.batch`,
-default) or run by run (:func:`sim_node.variations.simulate_variation`).  A
-run's numbers depend only on (profile, controller, spec, seed, index): not on
-the worker count, the chunking or where it ran.
+pool or Ray).  A chunk is evaluated by the compiled kernel
+(:func:`sim_node.kernel.simulate_many`, engine ``kernel``, the default: the
+chunk's runs in parallel over the threads this worker may use) or run by run
+by the reference loop (:func:`sim_node.variations.simulate_variation`, engine
+``python``, also the fallback when numba is missing).  A run's numbers depend
+only on (profile, controller, spec, seed, index): not on the worker count,
+the chunking or where it ran.
+
+Memory: each run is reduced to its metrics inside the chunk (the kernel
+streams them; no time series is kept), so a sweep holds one small record per
+run — 100 000 runs fit well inside 1 GB.
 
 Per controller the summary gives, per axis (x y z phi theta psi), the median
 and 95th percentile of the whole-run RMSE over the runs that did **not**
@@ -38,7 +45,9 @@ from sim_node.parallel import Backend, SerialBackend, chunked
 from sim_node.plant_config import PlantSetup, load, plant_from_profile
 from sim_node.variations import VariationSpec, draw_variation, rmse_vector, simulate_variation
 
-METHODS = ("batch", "single")
+#: how a chunk is evaluated (``batch``/``single``: the former names, still accepted)
+ENGINES = ("kernel", "python")
+_ENGINE_ALIASES = {"batch": "kernel", "single": "python"}
 
 
 @dataclass
@@ -49,7 +58,7 @@ class SweepConfig:
     seed: int = 0
     duration: float | None = None
     spec: VariationSpec = VariationSpec()
-    method: str = "batch"
+    engine: str = "kernel"             # kernel (compiled, default) | python (the reference loop)
     chunk: int | None = None           # runs per work item (default from runs and workers)
 
 
@@ -64,14 +73,18 @@ def _run_record(i: int, metrics: dict[str, Any], diverged: bool, divergence: str
 
 
 def run_chunk(task: tuple) -> list[dict[str, Any]]:
-    """Work item: ``(method, plant, cparams, spec, seed, indices, steps)`` → one record per run."""
-    method, plant, cparams, spec, seed, indices, steps = task
+    """Work item: ``(engine, plant, cparams, spec, seed, indices, steps, threads)`` → one record per run.
+
+    ``threads``: kernel threads this worker may use (all local cores divided by the workers).
+    """
+    from sim_node import kernel
+
+    engine, plant, cparams, spec, seed, indices, steps, threads = task
     variations = [draw_variation(spec, seed, i) for i in indices]
     out = []
-    if method == "batch" and cparams.tde_feedback != "applied":   # the batch path has only the SPEC memory
-        from sim_node.batch import Case, simulate_batch
-
-        res = simulate_batch([Case(plant, cparams, v) for v in variations], steps=steps)
+    if kernel.engine(engine) == "kernel":
+        kernel.set_threads(threads)
+        res = kernel.simulate_many([kernel.Case(plant, cparams, v) for v in variations], steps=steps)
         for i, r in zip(indices, res):
             out.append(_run_record(i, r.metrics, r.diverged, r.divergence, r.divergence_time, r.steps))
     else:
@@ -81,6 +94,14 @@ def run_chunk(task: tuple) -> list[dict[str, Any]]:
     return out
 
 
+def resolve_engine(name: str | None) -> str:
+    """``kernel`` / ``python`` (``batch`` / ``single`` are the former names)."""
+    name = _ENGINE_ALIASES.get(name or "kernel", name or "kernel")
+    if name not in ENGINES:
+        raise ValueError(f"unknown engine {name!r}; expected one of {', '.join(ENGINES)}")
+    return name
+
+
 def controller_for(profile: Profile, name: str) -> ControllerParams:
     """The profile's controller section with ``variant`` set to ``name``."""
     return replace(profile.controller(), variant=name)
@@ -88,8 +109,10 @@ def controller_for(profile: Profile, name: str) -> ControllerParams:
 
 def run_sweep(cfg: SweepConfig, backend: Backend | None = None, *, progress: bool = True) -> dict[str, Any]:
     """Run the sweep; returns ``{"config", "runs": {controller: [records]}, "summary", "wall_s"}``."""
-    if cfg.method not in METHODS:
-        raise ValueError(f"unknown method {cfg.method!r}; expected one of {', '.join(METHODS)}")
+    from sim_node import kernel
+    from sim_node.parallel import local_cores
+
+    engine = kernel.engine(resolve_engine(cfg.engine))
     backend = backend or SerialBackend()
     prof = load(cfg.profile)
     plant: PlantSetup = plant_from_profile(prof)
@@ -97,14 +120,19 @@ def run_sweep(cfg: SweepConfig, backend: Backend | None = None, *, progress: boo
         plant = replace(plant, duration=float(cfg.duration))
     steps = plant.steps
     n = int(cfg.runs)
-    chunk = cfg.chunk or max(1, min(64, math.ceil(n / max(1, backend.workers))))
-    if cfg.method == "single":
+    workers = max(1, backend.workers)
+    if engine == "kernel":
+        # big enough to keep the threads busy, small enough for a smooth progress bar
+        chunk = cfg.chunk or max(1, min(256, math.ceil(n / workers)))
+    else:
         chunk = cfg.chunk or 1
+    # kernel threads per work item: the in-process backend uses every core, a pool one per worker
+    threads = local_cores() if backend.name == "serial" else max(1, local_cores() // workers)
     tasks, owners = [], []
     for name in cfg.controllers:
         cp = controller_for(prof, name)
-        for idx in chunked(list(range(n)), chunk):
-            tasks.append((cfg.method, plant, cp, cfg.spec, int(cfg.seed), list(idx), steps))
+        for idx in chunked(range(n), chunk):
+            tasks.append((engine, plant, cp, cfg.spec, int(cfg.seed), list(idx), steps, threads))
             owners.append(name)
     bar = None
     if progress:
@@ -128,7 +156,7 @@ def run_sweep(cfg: SweepConfig, backend: Backend | None = None, *, progress: boo
     return {
         "config": {
             "profile": prof.name, "profile_path": prof.path, "runs": n, "controllers": list(cfg.controllers),
-            "seed": int(cfg.seed), "duration_s": plant.duration, "steps": steps, "method": cfg.method,
+            "seed": int(cfg.seed), "duration_s": plant.duration, "steps": steps, "engine": engine,
             "chunk": chunk, "backend": backend.describe(), "spec": cfg.spec.to_dict(),
         },
         "runs": runs,

@@ -19,8 +19,8 @@ A :class:`Variation` describes one Monte Carlo case:
 (SPEC §10) with the noise and delay hooks; with :data:`NOMINAL` it produces
 the same series bit for bit (a test holds it to that).  Noise comes from a
 ``numpy`` Generator seeded with ``noise_seed``, drawn in blocks of
-:data:`NOISE_BLOCK` samples, so the batch path (:mod:`sim_node.batch`)
-reproduces the same numbers.
+:data:`NOISE_BLOCK` samples, so the compiled kernel (:mod:`sim_node.kernel`,
+which draws the same blocks between its calls) reproduces the same numbers.
 
 :class:`VariationSpec` + :func:`draw_variation` draw a case from a seeded
 Generator per run index: run i's variation depends only on ``(seed, i)``.
@@ -37,7 +37,7 @@ from quad_rbf_ipid.laws.controller import ControllerParams
 from sim_node.plant_config import PlantSetup
 from sim_node.runner import RunResult, _jsonable, simulate
 
-#: Noise samples drawn per Generator call (both the single-run and the batch path).
+#: Noise samples drawn per Generator call (both the reference loop and the kernel).
 NOISE_BLOCK = 1000
 
 FACTORS = ("mass", "inertia", "disturbance", "noise", "delay", "initial")

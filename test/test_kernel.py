@@ -259,3 +259,57 @@ def test_memory_of_a_streamed_batch_is_per_run_not_per_sample():
     per_run = K.state_bytes(cases, steps=20000, record=False) / 3
     assert per_run < 4096
     assert K.state_bytes(cases, steps=20000, record=True) > 3 * 20000 * 72 * 8
+
+
+# -- randomised cases (formerly the numpy batch path's test) ----------------------------------
+
+STEPS = 700
+
+
+@pytest.fixture(scope="module")
+def paper(profiles):
+    return profiles["paper"]
+
+
+def _random_cases(paper, seed):
+    """A few randomised cases: varied plants, noise, delays, perturbed gains, several variants."""
+    plant, cp = paper
+    rng = np.random.default_rng(seed)
+    spec = VariationSpec(delays=(0, 1, 2))
+    cases = []
+    variants = ["proposed", "pid", "ipid_rbf", "robust_unfiltered", "proposed"]
+    for i, var in enumerate(variants):
+        f = rng.uniform(0.5, 2.0, 4)
+        c = replace(cp, variant=var,
+                    ipid_kp=tuple(float(x) for x in 40.0 * f), ipid_kd=tuple(float(x) for x in 12.0 * f),
+                    m_bar=tuple(float(m * 0.6 / 0.8) for m in cp.m_bar),
+                    rbf_center_scale=tuple(float(x) for x in rng.uniform(0.05, 1.0, 4)),
+                    rbf_width=tuple(float(x) for x in rng.uniform(0.1, 5.0, 4)),
+                    pid_kp=tuple(float(x) for x in 8.0 * f), kappa=tuple(float(x) for x in rng.uniform(0, 1, 4)))
+        if i == 4:
+            c = replace(c, memory="ipid_only", accel_estimate="position_second_difference")
+        cases.append(K.Case(plant, c, draw_variation(spec, seed, i)))
+    return cases
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_batch_matches_reference_randomised(paper, seed):
+    """Perturbed gains and RBF designs, several variants, sweep draws: the kernel batch vs the reference."""
+    cases = _random_cases(paper, seed)
+    batch = K.simulate_many(cases, steps=STEPS, record=True)
+    for c, b in zip(cases, batch):
+        s = simulate_variation(c.plant, c.cparams, c.variation, steps=STEPS)
+        assert b.diverged == s.diverged and b.steps == s.steps
+        for k, a in s.series.items():
+            assert a.shape == b.series[k].shape, k
+            assert np.allclose(a, b.series[k], rtol=1e-9, atol=1e-9), (k, np.max(np.abs(a - b.series[k])))
+        for ax, m in s.metrics["axes"].items():
+            for key, v in m.items():
+                w = b.metrics["axes"][ax][key]
+                assert (v is None) == (w is None), (ax, key)
+                if v is not None:
+                    assert w == pytest.approx(v, rel=1e-9, abs=1e-12), (ax, key)
+        for key in ("psi_overshoot_pct",):
+            assert b.metrics[key] == pytest.approx(s.metrics[key], rel=1e-9, abs=1e-12)
+        for name, v in s.metrics["control_effort"].items():
+            assert b.metrics["control_effort"][name] == pytest.approx(v, rel=1e-9)

@@ -1,14 +1,69 @@
 """Monte Carlo sweeps: seeded draws, reproducibility across workers and on Ray, outputs."""
 
 import json
+from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from sim_node.parallel import LocalBackend, SerialBackend, make_backend
+from sim_node.plant_config import load, plant_from_profile
+from sim_node.runner import simulate
 from sim_node.sweep import SweepConfig, format_summary, run_sweep, summarize, write_sweep
-from sim_node.variations import FACTORS, VariationSpec, draw_variation
+from sim_node.variations import FACTORS, NOMINAL, Variation, VariationSpec, draw_variation, simulate_variation
 
 pytestmark = pytest.mark.timeout(300)
+
+STEPS = 700
+
+
+@pytest.fixture(scope="module")
+def paper():
+    prof = load("paper")
+    return plant_from_profile(prof), prof.controller()
+
+
+# -- the variation loop (sim_node.variations) against the headless runner -------------------
+
+@pytest.mark.parametrize("variant", ["proposed", "pid"])
+def test_nominal_variation_reproduces_runner_exactly(paper, variant):
+    plant, cp = paper
+    cp = replace(cp, variant=variant)
+    a = simulate(plant, cp, steps=STEPS)
+    b = simulate_variation(plant, cp, NOMINAL, steps=STEPS)
+    assert a.series.keys() == b.series.keys()
+    for k in a.series:
+        assert np.array_equal(a.series[k], b.series[k]), k
+    assert a.metrics == {k: v for k, v in b.metrics.items() if k != "variation"}
+
+
+def test_variation_changes_the_plant_not_the_controller(paper):
+    plant, cp = paper
+    v = Variation(mass_scale=1.2, inertia_scale=(0.8, 0.9, 1.1), disturbance_scale=0.5,
+                  initial_offset=(0.1,) + (0.0,) * 11)
+    p2 = v.apply(plant)
+    assert p2.params.m == pytest.approx(0.6) and p2.params.Ix == pytest.approx(0.0023 * 0.8)
+    assert p2.disturbance.amplitude[1] == pytest.approx(2.0) and p2.disturbance.offset[2] == pytest.approx(0.75)
+    assert p2.disturbance.k_drag == plant.disturbance.k_drag
+    assert p2.initial_state[0] == pytest.approx(plant.initial_state[0] + 0.1)
+
+
+def test_delay_and_noise_hooks(paper):
+    plant, cp = paper
+    base = simulate_variation(plant, cp, NOMINAL, steps=300)
+    d1 = simulate_variation(plant, cp, Variation(delay_steps=1), steps=300)
+    # the command of step k reaches the plant one step later: step 1's state is the free fall from rest
+    assert not np.array_equal(base.series["state"][1], d1.series["state"][1])
+    assert d1.series["state"][1][8] == pytest.approx(-plant.params.g * plant.h, rel=0.2)
+    v = Variation(noise_std=(0.01,) * 12, noise_seed=5)
+    n1 = simulate_variation(plant, cp, v, steps=300)
+    n2 = simulate_variation(plant, cp, v, steps=300)
+    assert np.array_equal(n1.series["state"], n2.series["state"])          # seeded
+    assert not np.array_equal(n1.series["e"], base.series["e"])            # controller saw noise
+
+
+
+# -- sweeps -----------------------------------------------------------------------------------
 
 CFG = dict(profile="paper", runs=4, controllers=("proposed", "pid"), seed=11, duration=0.4)
 
@@ -48,8 +103,9 @@ def test_sweep_reproducible_one_vs_two_workers(tmp_path, serial_sweep):
     assert r1["summary"] == r2["summary"]
     r3 = run_sweep(SweepConfig(**{**CFG, "seed": 12}), SerialBackend(), progress=False)
     assert r3["runs"] != r1["runs"]
-    # single-run path: same cases, same numbers up to summation order of the metrics
-    r4 = run_sweep(SweepConfig(**CFG, method="single"), SerialBackend(), progress=False)
+    # reference path: same cases, same numbers up to summation order of the metrics
+    r4 = run_sweep(SweepConfig(**CFG, engine="python"), SerialBackend(), progress=False)
+    assert r1["config"]["engine"] == "kernel" and r4["config"]["engine"] == "python"
     for name in r1["runs"]:
         for a, b in zip(r1["runs"][name], r4["runs"][name]):
             assert a["diverged"] == b["diverged"]

@@ -16,17 +16,22 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "series and metrics.json to --out and print the SPEC §8 metrics table.")
     add_run_options(p)
     p.add_argument("--compare", action="store_true", help="run proposed and pid side by side, print both and ratios")
+    p.add_argument("--engine", choices=("kernel", "python"), default=None,
+                   help="kernel: the compiled loop (default when numba is available); python: the "
+                   "readable reference loop (sim_node.runner). Same series and metrics either way")
     p.add_argument("--quiet", action="store_true", help="print only the final table")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim_node.runner import run_profile, write_run
+    from sim_node.kernel import engine, run_profile
+    from sim_node.runner import write_run
 
+    eng = engine(args.engine)
     names = COMPARE if args.compare else (args.controller,)
     results = []
     for name in names:
-        r = run_profile(args.profile, name, args.duration)
+        r = run_profile(args.profile, name, args.duration, engine_name=eng)
         results.append(r)
         if args.out:
             out = Path(args.out) / r.controller if args.compare else Path(args.out)
@@ -34,7 +39,7 @@ def main(args: argparse.Namespace) -> int:
             if not args.quiet:
                 print(f"wrote {out}/ (timeseries.npz, metrics.json, run.json)", file=sys.stderr)
         if not args.quiet:
-            print(f"{r.controller}: {r.steps} steps in {r.wall_s:.2f} s ({r.steps_per_s:,.0f} steps/s)",
+            print(f"{r.controller}: {r.steps} steps in {r.wall_s:.3f} s ({r.steps_per_s:,.0f} steps/s, engine {eng})",
                   file=sys.stderr)
         if r.diverged:
             print(f"{r.controller}: DIVERGED ({r.divergence}) at t = {r.divergence_time:.3f} s; "

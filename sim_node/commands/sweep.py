@@ -25,8 +25,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores; 1 = in-process)")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
                    help="run on a Ray cluster (auto, host:port, ray://..., or 'local' to start one)")
-    p.add_argument("--method", choices=("batch", "single"), default="batch",
-                   help="batch: vectorised runs per work item (default); single: one run at a time")
+    p.add_argument("--engine", choices=("kernel", "python"), default="kernel",
+                   help="kernel: the compiled loop, a work item's runs in parallel (default; falls back to "
+                   "python when numba is missing); python: the reference loop, one run at a time")
+    p.add_argument("--method", choices=("batch", "single"), default=None, help=argparse.SUPPRESS)  # former name
     p.add_argument("--chunk", type=int, default=None, help="runs per work item (default: from runs and workers)")
     p.add_argument("--vary", default=",".join(FACTORS),
                    help=f"factors to vary, comma-separated (default: all of {','.join(FACTORS)})")
@@ -58,7 +60,8 @@ def main(args: argparse.Namespace) -> int:
         print("quadsil sweep: error: --runs must be >= 1", file=sys.stderr)
         return 2
     cfg = SweepConfig(profile=args.profile, runs=args.runs, controllers=controllers, seed=args.seed,
-                      duration=args.duration, spec=spec, method=args.method, chunk=args.chunk)
+                      duration=args.duration, spec=spec, chunk=args.chunk,
+                      engine={"batch": "kernel", "single": "python"}.get(args.method, args.engine))
     try:
         backend = make_backend(args.workers, args.ray)
     except RuntimeError as exc:
@@ -70,6 +73,6 @@ def main(args: argparse.Namespace) -> int:
     write_sweep(result, out, plot=not args.no_plot)
     print(format_summary(result))
     print(f"\n{args.runs * len(controllers)} runs in {result['wall_s']:.1f} s on {backend.describe()}, "
-          f"method {args.method}; wrote {out}/ (sweep.json, summary.txt, runs.csv"
+          f"engine {result['config']['engine']}; wrote {out}/ (sweep.json, summary.txt, runs.csv"
           f"{'' if args.no_plot else ', boxplot.png'})", file=sys.stderr)
     return 0

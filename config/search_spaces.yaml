@@ -37,6 +37,17 @@ constraints:
   - {name: light_delay2, duration: 3.0, mass_scale: 0.7, inertia_scale: [0.7, 0.7, 0.7], delay_steps: 2}
   - {name: heavy_delay2, duration: 3.0, mass_scale: 1.3, inertia_scale: [1.3, 1.3, 1.3], delay_steps: 2}
 
+# `quadsil tune --robust N`: each trial is scored on N runs of the robustness sweep's variations
+# (quadsil sweep defaults: mass/inertia +-30 %, disturbance 0-2x, odometry noise, 0/1/2-step delay,
+# initial offsets). Run i of trial t uses draw_variation(spec, robust_seed(seed, t), i): the draws
+# change with the trial index but are the same for every controller at the same index. The trial's
+# value is the mean over its N runs of the run's score (the rmse_sum above), a diverged run counting
+# failure_penalty (about 15x the paper PID's score: one failure in 32 runs costs ~3, i.e. half the
+# paper PID's whole score). No pruning in this mode.
+robust:
+  failure_penalty: 100.0
+  seed: 1
+
 sampler:
   n_startup_trials: 24         # random trials (after the enqueued base trial) before TPE models
   multivariate: true

@@ -63,7 +63,7 @@ import numpy as np
 
 from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.controller import _VARIANT_TERMS, ControllerParams
-from quad_rbf_ipid.metrics import AFTER_S, INPUTS, TOLERANCE
+from quad_rbf_ipid.metrics import AFTER_S, INPUTS, TOLERANCE, after_window
 from quad_rbf_ipid.profile import Profile
 from quad_rbf_ipid import METRIC_AXES
 from sim_node.plant_config import PlantSetup
@@ -962,10 +962,11 @@ def _series(rec: np.ndarray, k_done: int, h: float, M: int) -> dict[str, np.ndar
     return out
 
 
-#: ``monitor(r, k, ss) -> bool``: called between blocks (``k`` = a multiple of :data:`BLOCK`) for
-#: every run ``r`` still going, with ``ss[a]`` = Σ e² of metric axis a over its ``k`` logged
-#: samples; True stops the run (``stopped = k``, not a divergence).  The same on both engines.
-Monitor = Callable[[int, int, np.ndarray], bool]
+#: ``monitor(r, k, ss, ss_after) -> bool``: called between blocks (``k`` = a multiple of
+#: :data:`BLOCK`) for every run ``r`` still going, with ``ss[a]`` = Σ e² of metric axis a over its
+#: ``k`` logged samples and ``ss_after[a]`` the same over those with t >= 3 s; True stops the run
+#: (``stopped = k``, not a divergence).  The same on both engines.
+Monitor = Callable[[int, int, np.ndarray, np.ndarray], bool]
 
 
 def simulate_many(
@@ -1006,7 +1007,7 @@ def simulate_many(
     for k0 in range(0, n, step):
         if monitor is not None and k0:
             for r in np.nonzero(T[:, T_ACTIVE] == 1)[0]:
-                if monitor(int(r), k0, A[r, A_SS:A_SS + 6].copy()):
+                if monitor(int(r), k0, A[r, A_SS:A_SS + 6].copy(), A[r, A_SSA:A_SSA + 6].copy()):
                     stopped[r] = k0
                     T[r, T_ACTIVE] = 0
         if not T[:, T_ACTIVE].any():
@@ -1075,7 +1076,8 @@ def _reference_case(c: Case, n: int, record: bool, monitor: Monitor | None, inde
             xd = np.asarray(cols["x_d"])
             e = np.stack([r[:, 0] - s[:, 0], r[:, 1] - s[:, 1], r[:, 2] - s[:, 2],
                           xd[:, 1] - s[:, 3], xd[:, 2] - s[:, 4], r[:, 9] - s[:, 5]], axis=1)
-            return bool(monitor(index, k, np.sum(e * e, axis=0)))
+            after = after_window(np.arange(k, dtype=float) * c.plant.h)
+            return bool(monitor(index, k, np.sum(e * e, axis=0), np.sum(e[after] ** 2, axis=0)))
     res = simulate_variation(c.plant, c.cparams, c.variation, steps=n, controller_name=c.name or c.cparams.variant,
                              monitor=mon, check_every=BLOCK)
     m = dict(res.metrics)

@@ -25,6 +25,19 @@ A trial:
    exceeds the best score of the previous rounds (the partial sums of e² only
    grow, so a pruned trial could not have been the best).
 
+``--robust N`` (:attr:`TuneConfig.robust`) scores each trial on N varied runs
+instead of the nominal one: run i of trial t uses
+``draw_variation(spec, robust_seed(seed, t), i)`` — the robustness sweep's
+variations (:class:`sim_node.variations.VariationSpec`, mass/inertia,
+disturbance, odometry noise, delay, initial offsets), seeded per trial index,
+so trial t of every controller sees the very same N draws.  The objective is
+the mean over the N runs of the run's score (the normalised RMSE sum above),
+a diverged run counting ``failure_penalty`` (``robust:`` in the YAML); no
+pruning.  Every controller gets the same budget, draws and penalty.
+
+All runs are headless runs on the compiled kernel (:mod:`sim_node.kernel`;
+the reference loop when numba is unavailable).
+
 The best trial of each study becomes a profile (a ROS 2 parameter file that
 :func:`sim_node.plant_config.load` accepts); :func:`merge_profiles` puts the
 proposed controller's ipid/rbf/robust values and the PID baseline's pid.*
@@ -49,7 +62,7 @@ from quad_rbf_ipid import CONTROL_AXES, METRIC_AXES
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, Profile, ProfileError, check_value, config_dirs, controller_params
 from sim_node.parallel import Backend, SerialBackend
 from sim_node.plant_config import PLANT_SCHEMA, PlantSetup, load, plant_from_profile
-from sim_node.variations import Variation, rmse_vector, simulate_variation
+from sim_node.variations import Variation, VariationSpec, draw_variation, rmse_vector
 
 OBJECTIVES = ("rmse_sum", "rmse_after_3s_sum", "log_rmse_sum")
 #: which metric each objective sums
@@ -127,6 +140,9 @@ class TuneSettings:
     multivariate: bool = True
     batch: int = 8
     path: str | None = None
+    #: ``--robust``: value of a diverged run in the mean, and the seed of the per-trial draws
+    robust_failure_penalty: float = 100.0
+    robust_seed: int = 1
 
 
 def search_spaces_path(path: str | None = None) -> Path:
@@ -158,7 +174,9 @@ def load_search_spaces(path: str | None = None) -> tuple[dict[str, SearchSpace],
             scales=scales, divergence_penalty=float(obj.get("divergence_penalty", 1000.0)),
             prune=bool(obj.get("prune", True)), constraints=tuple(data.get("constraints") or ()),
             n_startup_trials=int(smp.get("n_startup_trials", 24)), multivariate=bool(smp.get("multivariate", True)),
-            batch=int(smp.get("batch", 8)), path=where)
+            batch=int(smp.get("batch", 8)), path=where,
+            robust_failure_penalty=float((data.get("robust") or {}).get("failure_penalty", 100.0)),
+            robust_seed=int((data.get("robust") or {}).get("seed", 1)))
         spaces = {}
         for cname, body in (data.get("controllers") or {}).items():
             params = []
@@ -213,31 +231,23 @@ def score(rmse: Sequence[float | None], scales: Sequence[float], objective: str 
 
 
 class _LowerBound:
-    """Monitor for simulate_variation: running lower bound of the score; stops the run above ``bound``."""
+    """Kernel monitor: running lower bound of the score; stops the run above ``bound``.
+
+    The partial sums of e² only grow, so sqrt(partial Σe² / N) is a lower
+    bound of each axis' final RMSE (N = the planned samples, or those after 3 s).
+    """
 
     def __init__(self, bound: float, n_planned: int, h: float, scales: Sequence[float], objective: str) -> None:
         self.bound, self.n, self.h, self.scales, self.obj = bound, n_planned, h, np.asarray(scales), objective
-        self.ss = np.zeros(6)
-        self.i0 = 0
         after = int(math.ceil((3.0 - 3e-9) / h - 1e-9))
-        self.after0 = after
         self.n_after = max(1, n_planned - after)
         self.value = -math.inf
 
-    def __call__(self, k: int, cols: dict[str, list]) -> bool:
-        lo = self.i0
+    def __call__(self, r: int, k: int, ss: np.ndarray, ss_after: np.ndarray) -> bool:
         if self.obj == "rmse_after_3s_sum":
-            lo = max(lo, self.after0)
-        if k > lo:
-            s = np.asarray(cols["state"][lo:k])
-            r = np.asarray(cols["ref"][lo:k])
-            xd = np.asarray(cols["x_d"][lo:k])
-            e = np.stack([r[:, 0] - s[:, 0], r[:, 1] - s[:, 1], r[:, 2] - s[:, 2],
-                          xd[:, 1] - s[:, 3], xd[:, 2] - s[:, 4], r[:, 9] - s[:, 5]], axis=1)
-            self.ss += np.sum(e * e, axis=0)
-        self.i0 = k
-        denom = self.n_after if self.obj == "rmse_after_3s_sum" else self.n
-        rm = np.sqrt(self.ss / denom)
+            rm = np.sqrt(ss_after / self.n_after)
+        else:
+            rm = np.sqrt(ss / self.n)
         if self.obj == "log_rmse_sum":
             val = float(np.sum(np.log(np.maximum(rm, 1e-300) / self.scales)))
         else:
@@ -246,9 +256,18 @@ class _LowerBound:
         return val > self.bound
 
 
+def robust_seed(seed: int, trial_number: int) -> int:
+    """Seed of trial ``trial_number``'s ``--robust`` draws (the same for every controller)."""
+    return int(np.random.SeedSequence([int(seed), int(trial_number), 0x726F62]).generate_state(1)[0])
+
+
 def evaluate_trial(task: dict[str, Any]) -> dict[str, Any]:
     """Work item of a tuning round (module level: runs in worker processes and on Ray)."""
+    from sim_node import kernel
+
     t0 = time.perf_counter()
+    kernel.set_threads(int(task.get("threads", 1)))
+    eng = task.get("engine")
     cp = controller_params({**task["base"], **task["overrides"]})
     plant: PlantSetup = task["plant"]
     objective, scales, penalty = task["objective"], task["scales"], task["penalty"]
@@ -256,17 +275,38 @@ def evaluate_trial(task: dict[str, Any]) -> dict[str, Any]:
                            "pruned_at": None, "lower_bound": None}
     for c in task["constraints"]:
         pl = replace(plant, duration=float(c.get("duration", plant.duration)))
-        r = simulate_variation(pl, cp, Variation(**_variation_kw(c)))
+        (r,) = kernel.simulate_many([kernel.Case(pl, cp, Variation(**_variation_kw(c)))], engine_name=eng)
         if r.diverged:
             out.update(infeasible=c.get("name", "constraint"), divergence=f"{r.divergence} at t = {r.divergence_time:.3f} s")
             out["wall_s"] = time.perf_counter() - t0
             return out
+    key = _OBJ_METRIC[objective]
+    robust = int(task.get("robust") or 0)
+    if robust:
+        spec: VariationSpec = task["spec"]
+        seed = int(task["robust_seed"])
+        res = kernel.simulate_many([kernel.Case(plant, cp, draw_variation(spec, seed, i)) for i in range(robust)],
+                                   engine_name=eng)
+        scores, ok = [], []
+        for r in res:
+            sc = penalty if r.diverged else score(rmse_vector(r.metrics, key), scales, objective)
+            if r.diverged or not math.isfinite(sc):
+                scores.append(float(task["failure_penalty"]))
+            else:
+                scores.append(sc)
+                ok.append(rmse_vector(r.metrics, key))
+        fails = robust - len(ok)
+        out["value"] = float(np.mean(scores))
+        out["rmse"] = [float(np.mean([v[i] for v in ok])) for i in range(6)] if ok else None
+        out["robust_failures"] = fails
+        out["robust_runs"] = robust
+        out["wall_s"] = time.perf_counter() - t0
+        return out
     bound = task.get("bound")
     mon = None
     if bound is not None and math.isfinite(bound):
         mon = _LowerBound(bound, plant.steps, plant.h, scales, objective)
-    r = simulate_variation(plant, cp, None, monitor=mon, check_every=1000)
-    key = _OBJ_METRIC[objective]
+    (r,) = kernel.simulate_many([kernel.Case(plant, cp)], monitor=mon, engine_name=eng)
     rmse = rmse_vector(r.metrics, key)
     out["rmse"] = rmse
     out["rmse_whole"] = rmse_vector(r.metrics, "rmse")
@@ -295,8 +335,8 @@ def storage_url(out: str | Path) -> str:
     return f"sqlite:///{Path(out).resolve() / 'study.db'}"
 
 
-def study_name(controller: str, objective: str) -> str:
-    return f"{controller}-{objective}"
+def study_name(controller: str, objective: str, robust: int = 0) -> str:
+    return f"{controller}-{objective}" + (f"-robust{int(robust)}" if robust else "")
 
 
 @dataclass
@@ -310,6 +350,9 @@ class TuneConfig:
     out: str = "runs/tune"
     duration: float | None = None
     batch: int | None = None
+    robust: int = 0                    # > 0: score each trial on this many varied runs (module docstring)
+    spec: VariationSpec = VariationSpec()
+    engine: str | None = None          # kernel (default when available) | python
 
 
 def _values_for_base(prof: Profile) -> dict[str, Any]:
@@ -320,6 +363,9 @@ def tune(cfg: TuneConfig, backend: Backend | None = None, *, progress: bool = Tr
          log=None) -> dict[str, Any]:
     """Run (or resume) the studies; returns a summary dict (also written to OUT/tune.json)."""
     import optuna
+
+    from sim_node import kernel
+    from sim_node.parallel import local_cores
 
     if cfg.objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {cfg.objective!r}; expected one of {', '.join(OBJECTIVES)}")
@@ -341,19 +387,25 @@ def tune(cfg: TuneConfig, backend: Backend | None = None, *, progress: bool = Tr
                                "seed": cfg.seed, "storage": storage, "search_spaces": settings.path,
                                "duration_s": plant.duration, "batch": batch, "backend": backend.describe(),
                                "scales": dict(zip(METRIC_AXES, settings.scales)),
-                               "constraints": list(settings.constraints), "controllers": {}}
+                               "constraints": list(settings.constraints), "controllers": {},
+                               "robust": int(cfg.robust), "engine": kernel.engine(cfg.engine)}
+    if cfg.robust:
+        summary.update(robust_spec=cfg.spec.to_dict(), robust_seed=settings.robust_seed,
+                       robust_failure_penalty=settings.robust_failure_penalty)
+    threads = local_cores() if backend.name == "serial" else max(1, local_cores() // max(1, backend.workers))
     for cname in cfg.controllers:
         if cname not in spaces:
             raise ProfileError(f"no search space for controller {cname!r}; known: {', '.join(spaces)}",
                                path=settings.path)
         space = spaces[cname]
         t0 = time.perf_counter()
-        study = optuna.create_study(study_name=study_name(cname, cfg.objective), storage=storage,
+        study = optuna.create_study(study_name=study_name(cname, cfg.objective, cfg.robust), storage=storage,
                                     direction="minimize", load_if_exists=True)
         study.set_user_attr("profile", prof.name)
         study.set_user_attr("objective", cfg.objective)
         study.set_user_attr("seed", cfg.seed)
         study.set_user_attr("duration_s", plant.duration)
+        study.set_user_attr("robust", int(cfg.robust))
         # trials left RUNNING by an interrupted invocation
         for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)
@@ -376,17 +428,21 @@ def tune(cfg: TuneConfig, backend: Backend | None = None, *, progress: bool = Tr
                     multivariate=settings.multivariate, constant_liar=True)
                 complete = [t for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))]
                 best = min((t.value for t in complete), default=None)
-                bound = best if (settings.prune and best is not None and best < settings.divergence_penalty) else None
+                bound = best if (settings.prune and best is not None and best < settings.divergence_penalty
+                                 and not cfg.robust) else None
                 trials = [study.ask(dists) for _ in range(m)]
                 tasks = [{
                     "base": base, "overrides": space.overrides(t.params, base), "plant": plant,
                     "objective": cfg.objective, "scales": settings.scales, "penalty": settings.divergence_penalty,
-                    "constraints": list(settings.constraints), "bound": bound,
+                    "constraints": list(settings.constraints), "bound": bound, "engine": cfg.engine,
+                    "threads": threads, "robust": int(cfg.robust), "spec": cfg.spec,
+                    "robust_seed": robust_seed(settings.robust_seed, t.number),
+                    "failure_penalty": settings.robust_failure_penalty,
                 } for t in trials]
                 results = backend.map(evaluate_trial, tasks, progress=(lambda i: bar.update(1)) if bar else None)
                 for t, r in zip(trials, results):
                     for k in ("rmse", "rmse_whole", "diverged", "infeasible", "pruned_at", "lower_bound", "wall_s",
-                              "divergence"):
+                              "divergence", "robust_failures", "robust_runs"):
                         if r.get(k) is not None:
                             t.set_user_attr(k, r[k])
                     if r["pruned_at"] is not None:
@@ -431,12 +487,12 @@ def study_summary(study, space: SearchSpace, base: Mapping[str, Any]) -> dict[st
 
 
 def best_overrides(storage: str, controller: str, objective: str, space: SearchSpace,
-                   base: Mapping[str, Any]) -> tuple[dict[str, Any], Any]:
+                   base: Mapping[str, Any], robust: int = 0) -> tuple[dict[str, Any], Any]:
     """Overrides of the best trial of a stored study, and the trial."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.load_study(study_name=study_name(controller, objective), storage=storage)
+    study = optuna.load_study(study_name=study_name(controller, objective, robust), storage=storage)
     bt = study.best_trial
     return space.overrides(bt.params, base), bt
 
@@ -645,7 +701,10 @@ def run_case(task: tuple) -> dict[str, Any]:
     """Work item: ``(profile_path, controller, case_name, ctl_overrides, plant_overrides, duration)``."""
     from sim_node.plant_config import plant_setup
 
-    path, controller, name, ctl_ov, plant_ov, duration = task
+    from sim_node import kernel
+
+    path, controller, name, ctl_ov, plant_ov, duration = task[:6]
+    eng = task[6] if len(task) > 6 else None
     prof = load(path)
     cvals = {**prof.values("controller", CONTROLLER_SCHEMA), **ctl_ov, "variant": controller}
     cp = controller_params(cvals)
@@ -653,7 +712,7 @@ def run_case(task: tuple) -> dict[str, Any]:
     plant = plant_setup(pvals)
     if duration is not None:
         plant = replace(plant, duration=float(duration))
-    r = simulate_variation(plant, cp, None)
+    (r,) = kernel.simulate_many([kernel.Case(plant, cp)], engine_name=eng)
     return {"case": name, "controller": controller,
             "rmse": rmse_vector(r.metrics, "rmse"),
             "rmse_after_3s": rmse_vector(r.metrics, "rmse_after_3s"),

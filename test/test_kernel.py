@@ -188,9 +188,9 @@ def test_monitor_stops_runs_between_blocks(sweep_cases):
     for eng in ("kernel", "python"):
         calls = []
 
-        def monitor(r, k, ss):
+        def monitor(r, k, ss, ss_after):
             calls.append((r, k))
-            assert ss.shape == (6,) and np.all(ss > 0)
+            assert ss.shape == ss_after.shape == (6,) and np.all(ss > 0) and np.all(ss_after == 0)
             return r == 0
 
         res = K.simulate_many(sweep_cases[:2], steps=2500, monitor=monitor, engine_name=eng)

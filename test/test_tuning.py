@@ -140,3 +140,38 @@ def test_committed_tuned_profile_loads():
     # each controller's own tuned set differs from the paper values; shared outer loop unchanged
     assert cp.ipid_kp != paper.ipid_kp and cp.pid_kp != paper.pid_kp
     assert (cp.pos_kp, cp.pos_kd) == (paper.pos_kp, paper.pos_kd)
+
+
+def test_robust_trials_score_on_the_same_draws_for_every_controller(tmp_path, quick_space):
+    """--robust N: trial t of each controller sees the draws of robust_seed(seed, t); mean score + penalty."""
+    import optuna
+
+    cfg = T.TuneConfig(controllers=("proposed", "pid"), trials=2, duration=0.3, batch=2, space=quick_space,
+                       out=str(tmp_path / "r"), seed=4, robust=3)
+    summary = T.tune(cfg, SerialBackend(), progress=False, log=lambda m: None)
+    assert summary["robust"] == 3 and summary["robust_failure_penalty"] == 100.0
+    storage = T.storage_url(tmp_path / "r")
+    for c in ("proposed", "pid"):
+        st = optuna.load_study(study_name=T.study_name(c, "rmse_sum", 3), storage=storage)
+        assert len(st.trials) == 2
+        t0 = st.trials[0]
+        assert t0.user_attrs["robust_runs"] == 3 and 0 <= t0.user_attrs["robust_failures"] <= 3
+    assert T.robust_seed(1, 0) == T.robust_seed(1, 0) != T.robust_seed(1, 1)
+    # the value is the mean of the per-run scores (recomputed here with the reference loop)
+    from dataclasses import replace as dc_replace
+
+    from sim_node.variations import VariationSpec, draw_variation, simulate_variation
+
+    spaces, settings = T.load_search_spaces(quick_space)
+    prof = load("paper")
+    plant = dc_replace(T.plant_from_profile(prof), duration=0.3)
+    base = prof.values("controller", T.CONTROLLER_SCHEMA)
+    st = optuna.load_study(study_name=T.study_name("pid", "rmse_sum", 3), storage=storage)
+    cp = T.controller_params({**base, **spaces["pid"].overrides(st.trials[0].params, base)})
+    seed = T.robust_seed(settings.robust_seed, 0)
+    vals = []
+    for i in range(3):
+        r = simulate_variation(plant, cp, draw_variation(VariationSpec(), seed, i))
+        vals.append(settings.robust_failure_penalty if r.diverged
+                    else T.score(T.rmse_vector(r.metrics, "rmse"), settings.scales))
+    assert st.trials[0].value == pytest.approx(sum(vals) / 3, rel=1e-9)

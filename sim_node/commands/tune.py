@@ -29,6 +29,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="runs/tune", help="output folder, holds study.db (default: runs/tune)")
     p.add_argument("--duration", type=float, default=None, help="scored run length [s] (default: the profile's)")
     p.add_argument("--batch", type=int, default=None, help="trials per round (default: the search-space file's)")
+    p.add_argument("--robust", type=int, default=0, metavar="N",
+                   help="score each trial on N varied runs (the sweep's variations, seeded per trial index so "
+                   "every controller sees the same draws): mean normalised RMSE sum, a diverged run counting "
+                   "robust.failure_penalty of the search-space file; 0 = the nominal run (default)")
+    p.add_argument("--engine", choices=("kernel", "python"), default=None,
+                   help="headless runs on the compiled kernel (default when available) or the reference loop")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores; 1 = in-process)")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
                    help="evaluate trials on a Ray cluster (auto, host:port, ray://..., or 'local')")
@@ -46,8 +52,8 @@ def main(args: argparse.Namespace) -> int:
     from sim_node.parallel import make_backend
     from sim_node import tuning as T
 
-    if args.trials < 0:
-        print("quadsil tune: error: --trials must be >= 0", file=sys.stderr)
+    if args.trials < 0 or args.robust < 0:
+        print("quadsil tune: error: --trials and --robust must be >= 0", file=sys.stderr)
         return 2
     try:
         backend = make_backend(args.workers, args.ray)
@@ -62,7 +68,7 @@ def main(args: argparse.Namespace) -> int:
         controllers = tuple(x.strip() for x in args.controller.split(",") if x.strip())
         cfg = T.TuneConfig(controllers=controllers, trials=args.trials, objective=args.objective,
                            profile=args.profile, space=args.space, seed=args.seed, out=str(out),
-                           duration=args.duration, batch=args.batch)
+                           duration=args.duration, batch=args.batch, robust=args.robust, engine=args.engine)
         summary = T.tune(cfg, backend, progress=not args.quiet)
         spaces, settings = T.load_search_spaces(args.space)
         base = T.load(args.profile)
@@ -75,16 +81,22 @@ def main(args: argparse.Namespace) -> int:
             f"config/search_spaces.yaml; stress constraints: {', '.join(c.get('name', '?') for c in settings.constraints) or 'none'}.",
             "Keys marked 'tuned' differ from the base profile; everything else is the base profile's value.",
         ]
+        if args.robust:
+            header_common.insert(2, (
+                f"Robust scoring (--robust {args.robust}): each trial = mean over {args.robust} varied runs (sweep "
+                f"variations, draws seeded per trial index, robust seed {settings.robust_seed}) of the score, a "
+                f"diverged run counting {settings.robust_failure_penalty:g}."))
         tuned: dict[str, dict] = {}
         for cname in controllers:
             s = summary["controllers"][cname]
             if s.get("best_trial") is None:
                 continue
-            ov, bt = T.best_overrides(summary["storage"], cname, args.objective, spaces[cname], base_vals)
+            ov, bt = T.best_overrides(summary["storage"], cname, args.objective, spaces[cname], base_vals,
+                                      args.robust)
             tuned[cname] = ov
             path = out / f"best_{cname}.yaml"
             T.write_profile(path, base, ov, header=[
-                f"Profile: best {cname} of study {T.study_name(cname, args.objective)} in {out / 'study.db'}",
+                f"Profile: best {cname} of study {T.study_name(cname, args.objective, args.robust)} in {out / 'study.db'}",
                 f"(trial #{bt.number} of {s['n_trials']}, score {bt.value:.6g}).", *header_common], notes=notes)
             print(f"wrote {path}", file=sys.stderr)
         # merged profile: needs a study for both (this run or an earlier one on the same storage)
@@ -94,7 +106,8 @@ def main(args: argparse.Namespace) -> int:
                 have[cname] = tuned[cname]
                 continue
             try:
-                have[cname], _ = T.best_overrides(summary["storage"], cname, args.objective, spaces[cname], base_vals)
+                have[cname], _ = T.best_overrides(summary["storage"], cname, args.objective, spaces[cname], base_vals,
+                                                  args.robust)
             except (KeyError, ValueError):
                 pass
         merged_path = None
@@ -108,7 +121,7 @@ def main(args: argparse.Namespace) -> int:
                 "I-PID family only) and pid.* from the best trial of the `pid` study (used by variant pid only);",
                 "the position loop and everything else are shared and equal (the base profile's).",
                 f"Studies: {out / 'study.db'} ("
-                + ", ".join(f"{c}: {T.study_name(c, args.objective)}" for c in have) + ").",
+                + ", ".join(f"{c}: {T.study_name(c, args.objective, args.robust)}" for c in have) + ").",
                 *header_common], notes=notes)
             print(f"wrote {merged_path}", file=sys.stderr)
         for cname, s in summary["controllers"].items():

@@ -55,6 +55,7 @@ import math
 import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -103,8 +104,9 @@ NP_FIXED = 139
 # then W0 (M) and the centres per axis (4 M) start at NP_FIXED
 
 # integer switches I[r, :]
-I_PID, I_RBF, I_ROB, I_FILT, I_IPIDONLY, I_VD, I_PHYS, I_TRAJ, I_DELAY, I_NOISY, I_APPLIED, I_M = range(12)
-NI = 12
+(I_PID, I_RBF, I_ROB, I_FILT, I_IPIDONLY, I_VD, I_PHYS, I_TRAJ, I_DELAY, I_NOISY, I_APPLIED, I_M,
+ I_FGROUP) = range(13)
+NI = 13
 TRAJ_CODES = {"spiral": 0, "hover": 1, "step": 2, "figure_eight": 3}
 
 # loop state Z[r, :]
@@ -244,8 +246,12 @@ def _diverged(s):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):  # noqa: C901 - one loop on purpose
-    """Advance run ``r`` over samples ``k0 <= k < min(k1, n)`` (SPEC §10); see the module docstring."""
+def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):  # noqa: C901 - one loop on purpose
+    """Advance run ``r`` over samples ``k0 <= k < min(k1, n)`` (SPEC §10); see the module docstring.
+
+    ``SIN[g, k - k0]``: the 18 sines of Eq. 42 (six axes at t, t + h/2, t + h) of the runs of
+    forcing group ``g`` (same frequencies, phases and h), computed once per call for all of them.
+    """
     if T[r, T_ACTIVE] == 0:
         return
     p = P[r]
@@ -267,6 +273,7 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):  # noqa: 
     dsteps = I[r, I_DELAY]
     noisy = I[r, I_NOISY] != 0
     applied = I[r, I_APPLIED] != 0
+    fgroup = I[r, I_FGROUP]
     L = dsteps + 1
     h = p[H]
     hh = 0.5 * h
@@ -295,18 +302,6 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):  # noqa: 
     a3 = p[FA + 3]
     a4 = p[FA + 4]
     a5 = p[FA + 5]
-    f0 = p[FF]
-    f1 = p[FF + 1]
-    f2 = p[FF + 2]
-    f3 = p[FF + 3]
-    f4 = p[FF + 4]
-    f5 = p[FF + 5]
-    p0 = p[FP]
-    p1 = p[FP + 1]
-    p2 = p[FP + 2]
-    p3 = p[FP + 3]
-    p4 = p[FP + 4]
-    p5 = p[FP + 5]
     c0 = p[FC]
     c1 = p[FC + 1]
     c2 = p[FC + 2]
@@ -660,26 +655,25 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):  # noqa: 
         # 7. RK4 of Eq. 5 with Eq. 42 in every stage (sim_node.dynamics, fused form)
         f = uz * m_inv
         jo = jr * om
-        tm = t + hh
-        te = t + h
-        fo0 = a0 * math.sin(f0 * t + p0) + c0
-        fo1 = a1 * math.sin(f1 * t + p1) + c1
-        fo2 = a2 * math.sin(f2 * t + p2) + c2
-        fo3 = gi3 * (a3 * math.sin(f3 * t + p3) + c3)
-        fo4 = gi4 * (a4 * math.sin(f4 * t + p4) + c4)
-        fo5 = gi5 * (a5 * math.sin(f5 * t + p5) + c5)
-        fm0 = a0 * math.sin(f0 * tm + p0) + c0
-        fm1 = a1 * math.sin(f1 * tm + p1) + c1
-        fm2 = a2 * math.sin(f2 * tm + p2) + c2
-        fm3 = gi3 * (a3 * math.sin(f3 * tm + p3) + c3)
-        fm4 = gi4 * (a4 * math.sin(f4 * tm + p4) + c4)
-        fm5 = gi5 * (a5 * math.sin(f5 * tm + p5) + c5)
-        fe0 = a0 * math.sin(f0 * te + p0) + c0
-        fe1 = a1 * math.sin(f1 * te + p1) + c1
-        fe2 = a2 * math.sin(f2 * te + p2) + c2
-        fe3 = gi3 * (a3 * math.sin(f3 * te + p3) + c3)
-        fe4 = gi4 * (a4 * math.sin(f4 * te + p4) + c4)
-        fe5 = gi5 * (a5 * math.sin(f5 * te + p5) + c5)
+        sr = SIN[fgroup, k - k0]        # sin(f_i t + p_i) at t, t + h/2, t + h (_fill_sines)
+        fo0 = a0 * sr[0] + c0
+        fo1 = a1 * sr[1] + c1
+        fo2 = a2 * sr[2] + c2
+        fo3 = gi3 * (a3 * sr[3] + c3)
+        fo4 = gi4 * (a4 * sr[4] + c4)
+        fo5 = gi5 * (a5 * sr[5] + c5)
+        fm0 = a0 * sr[6] + c0
+        fm1 = a1 * sr[7] + c1
+        fm2 = a2 * sr[8] + c2
+        fm3 = gi3 * (a3 * sr[9] + c3)
+        fm4 = gi4 * (a4 * sr[10] + c4)
+        fm5 = gi5 * (a5 * sr[11] + c5)
+        fe0 = a0 * sr[12] + c0
+        fe1 = a1 * sr[13] + c1
+        fe2 = a2 * sr[14] + c2
+        fe3 = gi3 * (a3 * sr[15] + c3)
+        fe4 = gi4 * (a4 * sr[16] + c4)
+        fe5 = gi5 * (a5 * sr[17] + c5)
         X = s[0]
         Y = s[1]
         Zp = s[2]
@@ -787,17 +781,39 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):  # noqa: 
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def advance_serial(k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):
+def advance_serial(k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):
     """Every run over samples [k0, k1), one after the other (one core)."""
     for r in range(P.shape[0]):
-        _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record)
+        _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def advance_parallel(k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record):
+def advance_parallel(k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):
     """Every run over samples [k0, k1), runs spread over the cores (``prange``)."""
     for r in prange(P.shape[0]):
-        _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, REC, record)
+        _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def fill_sines(SIN, FPH, h, k0):
+    """SIN[g, j] = sin(f_i t + p_i), i = 0..5, at t = (k0 + j) h, t + h/2, t + h (Eq. 42's sines).
+
+    ``FPH[g]`` = the 6 frequencies then the 6 phases of forcing group g.  The
+    arguments are formed exactly as the reference forms them (``t = k h``,
+    ``t + 0.5 h``, ``t + h``), so every run gets the reference's values.
+    """
+    hh = 0.5 * h
+    for g in range(SIN.shape[0]):
+        for j in range(SIN.shape[1]):
+            t = (k0 + j) * h
+            tm = t + hh
+            te = t + h
+            for i in range(6):
+                f = FPH[g, i]
+                ph = FPH[g, 6 + i]
+                SIN[g, j, i] = math.sin(f * t + ph)
+                SIN[g, j, 6 + i] = math.sin(f * tm + ph)
+                SIN[g, j, 12 + i] = math.sin(f * te + ph)
 
 
 # ---------------------------------------------------------------------------
@@ -990,8 +1006,9 @@ def simulate_many(
     n = cases[0].plant.steps if steps is None else int(steps)
     if engine(engine_name) == "python":
         return [_reference_case(c, n, record, monitor, r) for r, c in enumerate(cases)]
-    arr = _alloc(cases, n, record)
-    P, Iv, Z, HIST, A, T, NOISE, REC = (arr[k] for k in ("P", "I", "Z", "HIST", "A", "T", "NOISE", "REC"))
+    arr = _alloc(cases, n, record, monitor is not None)
+    P, Iv, Z, HIST, A, T, NOISE, REC, FPH, sines = (
+        arr[k] for k in ("P", "I", "Z", "HIST", "A", "T", "NOISE", "REC", "FPH", "SIN"))
     R = len(cases)
     M = int(Iv[0, I_M])
     h = float(P[0, H])
@@ -1002,9 +1019,20 @@ def simulate_many(
     adv = _parallel_entry() if par else advance_serial
     stopped: list[int | None] = [None] * R
     t0 = time.perf_counter()
-    # one call for the whole run when nothing happens between blocks
-    step = BLOCK if (any_noise or monitor is not None) else max(n, 1)
-    for k0 in range(0, n, step):
+    step = sines.shape[1]
+    # odometry noise: numpy's own Generator per run (the reference's streams), one block ahead in a
+    # helper thread while the kernel (nogil) runs the current block
+    noisy_rows = [r for r, st in enumerate(streams) if st is not None]
+    bufs = [NOISE, arr["NOISE2"]] if any_noise else []
+    pool = ThreadPoolExecutor(1) if (any_noise and n > step) else None
+    pending = None
+
+    def draw(buf: np.ndarray) -> None:
+        for r in noisy_rows:
+            if T[r, T_ACTIVE]:
+                buf[r] = streams[r].next_block()
+
+    for b, k0 in enumerate(range(0, n, step)):
         if monitor is not None and k0:
             for r in np.nonzero(T[:, T_ACTIVE] == 1)[0]:
                 if monitor(int(r), k0, A[r, A_SS:A_SS + 6].copy(), A[r, A_SSA:A_SSA + 6].copy()):
@@ -1012,11 +1040,21 @@ def simulate_many(
                     T[r, T_ACTIVE] = 0
         if not T[:, T_ACTIVE].any():
             break
+        k1 = min(k0 + step, n)
         if any_noise:
-            for r, st in enumerate(streams):
-                if st is not None:
-                    NOISE[r] = st.next_block()
-        adv(k0, k0 + step, n, P, Iv, Z, HIST, A, T, NOISE, REC, record)
+            NOISE = bufs[b % 2]
+            if pending is None:
+                draw(NOISE)
+            else:
+                pending.result()
+            pending = pool.submit(draw, bufs[(b + 1) % 2]) if (pool is not None and k1 < n) else None
+        SIN = sines[:, :k1 - k0]
+        fill_sines(SIN, FPH, h, k0)
+        adv(k0, k1, n, P, Iv, Z, HIST, A, T, NOISE, SIN, REC, record)
+    if pending is not None:
+        pending.result()
+    if pool is not None:
+        pool.shutdown()
     wall = time.perf_counter() - t0
     out = []
     for r, c in enumerate(cases):
@@ -1037,9 +1075,15 @@ def simulate_many(
     return out
 
 
-def _alloc(cases: Sequence[Case], n: int, record: bool) -> dict[str, np.ndarray]:
-    """Every array one :func:`simulate_many` call works on (per run: parameters, loop state,
-    metric accumulators, delay FIFO, one noise block; the series only with ``record``)."""
+def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) -> dict[str, np.ndarray]:
+    """Every array one :func:`simulate_many` call works on.
+
+    Per run: parameters, loop state, metric accumulators, delay FIFO, two noise
+    blocks (current and next); the series only with ``record``.  Shared: the
+    Eq. 42 sines of each forcing group for one call's span of samples (the
+    whole run when nothing happens between blocks, else :data:`BLOCK`).
+    ``blocks``: force block-wise stepping (a monitor).
+    """
     M = len(cases[0].cparams.rbf_centers)
     R = len(cases)
     packed = [_pack(c, M) for c in cases]
@@ -1047,8 +1091,22 @@ def _alloc(cases: Sequence[Case], n: int, record: bool) -> dict[str, np.ndarray]
     T = np.zeros((R, NT), dtype=np.int64)
     T[:, T_ACTIVE] = 1
     noisy = any((c.variation or NOMINAL).has_noise for c in cases)
+    P = np.ascontiguousarray(np.stack([x[0] for x in packed]))
+    if np.any(P[:, H] != P[0, H]):
+        raise ValueError("all runs of one call need the same step size")
+    # forcing groups: runs with the same Eq. 42 frequencies and phases share one table of sines
+    groups: dict[tuple, int] = {}
+    for r in range(R):
+        key = tuple(P[r, FF:FF + 6].tolist()) + tuple(P[r, FP:FP + 6].tolist())
+        Iv[r, I_FGROUP] = groups.setdefault(key, len(groups))
+    FPH = np.array(list(groups), dtype=float).reshape(len(groups), 12)
+    # one kernel call for the whole run when nothing happens between blocks
+    step = BLOCK if (noisy or blocks) else max(n, 1)
     return {
-        "P": np.ascontiguousarray(np.stack([x[0] for x in packed])),
+        "FPH": FPH,
+        "SIN": np.empty((len(groups), min(step, max(n, 1)), 18)),
+        "NOISE2": np.zeros((R, BLOCK, 12)) if noisy else np.zeros((0, 1, 12)),
+        "P": P,
         "I": Iv,
         "Z": np.ascontiguousarray(np.stack([x[2] for x in packed])),
         "HIST": np.zeros((R, int(Iv[:, I_DELAY].max()) + 1, 4)),
@@ -1170,7 +1228,8 @@ def _warm() -> None:
     T[:, T_DIV] = 0
     NOISE = np.zeros((1, 1, 12))
     REC = np.zeros((1, 0, NREC_FIXED + 4))
-    advance_serial(0, 1, 1, P, Iv, Z, HIST, A, T, NOISE, REC, False)
+    advance_serial(0, 1, 1, P, Iv, Z, HIST, A, T, NOISE, np.zeros((1, 1, 18)), REC, False)
+    fill_sines(np.zeros((1, 1, 18)), np.zeros((1, 12)), 0.001, 0)
 
 
 def _parallel_entry():
@@ -1182,7 +1241,7 @@ def _parallel_entry():
             Iv[0, I_M] = 1
             T = np.zeros((1, NT), dtype=np.int64)
             advance_parallel(0, 1, 1, P, Iv, np.zeros((1, NZ_FIXED + 4)), np.zeros((1, 1, 4)), _acc_init(1), T,
-                             np.zeros((1, 1, 12)), np.zeros((1, 0, NREC_FIXED + 4)), False)
+                             np.zeros((1, 1, 12)), np.zeros((1, 1, 18)), np.zeros((1, 0, NREC_FIXED + 4)), False)
             _STATE["parallel"] = advance_parallel
         except Exception as exc:  # noqa: BLE001 - no threading layer: one core
             print(f"quadsil: parallel kernel unavailable ({type(exc).__name__}: {exc}); using one core",

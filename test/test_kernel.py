@@ -252,13 +252,20 @@ def test_cache_dir_for_a_read_only_install(tmp_path, monkeypatch):
 
 
 def test_memory_of_a_streamed_batch_is_per_run_not_per_sample():
-    """Without record the per-run arrays do not grow with the run length (sweeps stream metrics)."""
+    """Without record a run costs a few kB whatever its length (sweeps stream metrics); the only
+    length-dependent array is one table of Eq. 42 sines shared by all runs of a forcing group."""
     prof = load("paper")
     plant, cp = plant_from_profile(prof), prof.controller()
-    cases = [K.Case(plant, cp)] * 3
-    per_run = K.state_bytes(cases, steps=20000, record=False) / 3
-    assert per_run < 4096
-    assert K.state_bytes(cases, steps=20000, record=True) > 3 * 20000 * 72 * 8
+    spec = VariationSpec()
+    few = [K.Case(plant, cp, draw_variation(spec, 0, i)) for i in range(4)]
+    many = [K.Case(plant, cp, draw_variation(spec, 0, i)) for i in range(260)]
+    per_run = (K.state_bytes(many, steps=20000) - K.state_bytes(few, steps=20000)) / 256
+    assert per_run < 256 * 1024                  # two noise blocks (2 x 1000 x 12 doubles) dominate
+    shared = K.state_bytes(few, steps=20000) - 4 * per_run
+    assert shared < 1e6                          # noisy runs step in blocks: a 1000-sample sine table
+    nominal = [K.Case(plant, cp)] * 4
+    assert K.state_bytes(nominal, steps=20000) < 4e6     # one call: a 20000-sample sine table
+    assert K.state_bytes(nominal, steps=20000, record=True) > 4 * 20000 * 72 * 8
 
 
 # -- randomised cases (formerly the numpy batch path's test) ----------------------------------

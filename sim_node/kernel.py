@@ -816,6 +816,19 @@ def fill_sines(SIN, FPH, h, k0):
                 SIN[g, j, 12 + i] = math.sin(f * te + ph)
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def draw_noise(rng, std, out):
+    """``out[:] = rng.standard_normal(out.shape) * std`` for a (block, 12) ``out``, without the GIL.
+
+    numba's Generator runs numpy's own algorithms on the Generator's own bit
+    generator, so this is :meth:`sim_node.variations.NoiseStream.next_block`
+    number for number (a test holds it to that) and advances the same stream.
+    """
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[i, j] = rng.standard_normal() * std[j]
+
+
 # ---------------------------------------------------------------------------
 # packing: PlantSetup + ControllerParams + Variation → arrays
 # ---------------------------------------------------------------------------
@@ -1020,17 +1033,22 @@ def simulate_many(
     stopped: list[int | None] = [None] * R
     t0 = time.perf_counter()
     step = sines.shape[1]
-    # odometry noise: numpy's own Generator per run (the reference's streams), one block ahead in a
-    # helper thread while the kernel (nogil) runs the current block
+    # odometry noise: each run's own numpy Generator (the reference's streams), drawn without the
+    # GIL by helper threads (one per kernel thread), one block ahead of the kernel
     noisy_rows = [r for r, st in enumerate(streams) if st is not None]
     bufs = [NOISE, arr["NOISE2"]] if any_noise else []
-    pool = ThreadPoolExecutor(1) if (any_noise and n > step) else None
-    pending = None
+    nthreads = numba.get_num_threads() if par else 1
+    pool = ThreadPoolExecutor(nthreads) if any_noise else None
+    pending: list = []
+    parts = [noisy_rows[i::nthreads] for i in range(nthreads)]
 
-    def draw(buf: np.ndarray) -> None:
-        for r in noisy_rows:
+    def draw_part(buf: np.ndarray, rows: list[int]) -> None:
+        for r in rows:
             if T[r, T_ACTIVE]:
-                buf[r] = streams[r].next_block()
+                draw_noise(streams[r].rng, streams[r].std, buf[r])
+
+    def draw(buf: np.ndarray) -> list:
+        return [pool.submit(draw_part, buf, rows) for rows in parts if rows]
 
     for b, k0 in enumerate(range(0, n, step)):
         if monitor is not None and k0:
@@ -1043,16 +1061,16 @@ def simulate_many(
         k1 = min(k0 + step, n)
         if any_noise:
             NOISE = bufs[b % 2]
-            if pending is None:
-                draw(NOISE)
-            else:
-                pending.result()
-            pending = pool.submit(draw, bufs[(b + 1) % 2]) if (pool is not None and k1 < n) else None
+            if b == 0:
+                pending = draw(NOISE)
+            for f in pending:
+                f.result()
+            pending = draw(bufs[(b + 1) % 2]) if k1 < n else []
         SIN = sines[:, :k1 - k0]
         fill_sines(SIN, FPH, h, k0)
         adv(k0, k1, n, P, Iv, Z, HIST, A, T, NOISE, SIN, REC, record)
-    if pending is not None:
-        pending.result()
+    for f in pending:
+        f.result()
     if pool is not None:
         pool.shutdown()
     wall = time.perf_counter() - t0
@@ -1229,6 +1247,7 @@ def _warm() -> None:
     NOISE = np.zeros((1, 1, 12))
     REC = np.zeros((1, 0, NREC_FIXED + 4))
     advance_serial(0, 1, 1, P, Iv, Z, HIST, A, T, NOISE, np.zeros((1, 1, 18)), REC, False)
+    draw_noise(np.random.default_rng(0), np.zeros(12), np.zeros((1, 12)))
     fill_sines(np.zeros((1, 1, 18)), np.zeros((1, 12)), 0.001, 0)
 
 

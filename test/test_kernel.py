@@ -320,3 +320,14 @@ def test_batch_matches_reference_randomised(paper, seed):
             assert b.metrics[key] == pytest.approx(s.metrics[key], rel=1e-9, abs=1e-12)
         for name, v in s.metrics["control_effort"].items():
             assert b.metrics["control_effort"][name] == pytest.approx(v, rel=1e-9)
+
+
+def test_noise_drawn_in_the_kernel_is_the_reference_stream():
+    from sim_node.variations import NoiseStream
+
+    std = np.linspace(0.001, 0.01, 12)
+    a, b = NoiseStream(std, 77), NoiseStream(std, 77)
+    out = np.empty((a.block, 12))
+    for _ in range(2):                                  # two consecutive blocks of one stream
+        K.draw_noise(b.rng, b.std, out)
+        assert np.array_equal(a.next_block(), out)

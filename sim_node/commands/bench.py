@@ -12,7 +12,10 @@ Figures (bench.json keys):
 * ``latency_p50_us`` / ``latency_p99_us``: odometry publish -> command receive,
   measured in the plant (two-process lockstep run);
 * ``controller_step_us``: per variant, the pure :class:`Controller` step;
-* ``*_ratio_to_headless``: each rate divided by ``headless_steps_per_s``.
+* ``*_ratio_to_headless``: each rate divided by ``headless_steps_per_s``;
+* ``kernel_steps_per_s.<variant>`` / ``kernel_ratio_to_reference.<variant>``:
+  the compiled kernel's loop per variant and its ratio to the reference loop
+  (:func:`kernel_figures`).
 
 Rates are steps per wall second of the stepping loop (start-up, discovery and
 shutdown excluded).  The machine may be shared: figures are noisy.
@@ -34,6 +37,7 @@ TARGETS = {
     "realtime_rate_hz": (">=", 999.0),
     "realtime_jitter_p99_us": ("<=", 300.0),
     "controller_step_us.proposed": ("<=", 15.0),
+    "kernel_steps_per_s.proposed": (">=", 500000.0),
 }
 
 
@@ -73,6 +77,39 @@ def controller_step_us(profile: str, steps: int) -> dict[str, float]:
                 step(k * h, s)
             times.append((time.perf_counter() - t0) / max(len(states), 1) * 1e6)
         out[v] = sorted(times)[1]
+    return out
+
+
+def kernel_figures(profile: str, steps: int) -> dict[str, float]:
+    """Compiled kernel (sim_node.kernel) against the reference loop, per variant (issue 10).
+
+    ``kernel_steps_per_s.<variant>``: one run's loop (law + Eq. 5 plant, no
+    series kept), best of 3; ``kernel_ratio_to_reference.<variant>``: that
+    divided by :func:`sim_node.runner.simulate` on the same run.  Empty when
+    the kernel is unavailable (the reference path is then all there is).
+    """
+    from dataclasses import replace
+
+    from quad_rbf_ipid.laws.controller import VARIANTS
+    from sim_node import kernel
+    from sim_node.plant_config import load, plant_from_profile
+    from sim_node.runner import simulate
+
+    if kernel.engine() != "kernel":
+        return {}
+    prof = load(profile)
+    plant, base = plant_from_profile(prof), prof.controller()
+    out: dict[str, float] = {}
+    for v in VARIANTS:
+        case = kernel.Case(plant, replace(base, variant=v))
+        best = 0.0
+        for _ in range(3):
+            t0 = time.perf_counter()
+            (r,) = kernel.simulate_many([case], steps=steps, parallel=False)
+            best = max(best, r.steps / (time.perf_counter() - t0))
+        ref = simulate(plant, case.cparams, steps=min(steps, 2000)).steps_per_s
+        out[f"kernel_steps_per_s.{v}"] = best
+        out[f"kernel_ratio_to_reference.{v}"] = best / ref
     return out
 
 
@@ -136,6 +173,7 @@ def main(args: argparse.Namespace) -> int:
 
     say("bench: controller step per variant")
     res["controller_step_us"] = controller_step_us(args.profile, min(steps, 5000))
+    res.update(kernel_figures(args.profile, steps))
     head = res["headless_steps_per_s"]
     for key, ratio_key in (("lockstep_steps_per_s", "lockstep_ratio_to_headless"),
                            ("composed_lockstep_steps_per_s", "composed_lockstep_ratio_to_headless"),

@@ -1,0 +1,194 @@
+"""Compiled kernel figures (issue 10): loop, whole process, batch, writing, optional sweep/tune wall times.
+
+    PYTHONPATH=. python benchmarks/bench_kernel.py [--runs 512] [--duration 2] \
+        [--rotorpy-python /path/to/venv-with-rotorpy/bin/python] [--sweep-runs 10000] [--tune-trials 400]
+
+Prints each figure beside its goal and a ratio (to the reference loop, to
+RotorPy 3.0.0 run in the same benchmark, ...).  Nothing is asserted: the
+machine may be shared, timings are noisy; the goals of issue 10 are
+
+* one headless run in the loop >= 500 000 steps/s on one core;
+* whole process ``quadsil sim`` (20 s paper run, warm cache) <= 0.5 s and
+  >= 100x RotorPy 3.0.0 (its own 20 s, 1 kHz circular-trajectory run);
+* batch >= 5 000 000 run-steps/s on this machine (all cores);
+* a 10 000-run sweep <= 1 minute; ``quadsil tune --trials 400`` for two
+  controllers <= 2 minutes (``--robust 32``: <= 10 minutes).
+
+RotorPy is not a dependency of this project: give ``--rotorpy-python`` an
+interpreter that has ``rotorpy==3.0.0`` (e.g. a scratch venv) to measure it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROTORPY_SCRIPT = r'''
+import time
+t0 = time.perf_counter()
+import numpy as np
+from rotorpy.environments import Environment
+from rotorpy.vehicles.multirotor import Multirotor
+from rotorpy.vehicles.crazyflie_params import quad_params
+from rotorpy.controllers.quadrotor_control import SE3Control
+from rotorpy.trajectories.circular_traj import ThreeDCircularTraj
+env = Environment(vehicle=Multirotor(quad_params), controller=SE3Control(quad_params),
+                  trajectory=ThreeDCircularTraj(radius=np.array([1.0, 1.0, 0.0])), sim_rate=1000)
+t1 = time.perf_counter()
+res = env.run(t_final=20, plot=False, animate_bool=False, verbose=False)
+t2 = time.perf_counter()
+print(len(res["time"]), t2 - t1)
+'''
+
+
+def line(label: str, value: str, goal: str = "", ratio: str = "") -> None:
+    print(f"{label:<58} {value:>16}  {goal:<22} {ratio}", flush=True)
+
+
+def wall(cmd: list[str], env: dict[str, str] | None = None) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    return time.perf_counter() - t0
+
+
+def main() -> None:  # noqa: C901 - a flat script
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--profile", default="paper")
+    ap.add_argument("--runs", type=int, default=512, help="runs of the batch figure (default 512)")
+    ap.add_argument("--batch-profile", default="tuned",
+                    help="profile of the batch figure (default tuned: its varied runs rarely diverge, and a "
+                    "run that diverges early would count only its few steps)")
+    ap.add_argument("--duration", type=float, default=2.0, help="sim seconds per batch run (default 2)")
+    ap.add_argument("--rotorpy-python", default=None, help="interpreter with rotorpy 3.0.0 installed")
+    ap.add_argument("--process-reps", type=int, default=5, help="whole-process repetitions (median)")
+    ap.add_argument("--sweep-runs", type=int, default=0, help="also time `quadsil sweep` with this many runs")
+    ap.add_argument("--sweep-controllers", default="proposed")
+    ap.add_argument("--tune-trials", type=int, default=0, help="also time `quadsil tune` (proposed,pid)")
+    ap.add_argument("--tune-robust", type=int, default=0, help="--robust N for the tune timing")
+    a = ap.parse_args()
+
+    from sim_node import kernel
+    from sim_node.parallel import local_cores
+    from sim_node.plant_config import load, plant_from_profile
+    from sim_node.runner import simulate, write_run
+    from sim_node.variations import VariationSpec, draw_variation
+
+    if kernel.engine() != "kernel":
+        print(f"kernel unavailable ({kernel._STATE['error']}): nothing to measure", file=sys.stderr)
+        sys.exit(1)
+    prof = load(a.profile)
+    plant, cp = plant_from_profile(prof), prof.controller()
+    cores = local_cores()
+    print(f"bench_kernel: profile {prof.name}, {cores} cores, numba threads {kernel.numba.get_num_threads()}, "
+          f"load average {os.getloadavg()[0]:.2f} at start")
+    line("figure", "value", "goal", "ratio")
+
+    # 1. one run in the loop (law + plant; no series kept), and the reference loop on the same run
+    case = kernel.Case(plant, cp)
+    kernel.simulate_many([case], steps=100, parallel=False)
+    best = 0.0
+    for _ in range(5):
+        t0 = time.perf_counter()
+        (r,) = kernel.simulate_many([case], parallel=False)
+        best = max(best, r.steps / (time.perf_counter() - t0))
+    ref = simulate(plant, cp)
+    line(f"one run in the loop, {prof.name} {plant.duration:g} s, kernel [steps/s]", f"{best:,.0f}", ">= 500,000",
+         f"{best / ref.steps_per_s:.0f}x reference ({ref.steps_per_s:,.0f} steps/s)")
+    t0 = time.perf_counter()
+    rr = kernel.simulate(plant, cp)
+    t_rec = time.perf_counter() - t0
+    line("same, recorded series + metrics.json dict [s]", f"{t_rec:.3f}", "", f"{rr.steps / t_rec:,.0f} steps/s")
+
+    # 2. writing one run's time series
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        write_run(rr, Path(tmp) / "w")
+        t_w = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        np.savez_compressed(Path(tmp) / "c.npz", **rr.series)
+        t_c = time.perf_counter() - t0
+    line("write_run (timeseries.npz uncompressed, json) [s]", f"{t_w:.3f}", "not dominant",
+         f"savez_compressed would take {t_c:.3f} s")
+
+    # 3. whole process: quadsil sim, warm cache
+    exe = str(Path(sys.executable).with_name("quadsil"))
+    cmd = [exe] if Path(exe).exists() else [sys.executable, "-m", "sim_node.cli"]
+    with tempfile.TemporaryDirectory() as tmp:
+        base = cmd + ["sim", "--profile", a.profile, "--out", str(Path(tmp) / "s"), "--quiet"]
+        wall(base)                                               # warm the cache
+        times = [wall(base) for _ in range(a.process_reps)]
+        t_proc = statistics.median(times)
+        t_py = wall(base + ["--engine", "python"])
+    rp = None
+    if a.rotorpy_python:
+        t0 = time.perf_counter()
+        out = subprocess.run([a.rotorpy_python, "-c", ROTORPY_SCRIPT], capture_output=True, text=True, check=True)
+        rp = time.perf_counter() - t0
+        rp_steps, rp_loop = out.stdout.split()
+    ratio = f"{rp / t_proc:.0f}x RotorPy 3.0.0 ({rp:.1f} s whole process)" if rp else "(--rotorpy-python: ratio)"
+    line(f"`quadsil sim` whole process, {plant.duration:g} s run, median of {a.process_reps} [s]", f"{t_proc:.3f}",
+         "<= 0.5; >= 100x RotorPy", ratio)
+    line("same with --engine python [s]", f"{t_py:.3f}", "", f"{t_py / t_proc:.1f}x the kernel process")
+    if rp:
+        line("RotorPy 3.0.0, its loop only [steps/s]", f"{int(rp_steps) / float(rp_loop):,.0f}", "",
+             f"kernel loop {best / (int(rp_steps) / float(rp_loop)):,.0f}x")
+
+    # 4. batch: the sweep's variations, all cores and one core
+    bprof = load(a.batch_profile)
+    pl, bcp = replace(plant_from_profile(bprof), duration=a.duration), bprof.controller()
+    spec = VariationSpec()
+    cases = [kernel.Case(pl, bcp, draw_variation(spec, 0, i)) for i in range(a.runs)]
+    kernel.simulate_many(cases[:4], steps=10)
+    for threads in sorted({cores, 1}, reverse=True):
+        kernel.set_threads(threads)
+        t0 = time.perf_counter()
+        res = kernel.simulate_many(cases, parallel=threads > 1)
+        dt = time.perf_counter() - t0
+        rs = sum(r.steps for r in res)
+        line(f"batch {a.runs} x {a.duration:g} s {bprof.name}, sweep variations, {threads} thread(s) [run-steps/s]",
+             f"{rs / dt:,.0f}", ">= 5,000,000" if threads == cores else "",
+             f"{sum(r.diverged for r in res)} diverged; {rs / dt / ref.steps_per_s:.0f}x reference")
+    kernel.set_threads(cores)
+    nominal = [kernel.Case(pl, bcp)] * a.runs
+    t0 = time.perf_counter()
+    res = kernel.simulate_many(nominal)
+    dt = time.perf_counter() - t0
+    line(f"batch {a.runs} nominal runs (no noise), {cores} threads [run-steps/s]",
+         f"{sum(r.steps for r in res) / dt:,.0f}", "", "noise drawing excluded")
+    line(f"peak RSS of this process [MB]", f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f}", "",
+         f"{kernel.state_bytes(cases, steps=pl.steps) / 1e6:.1f} MB kernel arrays for the batch")
+
+    # 5. optional: whole sweep and tune commands
+    env = {**os.environ}
+    if a.sweep_runs:
+        with tempfile.TemporaryDirectory() as tmp:
+            sw = cmd + ["sweep", "--profile", a.profile, "--runs", str(a.sweep_runs), "--controllers",
+                        a.sweep_controllers, "--out", str(Path(tmp) / "sw"), "--quiet", "--no-plot", "--workers", "1"]
+            t = wall(sw, env)
+        n = a.sweep_runs * len(a.sweep_controllers.split(","))
+        line(f"`quadsil sweep` {n} runs x {plant.duration:g} s, whole command [s]", f"{t:.1f}",
+             "<= 60 for 10,000 runs", f"{n * plant.steps / t:,.0f} run-steps/s")
+    if a.tune_trials:
+        with tempfile.TemporaryDirectory() as tmp:
+            tu = cmd + ["tune", "--controller", "proposed,pid", "--trials", str(a.tune_trials), "--out",
+                        str(Path(tmp) / "tu"), "--quiet", "--workers", "1"]
+            if a.tune_robust:
+                tu += ["--robust", str(a.tune_robust)]
+            t = wall(tu, env)
+        line(f"`quadsil tune --trials {a.tune_trials}`"
+             + (f" --robust {a.tune_robust}" if a.tune_robust else "") + " proposed,pid [s]", f"{t:.1f}",
+             "<= 600" if a.tune_robust else "<= 120")
+
+
+if __name__ == "__main__":
+    main()

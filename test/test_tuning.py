@@ -175,3 +175,11 @@ def test_robust_trials_score_on_the_same_draws_for_every_controller(tmp_path, qu
         vals.append(settings.robust_failure_penalty if r.diverged
                     else T.score(T.rmse_vector(r.metrics, "rmse"), settings.scales))
     assert st.trials[0].value == pytest.approx(sum(vals) / 3, rel=1e-9)
+
+
+def test_committed_tuned_robust_profile_loads():
+    prof = load("tuned_robust")
+    cp = prof.controller()
+    assert cp.variant == "proposed"
+    text = T.search_spaces_path().parent.joinpath("tuned_robust.yaml").read_text()
+    assert "--robust 16" in text and "held-out sweep" in text

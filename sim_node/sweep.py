@@ -213,7 +213,9 @@ def write_sweep(result: dict[str, Any], out: str | Path, *, plot: bool = True) -
     """sweep.json, summary.txt, runs.csv and boxplot.png in ``out``."""
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
-    (d / "sweep.json").write_text(json.dumps(result, indent=1) + "\n")
+    with open(d / "sweep.json", "w") as f:         # streamed: no second copy of every record as one string
+        json.dump(result, f, indent=1)
+        f.write("\n")
     (d / "summary.txt").write_text(format_summary(result) + "\n")
     with open(d / "runs.csv", "w", newline="") as f:
         w = csv.writer(f)

@@ -105,8 +105,8 @@ NP_FIXED = 139
 
 # integer switches I[r, :]
 (I_PID, I_RBF, I_ROB, I_FILT, I_IPIDONLY, I_VD, I_PHYS, I_TRAJ, I_DELAY, I_NOISY, I_APPLIED, I_M,
- I_FGROUP) = range(13)
-NI = 13
+ I_FGROUP, I_RGROUP) = range(14)
+NI = 14
 TRAJ_CODES = {"spiral": 0, "hover": 1, "step": 2, "figure_eight": 3}
 
 # loop state Z[r, :]
@@ -246,7 +246,80 @@ def _diverged(s):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):  # noqa: C901 - one loop on purpose
+def _reference(traj, tp, t, ref):
+    """The 12-value reference at ``t`` [s] (quad_rbf_ipid.trajectory, SPEC §4), same operations.
+
+    ``traj``: 0 spiral (Eq. 41), 1 hover, 2 step, 3 figure-eight; ``tp`` = radius [m],
+    omega [rad/s], decay [1/s], climb rate [m/s], psi [rad], centre (3) [m], step time [s],
+    step size (dx, dy, dz [m], dpsi [rad]).
+    """
+    if traj == 0:
+        ex = math.exp(-tp[2] * t)
+        R_ = tp[0]
+        dec = tp[2]
+        am = R_ * (1.0 - ex)
+        ad = R_ * dec * ex
+        add = -R_ * dec * dec * ex
+        om_ = tp[1]
+        sn = math.sin(om_ * t)
+        cs = math.cos(om_ * t)
+        ref[0] = tp[5] + am * sn
+        ref[1] = tp[6] + am * cs
+        ref[2] = tp[7] + tp[3] * t
+        ref[3] = ad * sn + am * om_ * cs
+        ref[4] = ad * cs - am * om_ * sn
+        ref[5] = tp[3]
+        ref[6] = add * sn + 2.0 * ad * om_ * cs - am * om_ * om_ * sn
+        ref[7] = add * cs - 2.0 * ad * om_ * sn - am * om_ * om_ * cs
+        ref[8] = 0.0
+        ref[9] = tp[4]
+    elif traj == 1 or traj == 2:
+        rx = tp[5]
+        ry = tp[6]
+        rz = tp[7]
+        rp = tp[4]
+        if traj == 2 and t >= tp[8]:
+            rx = rx + tp[9]
+            ry = ry + tp[10]
+            rz = rz + tp[11]
+            rp = rp + tp[12]
+        ref[0] = rx
+        ref[1] = ry
+        ref[2] = rz
+        for i in range(3, 9):
+            ref[i] = 0.0
+        ref[9] = rp
+    else:
+        R_ = tp[0]
+        om_ = tp[1]
+        s1 = math.sin(om_ * t)
+        cc1 = math.cos(om_ * t)
+        s2 = math.sin(2.0 * om_ * t)
+        cc2 = math.cos(2.0 * om_ * t)
+        ref[0] = tp[5] + R_ * s1
+        ref[1] = tp[6] + 0.5 * R_ * s2
+        ref[2] = tp[7] + tp[3] * t
+        ref[3] = R_ * om_ * cc1
+        ref[4] = R_ * om_ * cc2
+        ref[5] = tp[3]
+        ref[6] = -R_ * om_ * om_ * s1
+        ref[7] = -2.0 * R_ * om_ * om_ * s2
+        ref[8] = 0.0
+        ref[9] = tp[4]
+    ref[10] = 0.0
+    ref[11] = 0.0
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def fill_refs(REFT, TRAJ, TP, h, k0):
+    """REFT[g, j] = the reference of trajectory group g at t = (k0 + j) h, shared by its runs."""
+    for g in range(REFT.shape[0]):
+        for j in range(REFT.shape[1]):
+            _reference(TRAJ[g], TP[g], (k0 + j) * h, REFT[g, j])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record):  # noqa: C901 - one loop on purpose
     """Advance run ``r`` over samples ``k0 <= k < min(k1, n)`` (SPEC §10); see the module docstring.
 
     ``SIN[g, k - k0]``: the 18 sines of Eq. 42 (six axes at t, t + h/2, t + h) of the runs of
@@ -269,11 +342,11 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):  # n
     ipid_only = I[r, I_IPIDONLY] != 0
     vd = I[r, I_VD] != 0
     phys = I[r, I_PHYS] != 0
-    traj = I[r, I_TRAJ]
     dsteps = I[r, I_DELAY]
     noisy = I[r, I_NOISY] != 0
     applied = I[r, I_APPLIED] != 0
     fgroup = I[r, I_FGROUP]
+    rgroup = I[r, I_RGROUP]
     L = dsteps + 1
     h = p[H]
     hh = 0.5 * h
@@ -338,71 +411,18 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):  # n
     kend = min(k1, n)
     for k in range(k0, kend):
         t = k * h
-        s = z[0:12]
         # 1. measurement (true state + odometry noise)
         if noisy:
-            j = k % NOISE.shape[1]
+            jn = k % NOISE.shape[1]
             for i in range(12):
-                sm[i] = s[i] + NOISE[r, j, i]
+                sm[i] = z[i] + NOISE[r, jn, i]
         else:
             for i in range(12):
-                sm[i] = s[i]
-        # 2. reference (quad_rbf_ipid.trajectory) and position loop (Eqs. 43-44)
-        if traj == 0:
-            ex = math.exp(-p[TDEC] * t)
-            R_ = p[TR]
-            dec = p[TDEC]
-            am = R_ * (1.0 - ex)
-            ad = R_ * dec * ex
-            add = -R_ * dec * dec * ex
-            om_ = p[TOM]
-            sn = math.sin(om_ * t)
-            cs = math.cos(om_ * t)
-            ref[0] = p[TCX] + am * sn
-            ref[1] = p[TCY] + am * cs
-            ref[2] = p[TCZ] + p[TCLIMB] * t
-            ref[3] = ad * sn + am * om_ * cs
-            ref[4] = ad * cs - am * om_ * sn
-            ref[5] = p[TCLIMB]
-            ref[6] = add * sn + 2.0 * ad * om_ * cs - am * om_ * om_ * sn
-            ref[7] = add * cs - 2.0 * ad * om_ * sn - am * om_ * om_ * cs
-            ref[8] = 0.0
-            ref[9] = p[TPSI]
-        elif traj == 1 or traj == 2:
-            rx = p[TCX]
-            ry = p[TCY]
-            rz = p[TCZ]
-            rp = p[TPSI]
-            if traj == 2 and t >= p[TSTEPT]:
-                rx = rx + p[TSS]
-                ry = ry + p[TSS + 1]
-                rz = rz + p[TSS + 2]
-                rp = rp + p[TSS + 3]
-            ref[0] = rx
-            ref[1] = ry
-            ref[2] = rz
-            for i in range(3, 9):
-                ref[i] = 0.0
-            ref[9] = rp
-        else:
-            R_ = p[TR]
-            om_ = p[TOM]
-            s1 = math.sin(om_ * t)
-            cc1 = math.cos(om_ * t)
-            s2 = math.sin(2.0 * om_ * t)
-            cc2 = math.cos(2.0 * om_ * t)
-            ref[0] = p[TCX] + R_ * s1
-            ref[1] = p[TCY] + 0.5 * R_ * s2
-            ref[2] = p[TCZ] + p[TCLIMB] * t
-            ref[3] = R_ * om_ * cc1
-            ref[4] = R_ * om_ * cc2
-            ref[5] = p[TCLIMB]
-            ref[6] = -R_ * om_ * om_ * s1
-            ref[7] = -2.0 * R_ * om_ * om_ * s2
-            ref[8] = 0.0
-            ref[9] = p[TPSI]
-        ref[10] = 0.0
-        ref[11] = 0.0
+                sm[i] = z[i]
+        # 2. reference (quad_rbf_ipid.trajectory, a table shared by the runs) and position loop (Eqs. 43-44)
+        j = k - k0
+        for i in range(12):               # this run's trajectory group at t_k (fill_refs)
+            ref[i] = REFT[rgroup, j, i]
         pkp = p[POS_KP]
         pkd = p[POS_KD]
         xe = ref[6] + pkp * (ref[0] - sm[0]) + pkd * (ref[3] - sm[6])
@@ -557,12 +577,12 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):  # n
             w[2] = math.sqrt(q3) if q3 >= 0.0 else -math.sqrt(-q3)
             w[3] = math.sqrt(q4) if q4 >= 0.0 else -math.sqrt(-q4)
         # log sample k: metrics (true state) and, if asked, the series
-        es0 = ref[0] - s[0]
-        es1 = ref[1] - s[1]
-        es2 = ref[2] - s[2]
-        es3 = phi - s[3]
-        es4 = theta - s[4]
-        es5 = ref[9] - s[5]
+        es0 = ref[0] - z[0]
+        es1 = ref[1] - z[1]
+        es2 = ref[2] - z[2]
+        es3 = phi - z[3]
+        es4 = theta - z[4]
+        es5 = ref[9] - z[5]
         after = t >= p[AFTER_T]
         tol = p[TOL]
         for i in range(6):
@@ -590,8 +610,8 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):  # n
                 a[A_FIRSTGOOD + i] = k
         if after:
             a[A_NAFTER] += 1.0
-        if s[5] > a[A_PSIMAX]:
-            a[A_PSIMAX] = s[5]
+        if z[5] > a[A_PSIMAX]:
+            a[A_PSIMAX] = z[5]
         a[A_PSIREF] = ref[9]
         for i in range(4):
             a[A_EFF + i] += abs(u[i])
@@ -602,25 +622,24 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):  # n
             a[A_NCHAT] += 1.0
         a[A_COUNT] += 1.0
         if record:
-            rec = REC[r, k]
             for i in range(12):
-                rec[R_STATE + i] = s[i]
-                rec[R_REF + i] = ref[i]
+                REC[r, k, R_STATE + i] = z[i]
+                REC[r, k, R_REF + i] = ref[i]
             for i in range(4):
-                rec[R_XD + i] = xd[i]
-                rec[R_XD1 + i] = xd1[i]
-                rec[R_XD2 + i] = xd2[i]
-                rec[R_E + i] = e[i]
-                rec[R_ED + i] = ed[i]
-                rec[R_U + i] = u[i]
-                rec[R_URAW + i] = ur[i]
-                rec[R_W + i] = w[i]
-                rec[R_DH + i] = dh[i]
-                rec[R_EPS + i] = eps[i]
-                rec[R_EPSF + i] = epsf[i]
-                rec[R_RHO + i] = z[ZRHO + i]
+                REC[r, k, R_XD + i] = xd[i]
+                REC[r, k, R_XD1 + i] = xd1[i]
+                REC[r, k, R_XD2 + i] = xd2[i]
+                REC[r, k, R_E + i] = e[i]
+                REC[r, k, R_ED + i] = ed[i]
+                REC[r, k, R_U + i] = u[i]
+                REC[r, k, R_URAW + i] = ur[i]
+                REC[r, k, R_W + i] = w[i]
+                REC[r, k, R_DH + i] = dh[i]
+                REC[r, k, R_EPS + i] = eps[i]
+                REC[r, k, R_EPSF + i] = epsf[i]
+                REC[r, k, R_RHO + i] = z[ZRHO + i]
             for i in range(4 * M):
-                rec[R_WTS + i] = z[zw + i]
+                REC[r, k, R_WTS + i] = z[zw + i]
         T[r, T_DONE] = k + 1
         # actuation delay: the command of step k reaches the plant at step k + d
         if dsteps > 0:
@@ -655,37 +674,36 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):  # n
         # 7. RK4 of Eq. 5 with Eq. 42 in every stage (sim_node.dynamics, fused form)
         f = uz * m_inv
         jo = jr * om
-        sr = SIN[fgroup, k - k0]        # sin(f_i t + p_i) at t, t + h/2, t + h (_fill_sines)
-        fo0 = a0 * sr[0] + c0
-        fo1 = a1 * sr[1] + c1
-        fo2 = a2 * sr[2] + c2
-        fo3 = gi3 * (a3 * sr[3] + c3)
-        fo4 = gi4 * (a4 * sr[4] + c4)
-        fo5 = gi5 * (a5 * sr[5] + c5)
-        fm0 = a0 * sr[6] + c0
-        fm1 = a1 * sr[7] + c1
-        fm2 = a2 * sr[8] + c2
-        fm3 = gi3 * (a3 * sr[9] + c3)
-        fm4 = gi4 * (a4 * sr[10] + c4)
-        fm5 = gi5 * (a5 * sr[11] + c5)
-        fe0 = a0 * sr[12] + c0
-        fe1 = a1 * sr[13] + c1
-        fe2 = a2 * sr[14] + c2
-        fe3 = gi3 * (a3 * sr[15] + c3)
-        fe4 = gi4 * (a4 * sr[16] + c4)
-        fe5 = gi5 * (a5 * sr[17] + c5)
-        X = s[0]
-        Y = s[1]
-        Zp = s[2]
-        ph = s[3]
-        th = s[4]
-        ps = s[5]
-        xdv = s[6]
-        ydv = s[7]
-        zdv = s[8]
-        phd = s[9]
-        thd_ = s[10]
-        psd = s[11]
+        fo0 = a0 * SIN[fgroup, j, 0] + c0
+        fo1 = a1 * SIN[fgroup, j, 1] + c1
+        fo2 = a2 * SIN[fgroup, j, 2] + c2
+        fo3 = gi3 * (a3 * SIN[fgroup, j, 3] + c3)
+        fo4 = gi4 * (a4 * SIN[fgroup, j, 4] + c4)
+        fo5 = gi5 * (a5 * SIN[fgroup, j, 5] + c5)
+        fm0 = a0 * SIN[fgroup, j, 6] + c0
+        fm1 = a1 * SIN[fgroup, j, 7] + c1
+        fm2 = a2 * SIN[fgroup, j, 8] + c2
+        fm3 = gi3 * (a3 * SIN[fgroup, j, 9] + c3)
+        fm4 = gi4 * (a4 * SIN[fgroup, j, 10] + c4)
+        fm5 = gi5 * (a5 * SIN[fgroup, j, 11] + c5)
+        fe0 = a0 * SIN[fgroup, j, 12] + c0
+        fe1 = a1 * SIN[fgroup, j, 13] + c1
+        fe2 = a2 * SIN[fgroup, j, 14] + c2
+        fe3 = gi3 * (a3 * SIN[fgroup, j, 15] + c3)
+        fe4 = gi4 * (a4 * SIN[fgroup, j, 16] + c4)
+        fe5 = gi5 * (a5 * SIN[fgroup, j, 17] + c5)
+        X = z[0]
+        Y = z[1]
+        Zp = z[2]
+        ph = z[3]
+        th = z[4]
+        ps = z[5]
+        xdv = z[6]
+        ydv = z[7]
+        zdv = z[8]
+        phd = z[9]
+        thd_ = z[10]
+        psd = z[11]
         # stage 1
         cph = math.cos(ph)
         sph = math.sin(ph)
@@ -781,17 +799,17 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):  # n
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def advance_serial(k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):
+def advance_serial(k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record):
     """Every run over samples [k0, k1), one after the other (one core)."""
     for r in range(P.shape[0]):
-        _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record)
+        _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", parallel=True)
-def advance_parallel(k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record):
+def advance_parallel(k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record):
     """Every run over samples [k0, k1), runs spread over the cores (``prange``)."""
     for r in prange(P.shape[0]):
-        _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REC, record)
+        _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -1068,7 +1086,9 @@ def simulate_many(
             pending = draw(bufs[(b + 1) % 2]) if k1 < n else []
         SIN = sines[:, :k1 - k0]
         fill_sines(SIN, FPH, h, k0)
-        adv(k0, k1, n, P, Iv, Z, HIST, A, T, NOISE, SIN, REC, record)
+        REFT = arr["REF"][:, :k1 - k0]
+        fill_refs(REFT, arr["TRAJ"], arr["TP"], h, k0)
+        adv(k0, k1, n, P, Iv, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
     for f in pending:
         f.result()
     if pool is not None:
@@ -1118,11 +1138,21 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) ->
         key = tuple(P[r, FF:FF + 6].tolist()) + tuple(P[r, FP:FP + 6].tolist())
         Iv[r, I_FGROUP] = groups.setdefault(key, len(groups))
     FPH = np.array(list(groups), dtype=float).reshape(len(groups), 12)
+    # trajectory groups: runs with the same reference share one table of it
+    tgroups: dict[tuple, int] = {}
+    for r in range(R):
+        key = (int(Iv[r, I_TRAJ]),) + tuple(P[r, TR:TSS + 4].tolist())
+        Iv[r, I_RGROUP] = tgroups.setdefault(key, len(tgroups))
+    TRAJ = np.array([k[0] for k in tgroups], dtype=np.int64)
+    TP = np.array([k[1:] for k in tgroups], dtype=float).reshape(len(tgroups), 13)
     # one kernel call for the whole run when nothing happens between blocks
     step = BLOCK if (noisy or blocks) else max(n, 1)
     return {
         "FPH": FPH,
         "SIN": np.empty((len(groups), min(step, max(n, 1)), 18)),
+        "REF": np.empty((len(tgroups), min(step, max(n, 1)), 12)),
+        "TRAJ": TRAJ,
+        "TP": TP,
         "NOISE2": np.zeros((R, BLOCK, 12)) if noisy else np.zeros((0, 1, 12)),
         "P": P,
         "I": Iv,
@@ -1246,7 +1276,8 @@ def _warm() -> None:
     T[:, T_DIV] = 0
     NOISE = np.zeros((1, 1, 12))
     REC = np.zeros((1, 0, NREC_FIXED + 4))
-    advance_serial(0, 1, 1, P, Iv, Z, HIST, A, T, NOISE, np.zeros((1, 1, 18)), REC, False)
+    advance_serial(0, 1, 1, P, Iv, Z, HIST, A, T, NOISE, np.zeros((1, 1, 18)), np.zeros((1, 1, 12)), REC, False)
+    fill_refs(np.zeros((1, 1, 12)), np.zeros(1, dtype=np.int64), np.zeros((1, 13)), 0.001, 0)
     draw_noise(np.random.default_rng(0), np.zeros(12), np.zeros((1, 12)))
     fill_sines(np.zeros((1, 1, 18)), np.zeros((1, 12)), 0.001, 0)
 
@@ -1260,7 +1291,8 @@ def _parallel_entry():
             Iv[0, I_M] = 1
             T = np.zeros((1, NT), dtype=np.int64)
             advance_parallel(0, 1, 1, P, Iv, np.zeros((1, NZ_FIXED + 4)), np.zeros((1, 1, 4)), _acc_init(1), T,
-                             np.zeros((1, 1, 12)), np.zeros((1, 1, 18)), np.zeros((1, 0, NREC_FIXED + 4)), False)
+                             np.zeros((1, 1, 12)), np.zeros((1, 1, 18)), np.zeros((1, 1, 12)),
+                             np.zeros((1, 0, NREC_FIXED + 4)), False)
             _STATE["parallel"] = advance_parallel
         except Exception as exc:  # noqa: BLE001 - no threading layer: one core
             print(f"quadsil: parallel kernel unavailable ({type(exc).__name__}: {exc}); using one core",

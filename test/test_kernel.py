@@ -253,7 +253,8 @@ def test_cache_dir_for_a_read_only_install(tmp_path, monkeypatch):
 
 def test_memory_of_a_streamed_batch_is_per_run_not_per_sample():
     """Without record a run costs a few kB whatever its length (sweeps stream metrics); the only
-    length-dependent array is one table of Eq. 42 sines shared by all runs of a forcing group."""
+    length-dependent arrays are the tables of Eq. 42 sines and of the reference, shared by all runs
+    of a group."""
     prof = load("paper")
     plant, cp = plant_from_profile(prof), prof.controller()
     spec = VariationSpec()
@@ -262,9 +263,9 @@ def test_memory_of_a_streamed_batch_is_per_run_not_per_sample():
     per_run = (K.state_bytes(many, steps=20000) - K.state_bytes(few, steps=20000)) / 256
     assert per_run < 256 * 1024                  # two noise blocks (2 x 1000 x 12 doubles) dominate
     shared = K.state_bytes(few, steps=20000) - 4 * per_run
-    assert shared < 1e6                          # noisy runs step in blocks: a 1000-sample sine table
+    assert shared < 1e6                          # noisy runs step in blocks: 1000-sample tables
     nominal = [K.Case(plant, cp)] * 4
-    assert K.state_bytes(nominal, steps=20000) < 4e6     # one call: a 20000-sample sine table
+    assert K.state_bytes(nominal, steps=20000) < 6e6     # one call: 20000-sample tables (18 + 12 columns)
     assert K.state_bytes(nominal, steps=20000, record=True) > 4 * 20000 * 72 * 8
 
 

@@ -332,3 +332,22 @@ def test_noise_drawn_in_the_kernel_is_the_reference_stream():
     for _ in range(2):                                  # two consecutive blocks of one stream
         K.draw_noise(b.rng, b.std, out)
         assert np.array_equal(a.next_block(), out)
+
+
+def test_quadsil_sim_without_numba_prints_the_same_numbers_and_says_so_once(tmp_path):
+    """`quadsil sim --compare`: kernel and the fallback (numba unimportable) print the same tables."""
+    code = ("import sys\n{block}from sim_node.cli import main\n"
+            "sys.exit(main(['sim', '--compare', '--duration', '0.4', '--out', sys.argv[1]]))\n")
+    outs = {}
+    for name, block in (("kernel", ""), ("fallback", "sys.modules['numba'] = None\n")):
+        p = subprocess.run([sys.executable, "-c", code.format(block=block), str(tmp_path / name)],
+                           capture_output=True, text=True, timeout=240, env={**os.environ, "QUADSIL_ENGINE": ""})
+        assert p.returncode == 0, p.stderr
+        outs[name] = p
+    assert outs["kernel"].stdout == outs["fallback"].stdout
+    assert "engine kernel" in outs["kernel"].stderr and "unavailable" not in outs["kernel"].stderr
+    assert outs["fallback"].stderr.count("compiled kernel unavailable") == 1
+    assert "engine python" in outs["fallback"].stderr
+    for c in ("proposed", "pid"):
+        assert (tmp_path / "kernel" / c / "metrics.json").read_text() == \
+            (tmp_path / "fallback" / c / "metrics.json").read_text()

@@ -36,9 +36,13 @@ neighbours.  The loop is resumable: it advances every run over a block of
 samples (:data:`BLOCK`, the noise block of :mod:`sim_node.variations`) and
 keeps the whole loop state in arrays, so noise is drawn per block in Python
 with numpy's own Generator and a caller may stop runs between blocks
-(pruning).  Metrics (SPEC §8/§10) are accumulated on the fly; the full
-series is recorded only when asked (``record=True``: ``quadsil sim``, tests).
-A sweep therefore holds only ``O(runs in a chunk)`` numbers.
+(pruning).  What depends on time only is computed once per call for all the
+runs that share it, with the reference's own expressions (so bit for bit):
+the Eq. 42 sines per forcing group (:func:`fill_sines`) and the reference
+trajectory per trajectory group (:func:`fill_refs`).  Metrics (SPEC §8/§10)
+are accumulated on the fly; the full series is recorded only when asked
+(``record=True``: ``quadsil sim``, tests).  A sweep therefore holds only
+``O(runs in a chunk)`` numbers (:func:`state_bytes`).
 
 Engine choice: :func:`engine` is ``"kernel"`` when numba imports and the
 kernel compiles, else ``"python"`` (the reference path, announced once on

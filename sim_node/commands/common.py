@@ -126,6 +126,19 @@ def add_run_options(p: argparse.ArgumentParser, *, out_default: str | None = Non
     add_force(p, ("duration", MAX_DURATION_S))
 
 
+def check_duration_steps(profile: str, duration_s: float | None) -> None:
+    """Refuse (ProfileError) a duration shorter than one step of the profile's plant."""
+    from dataclasses import replace
+
+    from sim_node.plant_config import load, plant_from_profile
+
+    plant = plant_from_profile(load(profile))
+    if duration_s is not None:
+        plant = replace(plant, duration=float(duration_s))
+    if plant.steps < 1:
+        raise ProfileError(f"--duration {plant.duration:g} s is shorter than one step ({plant.h:g} s)")
+
+
 def simulate_interruptible(profile: str, controller: str | None, duration_s: float | None) -> tuple[Any, bool]:
     """``sim_node.runner.run_profile``, but Ctrl-C (SIGINT) ends the run at the next 0.1 s of sim time
     and keeps what was simulated (a second Ctrl-C aborts at once).  Returns (RunResult, interrupted).

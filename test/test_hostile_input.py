@@ -235,12 +235,14 @@ def test_force_allows_a_long_duration():
 
 
 def test_ctrl_c_in_sim_keeps_what_was_simulated(tmp_path):
-    """SIGINT during `quadsil sim --out`: exit 130, the run folder holds the samples up to then."""
+    """SIGINT during `quadsil sim --out` on the reference engine (the kernel runs 600 s in well under a
+    second): exit 130, the run folder holds the samples up to then."""
     import json
 
     out = tmp_path / "sim"
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    p = subprocess.Popen([sys.executable, "-m", "sim_node.cli", "sim", "--duration", "600", "--out", str(out)],
+    p = subprocess.Popen([sys.executable, "-m", "sim_node.cli", "sim", "--engine", "python", "--duration", "600",
+                          "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO)
     try:
         time.sleep(4.0)            # imports + some simulated time

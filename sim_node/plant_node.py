@@ -72,6 +72,8 @@ TIMING_LABELS = ("published", "in_time", "late", "never", "implausible", "answer
                  "answer_max_us", "tick_jitter_p99_us")
 #: ``plant/timing`` value of a figure not measured (e.g. tick jitter in lockstep, which has no ticks)
 NOT_MEASURED = -1.0
+#: With a sample log, wait at most this long [s] after the controller appeared for its controller/* writers.
+SIGNAL_WAIT_S = 1.0
 #: Realtime: a sample still unanswered this many ticks after its own counts as never answered.
 ANSWER_WINDOW = 500
 #: Plant parameters that may change while running (applied at the next step).
@@ -308,12 +310,17 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         if need <= 0:
             return True
         end = time.monotonic() + self.values["start_timeout"]
+        t_peers: float | None = None          # when the controller's odom reader and command writer were seen
         while rclpy.ok():
             n_sub, n_pub = self.odom_pub.get_subscription_count(), self.cmd_sub.get_publisher_count()
-            # with a sample log, also wait (at most half the start timeout) for controller/* writers
+            peers = n_sub >= need and n_pub >= 1
+            if peers and t_peers is None:
+                t_peers = time.monotonic()
+            # with a sample log, also wait for controller/* writers: they come with the controller's
+            # other endpoints, so at most SIGNAL_WAIT_S after those (a controller may not publish them)
             signals = (all(s.get_publisher_count() >= 1 for s in self._signal_subs)
-                       or time.monotonic() > end - 0.5 * self.values["start_timeout"])
-            if n_sub >= need and n_pub >= 1 and signals:
+                       or (t_peers is not None and time.monotonic() > t_peers + SIGNAL_WAIT_S))
+            if peers and signals:
                 self._clock.refresh()
                 self.get_logger().info(
                     f"peers matched: odom has {n_sub} subscriptions, rotor_speeds {n_pub} publisher(s), "

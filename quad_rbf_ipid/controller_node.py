@@ -71,7 +71,7 @@ from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, MalformedMessage, OdometryCodec, OdometryLimits, RotorSpeedsCodec,
     decode_stamp, internals_labels, internals_values, reference_values, rotor_command_problem, step_index, step_ns,
 )
-from quad_rbf_ipid.scheduling import set_cpu_core, set_fifo_priority
+from quad_rbf_ipid.scheduling import CpuLatencyRequest, set_cpu_core, set_fifo_priority
 from quad_rbf_ipid.sample_guard import DUPLICATE, JUMP, RESYNC_AHEAD, RESYNC_BACK, SampleGuard
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help, summary
@@ -284,6 +284,9 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             why = apply(v[name])
             if why is not None:
                 self.get_logger().warning(f"{name} {v[name]}: {why}; running {fallback}")
+        self.cpu_latency = CpuLatencyRequest(v["cpu_latency_us"])     # held until the node is destroyed
+        if self.cpu_latency.why is not None:
+            self.get_logger().warning(f"cpu_latency_us {v['cpu_latency_us']}: {self.cpu_latency.why}")
         self.get_logger().info(
             f"controller ready: variant {v['variant']}, mode {self.mode}, h = {self.h:g} s; "
             "parameters:\n" + summary(v, CONTROLLER_SCHEMA, list(SUMMARY_KEYS)))

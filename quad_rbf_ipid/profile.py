@@ -280,6 +280,9 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
        "if the system refuses, the node says so and runs at normal priority", 0, 99, read_only=True),
     _P("cpu_core", INTEGER, -1, "pin the node's threads to this CPU core (-1: any core); if the system refuses, "
        "the node says so and runs unpinned", -1, 1023, read_only=True),
+    _P("cpu_latency_us", INTEGER, -1, "while running, ask the kernel (PM QoS, /dev/cpu_dma_latency) to keep CPU "
+       "wake-up latency at most this [us] (0: idle cores poll instead of sleeping; -1: ask nothing); if refused, "
+       "the node says so", -1, 100000, read_only=True),
 ])
 
 

@@ -5,13 +5,19 @@ gives the core to something else (the bag recorder, a compiler, a busy
 loop) for more than the slack of a period.  A real-time policy for the
 loop's process, as ros2_control and PX4 run their control threads, lets the
 loop pre-empt normal work; pinning the plant and the controller to cores of
-their own keeps them from queueing behind each other.  Pure ``os``: no ROS
-imports.
+their own keeps them from queueing behind each other; a CPU latency request
+(PM QoS ``/dev/cpu_dma_latency``, as cyclictest makes) keeps idle cores out of
+the sleep states whose wake-up costs a large share of a 1 ms period (in a VM:
+a halt and a VM exit per wake-up).  Pure ``os``: no ROS imports.
 """
 
 from __future__ import annotations
 
 import os
+import struct
+
+#: the kernel's PM QoS interface for CPU wake-up latency (held while its file is open)
+CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"
 
 
 def _threads() -> list[int]:
@@ -61,3 +67,34 @@ def set_fifo_priority(priority: int) -> str | None:
             return f"cannot set SCHED_FIFO priority {priority} ({exc.strerror or exc}); needs CAP_SYS_NICE " \
                    f"or an rtprio limit (ulimit -r)"
     return None
+
+
+class CpuLatencyRequest:
+    """Ask the kernel to keep CPU wake-up latency at most ``us`` microseconds while this object lives.
+
+    ``us < 0`` asks nothing.  The request is the open file: it ends with :meth:`release` or the
+    process.  ``why`` says why it could not be made (no such device, no permission), else None.
+    """
+
+    def __init__(self, us: int, device: str = CPU_LATENCY_DEVICE) -> None:
+        self.fd: int | None = None
+        self.why: str | None = None
+        if us < 0:
+            return
+        try:
+            fd = os.open(device, os.O_WRONLY)
+        except OSError as exc:
+            self.why = f"cannot open {device} ({exc.strerror or exc})"
+            return
+        try:
+            os.write(fd, struct.pack("i", int(us)))
+        except OSError as exc:
+            os.close(fd)
+            self.why = f"cannot write {device} ({exc.strerror or exc})"
+            return
+        self.fd = fd
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None

@@ -66,6 +66,9 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
        "if the system refuses, the node says so and runs at normal priority", 0, 99, read_only=True),
     _P("cpu_core", INTEGER, -1, "pin the node's threads to this CPU core (-1: any core); if the system refuses, "
        "the node says so and runs unpinned", -1, 1023, read_only=True),
+    _P("cpu_latency_us", INTEGER, -1, "while running, ask the kernel (PM QoS, /dev/cpu_dma_latency) to keep CPU "
+       "wake-up latency at most this [us] (0: idle cores poll instead of sleeping; -1: ask nothing); if refused, "
+       "the node says so", -1, 100000, read_only=True),
     _P("wait_for_subscribers", INTEGER, 1, "before step 0, wait until `odom` has this many subscriptions "
        "(1 = controller; 2 with a recorder)", 0, 64, read_only=True),
     _P("ack_timeout", DOUBLE, 5.0, "at the end, wait this long [s] for subscribers to acknowledge", 0.0, 600.0),

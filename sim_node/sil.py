@@ -366,6 +366,7 @@ def run_sil(
     ctl_params: dict[str, Any] = {"variant": variant, "mode": mode, "publish_internals": True}
     if mode == "realtime":           # the 1 kHz loop pre-empts the recorder and other work (README: realtime)
         plant_params["cpu_priority"] = ctl_params["cpu_priority"] = REALTIME_CPU_PRIORITY
+        plant_params["cpu_latency_us"] = ctl_params["cpu_latency_us"] = 0
         cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
         if len(cores) >= 2 and not composed:     # plant and controller on cores of their own
             plant_params["cpu_core"], ctl_params["cpu_core"] = cores[0], cores[1]

@@ -48,7 +48,7 @@ print(count[0], file=sys.stderr)
 """
 
 
-def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priority: int,
+def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priority: int | None,
             odom_reader: bool) -> dict[str, Any]:
     from sim_node.sil import child_env, run_sil
 
@@ -56,7 +56,8 @@ def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priori
     if odom_reader:
         reader = subprocess.Popen([sys.executable, "-c", READER], env=child_env(domain_id),
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    over = {"cpu_priority": cpu_priority} if cpu_priority else None
+    over = None if cpu_priority is None else (
+        {"cpu_priority": cpu_priority} if cpu_priority else {"cpu_priority": 0, "cpu_core": -1, "cpu_latency_us": -1})
     try:
         r = run_sil(profile, None, duration, "realtime", out, domain_id=domain_id, record=True,
                     controller_overrides=over, plant_overrides=over)
@@ -82,6 +83,20 @@ def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priori
             "rate_hz": (s.get("realtime") or {}).get("rate_hz")}
 
 
+class _Kept:
+    """A folder that stays (``--keep``), used like a TemporaryDirectory."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def __enter__(self) -> str:
+        Path(self.path).mkdir(parents=True, exist_ok=True)
+        return self.path
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=10)
@@ -89,15 +104,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", default="paper")
     ap.add_argument("--busy", type=int, default=0, help="busy-loop processes to run alongside (default 0)")
     ap.add_argument("--odom-reader", action="store_true", help="a second node reading odom at 1 kHz")
-    ap.add_argument("--cpu-priority", type=int, default=0, help="SCHED_FIFO priority of plant and controller")
+    ap.add_argument("--cpu-priority", type=int, default=None,
+                    help="SCHED_FIFO priority of plant and controller (default: run_sil's realtime settings: "
+                    "priority 50, one core each, CPU wake-up latency request 0; 0 = normal scheduling, "
+                    "unpinned, no latency request)")
     ap.add_argument("--domain-id", type=int, default=141)
     ap.add_argument("--json", default=None, help="also write the rows here")
+    ap.add_argument("--keep", default=None, help="keep the run folders (bags, logs) under this folder")
     args = ap.parse_args(argv)
 
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.busy)]
     rows = []
     try:
-        with tempfile.TemporaryDirectory() as tmp:
+        with (tempfile.TemporaryDirectory() if args.keep is None else _Kept(args.keep)) as tmp:
             for i in range(args.runs):
                 t0 = time.monotonic()
                 row = one_run(Path(tmp) / f"run{i}", args.profile, args.duration, args.domain_id,
@@ -114,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
             p.wait()
     load = (f"{args.busy} busy loop(s)" if args.busy else "idle") + (" + odom reader" if args.odom_reader else "")
     print(f"\nrealtime, profile {args.profile}, {args.runs} recorded runs of {args.duration:g} s, {load}, "
-          f"cpu_priority {args.cpu_priority}\n")
+          + ("run_sil's realtime scheduling (FIFO 50, pinned, latency request 0)" if args.cpu_priority is None
+             else f"cpu_priority {args.cpu_priority}") + "\n")
     print("| run | in time | late | never | late or never | answer p50 / p99 / max [us] | tick jitter p99 [us] |")
     print("|---|---|---|---|---|---|---|")
     for i, r in enumerate(rows):

@@ -364,12 +364,15 @@ def run_sil(
     if real_time_factor is not None:
         plant_params["real_time_factor"] = float(real_time_factor)
     ctl_params: dict[str, Any] = {"variant": variant, "mode": mode, "publish_internals": True}
-    if mode == "realtime":           # the 1 kHz loop pre-empts the recorder and other work (README: realtime)
+    # Scheduling (README: "Realtime loop"): idle cores poll instead of halting (each hop between the nodes
+    # waits for a wake-up), plant and controller on cores of their own; in realtime the 1 kHz loop also
+    # pre-empts the recorder and other work.  (Lockstep stays at normal priority: it runs flat out.)
+    plant_params["cpu_latency_us"] = ctl_params["cpu_latency_us"] = 0
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    if len(cores) >= 2 and not composed:
+        plant_params["cpu_core"], ctl_params["cpu_core"] = cores[0], cores[1]
+    if mode == "realtime":
         plant_params["cpu_priority"] = ctl_params["cpu_priority"] = REALTIME_CPU_PRIORITY
-        plant_params["cpu_latency_us"] = ctl_params["cpu_latency_us"] = 0
-        cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-        if len(cores) >= 2 and not composed:     # plant and controller on cores of their own
-            plant_params["cpu_core"], ctl_params["cpu_core"] = cores[0], cores[1]
     plant_params.update(plant_overrides or {})
     ctl_params.update(controller_overrides or {})
     for name in plant_params:

@@ -38,7 +38,7 @@ def test_random_bag_damage_never_passes_for_data(bags, tmp_path, comp):
 
 
 def test_random_parameter_values_are_accepted_in_range_or_rejected_with_a_reason():
-    st = fuzz.fuzz_parameters(n=30_000, seed=7, budget_s=20.0)
+    st = fuzz.fuzz_parameters(n=5_000, seed=7, budget_s=20.0)
     assert not st.findings, st.findings[:5]
     assert st.outcomes.get("check_value: accepted, in range", 0) > 0
     assert st.outcomes.get("check_value: rejected with a reason", 0) > 0

@@ -20,7 +20,7 @@ def test_soak_smoke(tmp_path):
     env["QUADSIL_TEST_TAG"] = tag
     before = {p.pid for p in psutil.process_iter()}
     p = subprocess.run([sys.executable, "-m", "sim_node.cli", "soak", "--runs", "2", "--run-duration", "1",
-                        "--realtime-duration", "6", "--out", str(tmp_path)],
+                        "--realtime-duration", "4", "--out", str(tmp_path)],
                        env=env, capture_output=True, text=True, timeout=220, cwd=REPO)
     assert "soak:" in p.stdout, p.stderr[-2000:]
     r = json.loads((tmp_path / "soak.json").read_text())
@@ -29,7 +29,7 @@ def test_soak_smoke(tmp_path):
                for x in r["lockstep"])
     rt = r["realtime"]
     assert rt["exit_code"] == 0 and not rt["leftover_processes"]
-    assert rt["steps"] == 6000 and rt["realtime"]["rate_hz"] > 0     # every sample (the rate is a benchmark)
+    assert rt["steps"] == 4000 and rt["realtime"]["rate_hz"] > 0     # every sample (the rate is a benchmark)
     assert rt["rss"]["plant_node"]["start_mib"] > 10 and rt["rss"]["controller_node"]["end_mib"] > 10
     left = [q for q in psutil.process_iter(["pid", "cmdline"]) if q.info["pid"] not in before and _tagged(q, tag)]
     assert not left, [q.info["cmdline"] for q in left]

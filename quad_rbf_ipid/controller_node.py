@@ -71,7 +71,7 @@ from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, MalformedMessage, OdometryCodec, OdometryLimits, RotorSpeedsCodec,
     decode_stamp, internals_labels, internals_values, reference_values, rotor_command_problem, step_index, step_ns,
 )
-from quad_rbf_ipid.scheduling import CpuLatencyRequest, set_cpu_core, set_fifo_priority
+from quad_rbf_ipid.scheduling import apply_scheduling
 from quad_rbf_ipid.sample_guard import DUPLICATE, JUMP, RESYNC_AHEAD, RESYNC_BACK, SampleGuard
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help, summary
@@ -279,14 +279,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
 
             self.timer = self.create_timer(max(self.h, v["watchdog_timeout"] / 4.0), self._on_watchdog,
                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
-        for name, apply, fallback in (("cpu_core", set_cpu_core, "unpinned"),
-                                      ("cpu_priority", set_fifo_priority, "at normal priority")):
-            why = apply(v[name])
-            if why is not None:
-                self.get_logger().warning(f"{name} {v[name]}: {why}; running {fallback}")
-        self.cpu_latency = CpuLatencyRequest(v["cpu_latency_us"])     # held until the node is destroyed
-        if self.cpu_latency.why is not None:
-            self.get_logger().warning(f"cpu_latency_us {v['cpu_latency_us']}: {self.cpu_latency.why}")
+        self.cpu_latency = apply_scheduling(v, self.get_logger().warning)   # held while the node lives
         self.get_logger().info(
             f"controller ready: variant {v['variant']}, mode {self.mode}, h = {self.h:g} s; "
             "parameters:\n" + summary(v, CONTROLLER_SCHEMA, list(SUMMARY_KEYS)))

@@ -177,6 +177,18 @@ _P = ParamSpec
 _D = ControllerParams()
 _AX = "per axis (z, phi, theta, psi)"
 
+#: How a node's threads are scheduled (:mod:`quad_rbf_ipid.scheduling`): declared by the controller and
+#: the plant alike (README: "Realtime loop").
+SCHEDULING_SPECS: tuple[ParamSpec, ...] = (
+    _P("cpu_priority", INTEGER, 0, "SCHED_FIFO priority of the node's threads (1-99; 0: normal scheduling); "
+       "if the system refuses, the node says so and runs at normal priority", 0, 99, read_only=True),
+    _P("cpu_core", INTEGER, -1, "pin the node's threads to this CPU core (-1: any core); if the system refuses, "
+       "the node says so and runs unpinned", -1, 1023, read_only=True),
+    _P("cpu_latency_us", INTEGER, -1, "while running, ask the kernel (PM QoS, /dev/cpu_dma_latency) to keep CPU "
+       "wake-up latency at most this [us] (0: idle cores poll instead of sleeping; -1: ask nothing); if refused, "
+       "the node says so", -1, 100000, read_only=True),
+)
+
 #: Every controller parameter (ROS name → spec), with the ``paper`` defaults (SPEC §5–7).
 CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("variant", STRING, _D.variant, "control law: proposed | pid | ipid | ipid_rbf | robust_unfiltered",
@@ -276,13 +288,7 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
        "component beyond this [m/s] is malformed (skipped)", 1e-3, 1e9, read_only=True),
     _P("odom_limits.angular_velocity", DOUBLE, DEFAULT_ODOMETRY_LIMITS.angular_velocity_radps, "odometry with a "
        "body rate beyond this [rad/s] is malformed (skipped)", 1e-3, 1e9, read_only=True),
-    _P("cpu_priority", INTEGER, 0, "SCHED_FIFO priority of the node's threads (1-99; 0: normal scheduling); "
-       "if the system refuses, the node says so and runs at normal priority", 0, 99, read_only=True),
-    _P("cpu_core", INTEGER, -1, "pin the node's threads to this CPU core (-1: any core); if the system refuses, "
-       "the node says so and runs unpinned", -1, 1023, read_only=True),
-    _P("cpu_latency_us", INTEGER, -1, "while running, ask the kernel (PM QoS, /dev/cpu_dma_latency) to keep CPU "
-       "wake-up latency at most this [us] (0: idle cores poll instead of sleeping; -1: ask nothing); if refused, "
-       "the node says so", -1, 100000, read_only=True),
+    *SCHEDULING_SPECS,
 ])
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import struct
+from typing import Any, Callable, Mapping
 
 #: the kernel's PM QoS interface for CPU wake-up latency (held while its file is open)
 CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"
@@ -98,3 +99,18 @@ class CpuLatencyRequest:
         if self.fd is not None:
             os.close(self.fd)
             self.fd = None
+
+
+def apply_scheduling(values: Mapping[str, Any], warn: Callable[[str], None]) -> CpuLatencyRequest:
+    """A node's ``cpu_core``, ``cpu_priority`` and ``cpu_latency_us`` parameters, applied to this process;
+    what the system refuses is said through ``warn`` and the node runs on.  Returns the latency request,
+    which the node keeps for its lifetime."""
+    for name, apply, fallback in (("cpu_core", set_cpu_core, "unpinned"),
+                                  ("cpu_priority", set_fifo_priority, "at normal priority")):
+        why = apply(values[name])
+        if why is not None:
+            warn(f"{name} {values[name]}: {why}; running {fallback}")
+    request = CpuLatencyRequest(values["cpu_latency_us"])
+    if request.why is not None:
+        warn(f"cpu_latency_us {values['cpu_latency_us']}: {request.why}")
+    return request

@@ -12,7 +12,8 @@ from typing import Any, Mapping
 
 from quad_rbf_ipid.mixer import MixerParams
 from quad_rbf_ipid.profile import (
-    BOOL, CONTROLLER_SCHEMA, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ParamSpec, Profile, ProfileError, Schema, load_profile, make_schema,
+    BOOL, CONTROLLER_SCHEMA, DOUBLE, DOUBLE_ARRAY, INTEGER, SCHEDULING_SPECS, STRING, ParamSpec, Profile, ProfileError,
+    Schema, load_profile, make_schema,
 )
 from sim_node.disturbances import DisturbanceParams
 from sim_node.dynamics import PlantParams, QuadrotorDynamics
@@ -62,13 +63,7 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("rotor_speed_limit", DOUBLE, 0.0, "rotor commands with |w_i| beyond this [rad/s] (or non-finite) are "
        f"rejected and the last valid command is held; 0: {ROTOR_LIMIT_HOVER_MULTIPLE:g} x the hover speed "
        "sqrt(m g / 4 b) of this plant", 0.0, 1e6),
-    _P("cpu_priority", INTEGER, 0, "SCHED_FIFO priority of the node's threads (1-99; 0: normal scheduling); "
-       "if the system refuses, the node says so and runs at normal priority", 0, 99, read_only=True),
-    _P("cpu_core", INTEGER, -1, "pin the node's threads to this CPU core (-1: any core); if the system refuses, "
-       "the node says so and runs unpinned", -1, 1023, read_only=True),
-    _P("cpu_latency_us", INTEGER, -1, "while running, ask the kernel (PM QoS, /dev/cpu_dma_latency) to keep CPU "
-       "wake-up latency at most this [us] (0: idle cores poll instead of sleeping; -1: ask nothing); if refused, "
-       "the node says so", -1, 100000, read_only=True),
+    *SCHEDULING_SPECS,
     _P("wait_for_subscribers", INTEGER, 1, "before step 0, wait until `odom` has this many subscriptions "
        "(1 = controller; 2 with a recorder)", 0, 64, read_only=True),
     _P("ack_timeout", DOUBLE, 5.0, "at the end, wait this long [s] for subscribers to acknowledge", 0.0, 600.0),

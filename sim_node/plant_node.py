@@ -60,7 +60,7 @@ from quad_rbf_ipid.messages import (
 )
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help
-from quad_rbf_ipid.scheduling import CpuLatencyRequest, set_cpu_core, set_fifo_priority
+from quad_rbf_ipid.scheduling import apply_scheduling
 from quad_rbf_ipid.timing_stats import DurationHistogram
 from sim_node.paths import check_inside
 from sim_node.plant_config import PLANT_SCHEMA, plant_setup, rotor_speed_limit
@@ -166,14 +166,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             f"disturbance scale {self.values['disturbance.scale']:g}, "
             f"initial state {format_value(self.values['initial_state'])}, rotor speed limit "
             f"{self.speed_limit:.0f} rad/s")
-        for name, apply, fallback in (("cpu_core", set_cpu_core, "unpinned"),
-                                      ("cpu_priority", set_fifo_priority, "at normal priority")):
-            why = apply(self.values[name])
-            if why is not None:
-                self.get_logger().warning(f"{name} {self.values[name]}: {why}; running {fallback}")
-        self.cpu_latency = CpuLatencyRequest(self.values["cpu_latency_us"])     # held until the node is destroyed
-        if self.cpu_latency.why is not None:
-            self.get_logger().warning(f"cpu_latency_us {self.values['cpu_latency_us']}: {self.cpu_latency.why}")
+        self.cpu_latency = apply_scheduling(self.values, self.get_logger().warning)   # held while the node lives
 
     # -- parameters ----------------------------------------------------------
     def _check_live(self, merged: Any) -> None:

@@ -65,6 +65,25 @@ def _controller_against_peer(tmp_path: Path, env: dict, role: str, *params: str)
     return log
 
 
+def _expected_commands(states: np.ndarray, skipped: set[int]) -> np.ndarray:
+    """The commands the controller node must send for odometry ``states`` (N×12), samples ``skipped``
+    answered with the held command: the law sees only the others (decoded as the node decodes them),
+    with t = k h; after a skipped sample its differences span the periods since the last valid one."""
+    law = Controller(load("paper").controller())
+    codec = OdometryCodec()
+    expect = np.full((len(states), 4), np.nan)
+    last, last_k = None, None
+    for k in range(len(states)):
+        if k in skipped:
+            expect[k] = last
+            continue
+        _, s = codec.decode(codec.encode(k * 1_000_000, tuple(states[k])))
+        last = law.step(k * 0.001, s, None, 1 if last_k is None else k - last_k)
+        last_k = k
+        expect[k] = last
+    return expect
+
+
 def test_controller_skips_malformed_odometry_and_holds_its_command(tmp_path, headless):
     env = _env()
     states = headless.series["state"]
@@ -75,32 +94,21 @@ def test_controller_skips_malformed_odometry_and_holds_its_command(tmp_path, hea
     log = _controller_against_peer(tmp_path, env, "plant")
     w = np.load(tmp_path / "out.npz")["w"]
 
-    # The law sees only the valid samples (decoded as the node decodes them), with t = k h; after
-    # a skipped sample its differences span the two periods since the last valid one.
-    law = Controller(load("paper").controller())
-    codec = OdometryCodec()
-    expect = np.full((N, 4), np.nan)
-    last, last_k = None, None
-    for k in range(N):
-        if k in BAD_ODOM:
-            expect[k] = last                  # held (the stamp is still readable in all three)
-            continue
-        _, s = codec.decode(codec.encode(k * 1_000_000, tuple(states[k])))
-        last = law.step(k * 0.001, s, None, 1 if last_k is None else k - last_k)
-        last_k = k
-        expect[k] = last
-    np.testing.assert_allclose(w, expect, rtol=1e-7, atol=1e-6)
+    # held where the sample was malformed (the stamp is still readable in all three)
+    np.testing.assert_allclose(w, _expected_commands(states, set(BAD_ODOM)), rtol=1e-7, atol=1e-6)
     for k in BAD_ODOM:
         np.testing.assert_array_equal(w[k], w[k - 1])
     assert "malformed odometry" in log
     assert "3 malformed odometry samples skipped" in log
 
 
-def test_plant_rejects_malformed_commands_and_holds_the_last_valid_one(tmp_path, headless):
+def _plant_against_controller_peer(tmp_path: Path, w: np.ndarray, bad: dict[int, int]):
+    """The plant node (lockstep, paper profile, N samples, sample log) against ``fault_peer.py controller``
+    answering with the speeds ``w``, malformed as ``bad`` (sample -> code) says; the plant must exit 0.
+    Returns (completed plant process, run summary, sample-log path)."""
     env = _env()
-    w = headless.series["rotor_speeds"]
     corrupt = np.zeros(N, dtype=int)
-    for k, c in BAD_CMD.items():
+    for k, c in bad.items():
         corrupt[k] = c
     np.savez(tmp_path / "in.npz", w=w, corrupt=corrupt)
     peer = subprocess.Popen([sys.executable, PEER, "controller", str(tmp_path / "in.npz"), str(tmp_path / "out.npz")],
@@ -115,7 +123,12 @@ def test_plant_rejects_malformed_commands_and_holds_the_last_valid_one(tmp_path,
     finally:
         _stop(peer)
     assert plant.returncode == 0, plant.stderr[-2000:]
-    s = json.loads(summary.read_text())
+    return plant, json.loads(summary.read_text()), samples
+
+
+def test_plant_rejects_malformed_commands_and_holds_the_last_valid_one(tmp_path, headless):
+    w = headless.series["rotor_speeds"]
+    plant, s, samples = _plant_against_controller_peer(tmp_path, w, BAD_CMD)
     assert s["rejected_commands"] == 3
     assert s["missed_commands"] == 0, plant.stderr[-3000:]   # a rejected answer releases the step at once
     assert s["steps"] == N
@@ -291,19 +304,7 @@ def test_lockstep_controller_skips_hostile_stamps_and_absurd_values_without_rese
     np.savez(tmp_path / "in.npz", state=states, corrupt=corrupt, extra=extra)
     log = _controller_against_peer(tmp_path, env, "plant")
     w = np.load(tmp_path / "out.npz")["w"]
-    law = Controller(load("paper").controller())
-    codec = OdometryCodec()
-    expect = np.full((N, 4), np.nan)
-    last, last_k = None, None
-    for k in range(N):
-        if k == 250:
-            expect[k] = last
-            continue
-        _, s = codec.decode(codec.encode(k * 1_000_000, tuple(states[k])))
-        last = law.step(k * 0.001, s, None, 1 if last_k is None else k - last_k)
-        last_k = k
-        expect[k] = last
-    np.testing.assert_allclose(w, expect, rtol=1e-7, atol=1e-6)
+    np.testing.assert_allclose(w, _expected_commands(states, {250}), rtol=1e-7, atol=1e-6)
     assert "3 malformed odometry samples skipped, 2 implausible stamps skipped" in log
     # (warnings are throttled to one a second: the first of each kind is logged)
     assert "stamp nanosec 1500000000 is not below 1e9" in log and "samples ahead of the last one" in log
@@ -356,25 +357,7 @@ BAD_NAMES = {40: 4, 90: 5, 150: 6, 200: 7}   # duplicate name, five names, five 
 def test_plant_rejects_bad_rotor_names_and_speeds_beyond_the_vehicle_limit(tmp_path, headless):
     """rotor_speeds must name rotor_1..rotor_4 once each with one speed each; the default limit is
     20 hover speeds (1650 rad/s here), so 5000 rad/s (accepted by the old fixed 10 000) is refused."""
-    env = _env()
-    w = headless.series["rotor_speeds"]
-    corrupt = np.zeros(N, dtype=int)
-    for k, c in BAD_NAMES.items():
-        corrupt[k] = c
-    np.savez(tmp_path / "in.npz", w=w, corrupt=corrupt)
-    peer = subprocess.Popen([sys.executable, PEER, "controller", str(tmp_path / "in.npz"), str(tmp_path / "out.npz")],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    summary, samples = tmp_path / "summary.json", tmp_path / "samples.npz"
-    try:
-        plant = subprocess.run(
-            [sys.executable, "-m", "sim_node.plant_node", "--ros-args", "--params-file", PAPER,
-             "-p", f"duration:={N * 0.001}", "-p", f"summary_path:={summary}", "-p", f"log_path:={samples}",
-             "-p", "command_timeout:=5.0"],
-            env=env, capture_output=True, text=True, timeout=120)
-    finally:
-        _stop(peer)
-    assert plant.returncode == 0, plant.stderr[-2000:]
-    s = json.loads(summary.read_text())
+    plant, s, samples = _plant_against_controller_peer(tmp_path, headless.series["rotor_speeds"], BAD_NAMES)
     out = plant.stderr + plant.stdout
     assert s["rejected_commands"] == 4, out[-3000:]
     assert abs(s["rotor_speed_limit"] - 20 * np.sqrt(0.5 * 9.81 / (4 * 1.8e-4))) < 1e-6

@@ -165,7 +165,7 @@ def main() -> None:  # noqa: C901 - a flat script
     dt = time.perf_counter() - t0
     line(f"batch {a.runs} nominal runs (no noise), {cores} threads [run-steps/s]",
          f"{sum(r.steps for r in res) / dt:,.0f}", "", "noise drawing excluded")
-    line(f"peak RSS of this process [MB]", f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f}", "",
+    line("peak RSS of this process [MB]", f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f}", "",
          f"{kernel.state_bytes(cases, steps=pl.steps) / 1e6:.1f} MB kernel arrays for the batch")
 
     # 5. optional: whole sweep and tune commands

@@ -11,7 +11,6 @@ import os
 import subprocess
 import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +18,7 @@ import pytest
 from sim_node import kernel as K
 from sim_node.plant_config import load, plant_from_profile
 from sim_node.runner import simulate as reference
-from sim_node.variations import NOMINAL, Variation, VariationSpec, draw_variation, simulate_variation
+from sim_node.variations import Variation, VariationSpec, draw_variation, simulate_variation
 from quad_rbf_ipid.laws.controller import VARIANTS
 
 pytestmark = [pytest.mark.timeout(300),

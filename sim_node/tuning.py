@@ -161,10 +161,10 @@ def search_spaces_path(path: str | None = None) -> Path:
 
 def load_search_spaces(path: str | None = None) -> tuple[dict[str, SearchSpace], TuneSettings]:
     """Parse and check the search-space file (ranges inside the parameter schema's ranges)."""
-    import yaml
+    from quad_rbf_ipid.profile import read_yaml
 
     p = search_spaces_path(path)
-    data = yaml.safe_load(p.read_text()) or {}
+    data = read_yaml(p) or {}          # the profiles' bounded loader (size, depth, no aliases, UTF-8)
     where = str(p)
     try:
         obj = data.get("objective", {})

@@ -35,6 +35,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from sim_node.commands.common import number
+
 TARGETS = {
     "lockstep_steps_per_s": (">=", 4000.0),
     "composed_lockstep_steps_per_s": (">=", 10000.0),
@@ -50,10 +52,11 @@ TARGETS = {
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="speed figures: headless, lockstep over DDS, composed, realtime jitter",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--steps", type=int, default=5000, help="samples per run (default 5000 = 5 s of sim time)")
+    p.add_argument("--steps", type=number(int, 1, 10_000_000), default=5000,
+                   help="samples per run (default 5000 = 5 s of sim time)")
     p.add_argument("--profile", default="paper", help="profile name or YAML path (default: paper)")
     p.add_argument("--out", default="bench.json", help="where to write the figures (default: bench.json)")
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID for the DDS runs")
+    p.add_argument("--domain-id", type=number(int, 0, 232), default=None, help="ROS_DOMAIN_ID for the DDS runs")
     p.set_defaults(func=main)
 
 

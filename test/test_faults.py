@@ -249,11 +249,12 @@ def test_controller_killed_and_restarted_mid_run(tmp_path, kill_after_s):
     held = np.nonzero(k != np.arange(k.size))[0]           # steps integrated with a held command
     assert held.size == s["missed_commands"]
     runs = np.split(held, np.nonzero(np.diff(held) != 1)[0] + 1)
-    gap = runs[0]                                          # the kill: one contiguous gap after it
+    gap = max(runs, key=len)                               # the kill: one contiguous gap after it
     assert gap[0] > 300 and gap.size > 10
     assert np.all(k[gap] == gap[0] - 1)                    # the last command before the kill, held
-    for late in runs[1:]:                                  # a loaded machine may stall an answer past the
+    for late in runs:                                      # a loaded machine may stall an answer past the
         assert np.all(k[late] == late[0] - 1)              # 20 ms command_timeout: counted, held, resumed
+    assert sum(r.size for r in runs if r is not gap) < 0.02 * k.size
     after = np.arange(gap[-1] + 1, k.size)
     assert after.size > 500
     assert np.mean(k[after] == after) > 0.98               # the restarted controller answers the steps

@@ -372,12 +372,16 @@ def test_sil_leaves_no_process_on_interrupt(ros_env, tmp_path):
             threading.Timer(2.0, lambda: signal.raise_signal(signal.SIGINT)).start()
 
     sil._Children.start = start
+    # Ctrl-C as quadsil sees it: Python's own SIGINT handler (an earlier test's in-process rclpy context
+    # may have left rclpy's C-level handler installed, which does not raise KeyboardInterrupt)
+    old_handler = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         with pytest.raises(KeyboardInterrupt):
             sil.run_sil("paper", None, 30.0, "lockstep", tmp_path, domain_id=int(ros_env["ROS_DOMAIN_ID"]),
                         real_time_factor=1.0)
     finally:
         sil._Children.start = orig
+        signal.signal(signal.SIGINT, old_handler)
     assert len(started) == 2
     for p in started:
         assert p.poll() is not None

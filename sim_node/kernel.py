@@ -60,7 +60,7 @@ import os
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -72,7 +72,9 @@ from quad_rbf_ipid.metrics import AFTER_S, INPUTS, TOLERANCE, after_window
 from quad_rbf_ipid.profile import Profile
 from quad_rbf_ipid import METRIC_AXES
 from sim_node.plant_config import PlantSetup
-from sim_node.runner import ATTITUDE_LIMIT, POSITION_LIMIT, RunResult, _jsonable, divergence_reason, metrics_from_series
+from sim_node.runner import (
+    ATTITUDE_LIMIT, POSITION_LIMIT, RunResult, _jsonable, divergence_reason, metrics_from_series, profile_setup,
+)
 from sim_node.variations import NOISE_BLOCK, NOMINAL, NoiseStream, Variation
 
 #: samples per kernel call (= the noise block, so noise draws match the reference)
@@ -391,7 +393,6 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
     cb = p[CB]
     cl = p[CL]
     cd = p[CD]
-    w0_at = NP_FIXED
     cen_at = NP_FIXED + M
     zw = NZ_FIXED
     x = np.empty(4)
@@ -1250,18 +1251,11 @@ def run_profile(
     engine_name: str | None = None,
 ) -> RunResult:
     """:func:`sim_node.runner.run_profile` on the chosen engine (default: the kernel when available)."""
-    from sim_node.plant_config import load, plant_from_profile
     from sim_node.runner import run_profile as reference_run_profile
 
     if engine(engine_name) == "python":
         return reference_run_profile(profile, controller, duration)
-    prof = load(profile) if isinstance(profile, str) else profile
-    cparams = prof.controller()
-    if controller:
-        cparams = replace(cparams, variant=controller)
-    plant = plant_from_profile(prof)
-    if duration is not None:
-        plant = replace(plant, duration=float(duration))
+    prof, cparams, plant = profile_setup(profile, controller, duration)
     return simulate(plant, cparams, controller_name=cparams.variant, profile_name=prof.name, engine_name="kernel")
 
 

@@ -195,12 +195,13 @@ def simulate(
     )
 
 
-def run_profile(
+def profile_setup(
     profile: str | Profile,
     controller: str | None = None,
     duration: float | None = None,
-) -> RunResult:
-    """Load a profile (name, path or loaded) and run it, optionally overriding variant and duration."""
+) -> tuple[Profile, ControllerParams, PlantSetup]:
+    """A profile (name, path or loaded), its controller parameters with ``controller`` as the variant
+    when given, and its plant with ``duration`` [s] when given: what a headless run of it needs."""
     prof = load(profile) if isinstance(profile, str) else profile
     cparams = prof.controller()
     if controller:
@@ -208,6 +209,16 @@ def run_profile(
     plant = plant_from_profile(prof)
     if duration is not None:
         plant = replace(plant, duration=float(duration))
+    return prof, cparams, plant
+
+
+def run_profile(
+    profile: str | Profile,
+    controller: str | None = None,
+    duration: float | None = None,
+) -> RunResult:
+    """Load a profile (name, path or loaded) and run it, optionally overriding variant and duration."""
+    prof, cparams, plant = profile_setup(profile, controller, duration)
     return simulate(plant, cparams, controller_name=cparams.variant, profile_name=prof.name)
 
 

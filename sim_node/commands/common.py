@@ -128,13 +128,12 @@ def add_run_options(p: argparse.ArgumentParser, *, out_default: str | None = Non
 
 def check_duration_steps(profile: str, duration_s: float | None) -> None:
     """Refuse (ProfileError) a duration shorter than one step of the profile's plant."""
-    from dataclasses import replace
+    from sim_node.runner import profile_setup
 
-    from sim_node.plant_config import load, plant_from_profile
+    _check_steps(profile_setup(profile, None, duration_s)[2])
 
-    plant = plant_from_profile(load(profile))
-    if duration_s is not None:
-        plant = replace(plant, duration=float(duration_s))
+
+def _check_steps(plant: Any) -> None:
     if plant.steps < 1:
         raise ProfileError(f"--duration {plant.duration:g} s is shorter than one step ({plant.h:g} s)")
 
@@ -145,20 +144,10 @@ def simulate_interruptible(profile: str, controller: str | None, duration_s: flo
 
     A duration shorter than one step is refused (ProfileError) instead of running zero steps.
     """
-    from dataclasses import replace
+    from sim_node.runner import profile_setup, simulate
 
-    from sim_node.plant_config import load, plant_from_profile
-    from sim_node.runner import simulate
-
-    prof = load(profile)
-    cparams = prof.controller()
-    if controller:
-        cparams = replace(cparams, variant=controller)
-    plant = plant_from_profile(prof)
-    if duration_s is not None:
-        plant = replace(plant, duration=float(duration_s))
-    if plant.steps < 1:
-        raise ProfileError(f"--duration {plant.duration:g} s is shorter than one step ({plant.h:g} s)")
+    prof, cparams, plant = profile_setup(profile, controller, duration_s)
+    _check_steps(plant)
     hit = {"n": 0}
 
     def on_sigint(signum: int, frame: Any) -> None:  # noqa: ARG001

@@ -227,7 +227,9 @@ def main(argv=None) -> int:
             if delay > 0:
                 time.sleep(delay)
     wall = time.perf_counter() - t0
-    for p in pubs:
+    # every reliable writer, the node's /parameter_events one included: the --set-param-at change must
+    # reach the recorder before this process ends (under load it did not, and the bag missed it)
+    for p in [*pubs, *(q for q in node.publishers if q not in pubs)]:
         p.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
     truth["wall_s"] = wall
     truth["publish_retries"] = retries

@@ -37,10 +37,15 @@ DOMAIN_RANGE = (10, 40)
 _counter = itertools.count()
 
 
+#: Added to every domain id the tests use (``QUAD_TEST_DOMAIN_OFFSET``, default 0): two suites run
+#: side by side on one machine (two worktrees) with offsets 0 and 100 never share a domain.
+DOMAIN_OFFSET = int(os.environ.get("QUAD_TEST_DOMAIN_OFFSET", "0"))
+
+
 def next_domain_id(lo: int = DOMAIN_RANGE[0], hi: int = DOMAIN_RANGE[1]) -> int:
-    """A domain id in [lo, hi) from a per-process counter mixed with the pid."""
+    """A domain id in [lo, hi) + DOMAIN_OFFSET from a per-process counter mixed with the pid."""
     n = hi - lo
-    return lo + (os.getpid() * 7 + next(_counter)) % n
+    return DOMAIN_OFFSET + lo + (os.getpid() * 7 + next(_counter)) % n
 
 
 def _same_dds_profile_as_the_nodes() -> None:

@@ -20,7 +20,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from conftest import make_ros_env  # noqa: E402
+from conftest import DOMAIN_OFFSET, make_ros_env  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PROFILE = ROOT / "config" / "paper.yaml"
@@ -88,7 +88,7 @@ def sil(tmp_path_factory):
 
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         ctx = rclpy.Context()
-        ctx.init(domain_id=47)
+        ctx.init(domain_id=DOMAIN_OFFSET + 47)
         node = rclpy.create_node("param_setter", context=ctx)
         from rclpy.executors import SingleThreadedExecutor
 
@@ -119,7 +119,7 @@ def sil(tmp_path_factory):
             node.destroy_node()
             ctx.try_shutdown()
 
-    return run_sil(d, 47, 2.0, during=change_gain), changed
+    return run_sil(d, DOMAIN_OFFSET + 47, 2.0, during=change_gain), changed
 
 
 @pytest.mark.timeout(120)
@@ -196,7 +196,7 @@ def test_diverged_run_is_diverged_in_the_bag_too(tmp_path):
     from sim_node.bag.reader import read_run, state_as_received
     from sim_node.runner import metrics_from_series
 
-    res = run_sil(tmp_path, 48, 1.0, "-p", "inertia:=[5.0e-05, 5.0e-05, 1.0e-04]")
+    res = run_sil(tmp_path, DOMAIN_OFFSET + 48, 1.0, "-p", "inertia:=[5.0e-05, 5.0e-05, 1.0e-04]")
     assert res["plant_code"] == 3, res["plant_out"][-2000:]
     s = res["summary"]
     run = read_run(res["bag"])

@@ -14,7 +14,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from conftest import make_ros_env  # noqa: E402
+from conftest import DOMAIN_OFFSET, make_ros_env  # noqa: E402
 from test_bag_storage import assert_readable_by_both, assert_same_in_both_readers  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,14 +41,14 @@ def start_recorder(out: Path, domain: int, **params) -> subprocess.Popen:
 
     params.setdefault("param_nodes", ["fake_plant"])
     argv, extra = recorder_process_spec(out, params.pop("profile_path", None), extra_params=params)
-    p = subprocess.Popen(argv, env={**make_ros_env(domain), **extra}, stdout=subprocess.PIPE,
+    p = subprocess.Popen(argv, env={**make_ros_env(DOMAIN_OFFSET + domain), **extra}, stdout=subprocess.PIPE,
                          stderr=subprocess.STDOUT, text=True)
     _PROCS.append(p)
     return p
 
 
 def start_fake(domain: int, *args) -> subprocess.Popen:
-    p = subprocess.Popen([sys.executable, str(FAKE), *map(str, args)], env=make_ros_env(domain),
+    p = subprocess.Popen([sys.executable, str(FAKE), *map(str, args)], env=make_ros_env(DOMAIN_OFFSET + domain),
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     _PROCS.append(p)
     return p
@@ -189,7 +189,7 @@ def test_sigkill_loses_at_most_the_last_flush(tmp_path):
     fake.communicate()
     assert needs_recovery(bag)
     r = subprocess.run([sys.executable, "-m", "sim_node.cli", "bag-recover", str(bag)],
-                       env=make_ros_env(43), capture_output=True, text=True, timeout=60)
+                       env=make_ros_env(DOMAIN_OFFSET + 43), capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert needs_recovery(bag) is None
     counts = assert_readable_by_both(bag)
@@ -220,7 +220,7 @@ def test_unusable_output_dir_is_exit_2(tmp_path, case):
         out = tmp_path / "bag"
         params["min_free_mb"] = 10**12
     argv, extra = recorder_process_spec(out, extra_params=params)
-    r = subprocess.run(argv, env={**make_ros_env(44), **extra}, capture_output=True, text=True, timeout=60)
+    r = subprocess.run(argv, env={**make_ros_env(DOMAIN_OFFSET + 44), **extra}, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2, (r.returncode, r.stderr)
     assert str(out) in r.stderr and "recorder: error:" in r.stderr
     if case != "exists":

@@ -16,7 +16,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bag_fake_publisher import headless_series, write_series_bag  # noqa: E402
-from conftest import make_ros_env  # noqa: E402
+from conftest import DOMAIN_OFFSET, make_ros_env  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = 1000
@@ -79,9 +79,9 @@ def test_replay_in_order_with_stamps_at_rate(bag):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    probe = Probe(45, {"/odom": Odometry, "/clock": Clock, "/controller/internals": JointState})
+    probe = Probe(DOMAIN_OFFSET + 45, {"/odom": Odometry, "/clock": Clock, "/controller/internals": JointState})
     try:
-        p = replay(45, bag, "--rate", 2, "--wait-for", "/odom", "--wait-for", "/clock")
+        p = replay(DOMAIN_OFFSET + 45, bag, "--rate", 2, "--wait-for", "/odom", "--wait-for", "/clock")
         out, _ = p.communicate(timeout=60)
         assert p.returncode == 0, out
         time.sleep(0.3)
@@ -102,9 +102,9 @@ def test_replay_topics_filter_and_loop(bag):
     from nav_msgs.msg import Odometry
     from rosgraph_msgs.msg import Clock
 
-    probe = Probe(46, {"/odom": Odometry, "/clock": Clock})
+    probe = Probe(DOMAIN_OFFSET + 46, {"/odom": Odometry, "/clock": Clock})
     try:
-        p = replay(46, bag, "--rate", 4, "--loop", "--topics", "/odom", "--wait-for", "/odom")
+        p = replay(DOMAIN_OFFSET + 46, bag, "--rate", 4, "--loop", "--topics", "/odom", "--wait-for", "/odom")
         end = time.monotonic() + 60
         while len(probe.got["/odom"]) < int(1.5 * STEPS) and time.monotonic() < end and p.poll() is None:
             time.sleep(0.05)
@@ -124,5 +124,5 @@ def test_replay_topics_filter_and_loop(bag):
 
 def test_replay_rejects_unknown_topic(bag):
     r = subprocess.run([sys.executable, "-m", "sim_node.bag.replay", str(bag), "--topics", "/nope"],
-                       env=make_ros_env(46), capture_output=True, text=True, timeout=60)
+                       env=make_ros_env(DOMAIN_OFFSET + 46), capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "/nope" in r.stderr

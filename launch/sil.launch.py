@@ -76,6 +76,8 @@ def generate_launch_description():
             'mode': mode,
             'wait_for_subscribers': ParameterValue(
                 PythonExpression(["2 if '", record, "'.lower() == 'true' else 1"]), value_type=int),
+            'wait_for_nodes': ParameterValue(
+                PythonExpression(["'recorder' if '", record, "'.lower() == 'true' else ''"]), value_type=str),
         }],
     )
     # the plant is the scenario: when it exits, stop everything else

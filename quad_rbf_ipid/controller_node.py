@@ -71,7 +71,7 @@ from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, MalformedMessage, OdometryCodec, OdometryLimits, RotorSpeedsCodec,
     decode_stamp, internals_labels, internals_values, reference_values, rotor_command_problem, step_index, step_ns,
 )
-from quad_rbf_ipid.scheduling import apply_scheduling
+from quad_rbf_ipid.scheduling import apply_scheduling, freeze_heap
 from quad_rbf_ipid.sample_guard import DUPLICATE, JUMP, RESYNC_AHEAD, RESYNC_BACK, SampleGuard
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help, summary
@@ -280,6 +280,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             self.timer = self.create_timer(max(self.h, v["watchdog_timeout"] / 4.0), self._on_watchdog,
                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.cpu_latency = apply_scheduling(v, self.get_logger().warning)   # held while the node lives
+        freeze_heap()       # the loop's collections then walk only what it allocates (scheduling.py)
         self.get_logger().info(
             f"controller ready: variant {v['variant']}, mode {self.mode}, h = {self.h:g} s; "
             "parameters:\n" + summary(v, CONTROLLER_SCHEMA, list(SUMMARY_KEYS)))

@@ -114,3 +114,17 @@ def apply_scheduling(values: Mapping[str, Any], warn: Callable[[str], None]) -> 
     if request.why is not None:
         warn(f"cpu_latency_us {values['cpu_latency_us']}: {request.why}")
     return request
+
+
+def freeze_heap() -> None:
+    """Collect once, then move every live object out of the cyclic garbage collector's reach
+    (``gc.freeze``): its later collections traverse only what the loop itself allocates.
+
+    Called when a node is set up, before its 1 kHz loop: without it, each of the collector's
+    periodic full passes walks everything the imports and set-up left (rclpy, numpy, the law),
+    measured at 20-60 ms in the plant within a 10 s realtime run, a burst of late samples each.
+    """
+    import gc
+
+    gc.collect()
+    gc.freeze()

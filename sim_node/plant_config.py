@@ -66,6 +66,9 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
     *SCHEDULING_SPECS,
     _P("wait_for_subscribers", INTEGER, 1, "before step 0, wait until `odom` has this many subscriptions "
        "(1 = controller; 2 with a recorder)", 0, 64, read_only=True),
+    _P("wait_for_nodes", STRING, "", "before step 0, also wait until each of these nodes (comma-separated names, "
+       "e.g. 'controller,recorder') reads `odom`: a count alone lets an unrelated reader stand in for the "
+       "recorder, which then joins mid-run ('' = count only)", read_only=True),
     _P("ack_timeout", DOUBLE, 5.0, "at the end, wait this long [s] for subscribers to acknowledge", 0.0, 600.0),
     _P("run_dir", STRING, "", "if set, summary_path and log_path must lie inside this folder ('' = anywhere)",
        read_only=True),

@@ -28,7 +28,8 @@ Modes (read-only parameter ``mode``):
   and at the end, on ``plant/timing`` (a labelled vector, recorded in bags).
 
 Before step 0 the node waits until ``odom`` has ``wait_for_subscribers``
-subscriptions and ``rotor_speeds`` a publisher; at the end it waits for its
+subscriptions, each node named in ``wait_for_nodes`` among them, and
+``rotor_speeds`` a publisher; at the end it waits for its
 publishers to be acknowledged.  A diverged state (``divergence_reason``)
 stops the run: the reason and time are logged, exit code 3.  Optional outputs:
 ``summary_path`` (run summary JSON) and ``log_path`` (sample log .npz with
@@ -56,15 +57,16 @@ from quad_rbf_ipid.controller_node import (
 )
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, decode_stamp, encode_clock, internals_labels,
-    rotor_command_problem, split_internals, split_reference, step_index, step_ns,
+    rotor_command_problem, step_index, step_ns,
 )
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help
-from quad_rbf_ipid.scheduling import apply_scheduling
+from quad_rbf_ipid.scheduling import apply_scheduling, freeze_heap
 from quad_rbf_ipid.timing_stats import DurationHistogram
 from sim_node.paths import check_inside
 from sim_node.plant_config import PLANT_SCHEMA, plant_setup, rotor_speed_limit
 from sim_node.runner import divergence_reason
+from sim_node.sample_log import SampleLog
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
 #: Labels of ``plant/timing`` (realtime answer accounting, cumulative; times in microseconds).
@@ -123,8 +125,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
                 except ValueError as exc:
                     raise ProfileError(str(exc), key=key) from None
         self.log_path = self.values["log_path"]
-        self._ref_rows: dict[int, list[float]] = {}
-        self._int_rows: dict[int, list[float]] = {}
+        self._log = SampleLog(self.n_steps, len(REFERENCE_LABELS)) if self.log_path else None
         self._signal_subs: list[Any] = []
         if self.log_path:   # created before rotor_speeds, so the controller discovers them first
             self._ref_codec = LabelledCodec(REFERENCE_LABELS)
@@ -156,9 +157,6 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.stopped: str | None = None
         self.interrupted = False
         self.rt_stats = PeriodStats(self.h)
-        self._rows_state: list[tuple[float, ...]] = []
-        self._rows_w: list[tuple[float, float, float, float]] = []
-        self._rows_cmd_k: list[int] = []
         self.get_logger().info(
             f"plant ready: mode {self.mode}, h = {self.h:g} s, duration {self.setup.duration:g} s "
             f"({self.n_steps} samples), real_time_factor {self.values['real_time_factor']:g}, "
@@ -236,7 +234,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         except (ValueError, struct.error, UnicodeDecodeError, IndexError, OverflowError) as exc:
             self._skip_signal("controller/reference", exc)
             return
-        self._ref_rows[step_index(ns, self.h_ns, strict=False)] = v
+        self._log.add_reference(step_index(ns, self.h_ns, strict=False), v)
 
     def _on_internals(self, data: bytes) -> None:
         try:
@@ -251,7 +249,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         except (ValueError, struct.error, UnicodeDecodeError, IndexError, OverflowError) as exc:
             self._skip_signal("controller/internals", exc)
             return
-        self._int_rows[step_index(ns, self.h_ns, strict=False)] = v
+        self._log.add_internals(step_index(ns, self.h_ns, strict=False), v, self._n_centers)
 
     def _skip_signal(self, topic: str, exc: Exception) -> None:
         """A controller signal for the sample log that cannot be read: counted and skipped (NaN row)."""
@@ -287,10 +285,8 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
 
     def _integrate(self, w: tuple[float, float, float, float]) -> None:
         """Forward mixer (Eq. 40) with the plant's parameters, then one RK4 step."""
-        if self.log_path:
-            self._rows_state.append(self.dyn.state)
-            self._rows_w.append(w)
-            self._rows_cmd_k.append(self._cmd_k)
+        if self._log is not None:
+            self._log.add_step(self.dyn.state, w, self._cmd_k)
         if self._applied.active():       # published before odom k+1, so it normally arrives first
             self._applied.publish(self._cmd.encode_speeds(self.integrations * self.h_ns, w))
         uz, up, ut, us, om = mix.forward(self.setup.mixer, w)
@@ -303,13 +299,18 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         import rclpy
 
         need = self.values["wait_for_subscribers"]
-        if need <= 0:
+        names = {n.strip().lstrip("/") for n in self.values["wait_for_nodes"].split(",") if n.strip()}
+        if need <= 0 and not names:
             return True
         end = time.monotonic() + self.values["start_timeout"]
         t_peers: float | None = None          # when the controller's odom reader and command writer were seen
+        missing = sorted(names)
         while rclpy.ok():
             n_sub, n_pub = self.odom_pub.get_subscription_count(), self.cmd_sub.get_publisher_count()
-            peers = n_sub >= need and n_pub >= 1
+            if names:
+                readers = {i.node_name for i in self.get_subscriptions_info_by_topic(self.odom_pub.topic_name)}
+                missing = sorted(names - readers)
+            peers = n_sub >= need and n_pub >= 1 and not missing
             if peers and t_peers is None:
                 t_peers = time.monotonic()
             # with a sample log, also wait for controller/* writers: they come with the controller's
@@ -325,7 +326,8 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             if time.monotonic() > end:
                 self.get_logger().error(
                     f"no controller after {self.values['start_timeout']:g} s: odom has {n_sub}/{need} "
-                    f"subscriptions, rotor_speeds {n_pub}/1 publishers")
+                    f"subscriptions, rotor_speeds {n_pub}/1 publishers"
+                    + (f"; not reading odom yet: {', '.join(missing)}" if missing else ""))
                 self.stopped = "start_timeout"
                 return False
             spin_once(executor, 0.01)
@@ -335,6 +337,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         """The whole scenario; returns the exit code (see module docstring)."""
         try:
             if self.wait_for_peers(executor):
+                freeze_heap()       # the loop's collections then walk only what it allocates (scheduling.py)
                 t0 = time.perf_counter()
                 try:
                     if self.mode == "lockstep":
@@ -456,7 +459,8 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
 
         end = time.monotonic() + timeout_s
         while rclpy.ok() and time.monotonic() < end:
-            if len(self._ref_rows) >= self.steps and len(self._int_rows) >= self.steps:
+            ints = self._log.internals
+            if self._log.reference.count >= self.steps and ints is not None and ints.count >= self.steps:
                 return
             spin_once(executor, 0.01)
 
@@ -510,27 +514,8 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         when received, ref, x_d, x_d_dot, x_d_dd, u, u_raw, e, e_dot, dH, eps, eps_f, rho, W."""
         import numpy as np
 
-        n = len(self._rows_state)
-        out: dict[str, Any] = {
-            "t": np.arange(n, dtype=float) * self.h,
-            "state": np.asarray(self._rows_state, dtype=float).reshape(n, 12),
-            "rotor_speeds": np.asarray(self._rows_w, dtype=float).reshape(n, 4),
-            "command_k": np.asarray(self._rows_cmd_k, dtype=np.int64),
-        }
-        if self._ref_rows:
-            rows = [self._ref_rows.get(k, [float("nan")] * len(REFERENCE_LABELS)) for k in range(n)]
-            parts = [split_reference(r) for r in rows]
-            for key in ("ref", "x_d", "x_d_dot", "x_d_dd"):
-                out[key] = np.asarray([p[key] for p in parts], dtype=float).reshape(n, -1)
-        if self._int_rows and self._int_codec is not None:
-            m = self._n_centers
-            width = len(self._int_codec.names)
-            rows = [self._int_rows.get(k, [float("nan")] * width) for k in range(n)]
-            parts = [split_internals(r, m) for r in rows]
-            for key in ("u", "u_raw", "e", "e_dot", "dH", "eps", "eps_f", "rho"):
-                out[key] = np.asarray([p[key] for p in parts], dtype=float).reshape(n, 4)
-            out["W"] = np.asarray([p["W"] for p in parts], dtype=float).reshape(n, 4, m)
-        missing = sum(1 for k in range(n) if k not in self._int_rows) if self._int_rows else None
+        out = self._log.arrays(self.h)
+        missing = self._log.missing_internals()
         if missing:
             self.get_logger().warning(f"sample log: controller signals missing for {missing} samples (NaN)")
         Path(path).parent.mkdir(parents=True, exist_ok=True)

@@ -73,13 +73,17 @@ class ProcessSpec:
 
     name: label (log file ``logs/NAME.log``, key of the exit codes);
     argv: full command line; odom_subscriber: it subscribes ``odom`` (the
-    plant then waits for it before step 0); env: extra environment;
-    stop_timeout: seconds to wait after SIGINT before escalating.
+    plant then waits for one more reader before step 0); node_name: the
+    ROS node that reads ``odom``, if known (the plant then waits for that
+    node by name, so another reader of ``odom`` cannot stand in for it);
+    env: extra environment; stop_timeout: seconds to wait after SIGINT
+    before escalating.
     """
 
     name: str
     argv: list[str]
     odom_subscriber: bool = False
+    node_name: str | None = None
     env: dict[str, str] | None = None
     stop_timeout: float = 10.0
 
@@ -141,7 +145,7 @@ def recorder_spec(output_dir: str | Path, profile_path: str | Path | None = None
 
     argv, env = recorder_process_spec(output_dir, profile_path, run_info=dict(run_info or {}), extra_params=params)
     # SIGINT: the recorder drains what is already delivered (<= 2 s) and closes the bag
-    return ProcessSpec("recorder", argv, odom_subscriber=True, env=env, stop_timeout=30.0)
+    return ProcessSpec("recorder", argv, odom_subscriber=True, node_name="recorder", env=env, stop_timeout=30.0)
 
 
 def ros_value_text(v: Any) -> str:
@@ -360,6 +364,7 @@ def run_sil(
         "mode": mode, "duration": dur, "summary_path": str(summary_path), "log_path": str(samples) if sample_log else "",
         "run_dir": str(out),         # output paths may not leave the run folder
         "wait_for_subscribers": 1 + sum(1 for p in extra_processes if p.odom_subscriber),
+        "wait_for_nodes": ",".join(p.node_name for p in extra_processes if p.odom_subscriber and p.node_name),
     }
     if real_time_factor is not None:
         plant_params["real_time_factor"] = float(real_time_factor)

@@ -1,0 +1,57 @@
+"""The plant's sample log: rows per step in the runner's layout, NaN where a controller signal never came."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quad_rbf_ipid.messages import REFERENCE_LABELS, internals_labels, split_internals, split_reference
+from sim_node.sample_log import SampleLog
+
+
+def _fill(log: SampleLog, n: int, m: int, skip: set[int]) -> tuple[list, list]:
+    rng = np.random.default_rng(3)
+    refs, ints = {}, {}
+    width = len(internals_labels(m))
+    for k in range(n):
+        log.add_step(tuple(rng.normal(size=12)), tuple(rng.normal(size=4)), k - 1)
+        if k not in skip:
+            refs[k] = list(rng.normal(size=len(REFERENCE_LABELS)))
+            ints[k] = list(rng.normal(size=width))
+            log.add_reference(k, refs[k])
+            log.add_internals(k, ints[k], m)
+    return refs, ints
+
+
+def test_rows_come_out_in_the_runner_layout_with_nan_for_missing_steps():
+    n, m = 50, 5
+    log = SampleLog(n, len(REFERENCE_LABELS))
+    refs, ints = _fill(log, n, m, skip={7, 30})
+    a = log.arrays(0.001)
+    assert a["state"].shape == (n, 12) and a["rotor_speeds"].shape == (n, 4) and a["command_k"][0] == -1
+    assert np.allclose(a["t"], np.arange(n) * 0.001)
+    assert a["W"].shape == (n, 4, m) and a["eps_f"].shape == (n, 4) and a["x_d_dd"].shape == (n, 4)
+    for k in (0, 8, 49):
+        assert a["ref"][k].tolist() == split_reference(refs[k])["ref"]
+        s = split_internals(ints[k], m)
+        assert a["rho"][k].tolist() == s["rho"] and a["W"][k].tolist() == s["W"]
+    assert all(math.isnan(x) for x in a["u"][7]) and all(math.isnan(x) for x in a["x_d"][30])
+    assert log.missing_internals() == 2
+
+
+def test_more_steps_than_planned_grow_the_arrays_and_bad_indices_are_ignored():
+    log = SampleLog(3, len(REFERENCE_LABELS))
+    _fill(log, 10, 2, skip=set())
+    log.add_internals(-1, [0.0] * len(internals_labels(2)), 2)      # a stamp before step 0: not a row
+    log.add_reference(25, [1.0] * len(REFERENCE_LABELS))             # past every logged step: ignored on output
+    a = log.arrays(0.001)
+    assert a["state"].shape == (10, 12) and a["W"].shape == (10, 4, 2) and a["ref"].shape == (10, 12)
+    assert log.missing_internals() == 0
+
+
+def test_no_controller_signals_means_no_signal_series():
+    log = SampleLog(4, len(REFERENCE_LABELS))
+    log.add_step((0.0,) * 12, (1.0,) * 4, 0)
+    a = log.arrays(0.001)
+    assert set(a) == {"t", "state", "rotor_speeds", "command_k"} and log.missing_internals() is None

@@ -43,7 +43,7 @@ PACKAGE_NAME = 'quad_rbf_ipid'
 # scripts and the pip-install launchers.
 EXECUTABLES = {
     'controller': ('quad_rbf_ipid.controller_node', 'main'),
-    'plant': ('sim_node.plant_node', 'main'),
+    'plant': ('sim_node.rig.plant_node', 'main'),
     'recorder': ('sim_node.bag.recorder', 'main'),
     'replay': ('sim_node.bag.replay', 'main'),
     'quadsil': ('sim_node.cli', 'main'),

@@ -77,11 +77,11 @@ def main() -> None:  # noqa: C901 - a flat script
     ap.add_argument("--tune-robust", type=int, default=0, help="--robust N for the tune timing")
     a = ap.parse_args()
 
-    from sim_node import kernel
-    from sim_node.parallel import local_cores
-    from sim_node.plant_config import load, plant_from_profile
-    from sim_node.runner import simulate, write_run
-    from sim_node.variations import VariationSpec, draw_variation
+    from sim_node.experiments import kernel
+    from sim_node.experiments.parallel import local_cores
+    from sim_node.plant.config import load, plant_from_profile
+    from sim_node.experiments.runner import simulate, write_run
+    from sim_node.experiments.variations import VariationSpec, draw_variation
 
     if kernel.engine() != "kernel":
         print(f"kernel unavailable ({kernel._STATE['error']}): nothing to measure", file=sys.stderr)

@@ -3,7 +3,7 @@
 Runs ``quadsil run --mode realtime``'s scenario (plant, controller and bag
 recorder as three processes over Fast DDS, the paper profile) ``--runs``
 times and prints, per run and summarised, what the plant says happened to
-each sample it published (see :mod:`sim_node.plant_node`): answered in time
+each sample it published (see :mod:`sim_node.rig.plant_node`): answered in time
 (before the next 1 kHz tick), late, or never; and the answer time (odometry
 publish -> command receive) p50 / p99 / max.
 
@@ -50,7 +50,7 @@ print(count[0], file=sys.stderr)
 
 def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priority: int | None,
             odom_reader: bool) -> dict[str, Any]:
-    from sim_node.sil import child_env, run_sil
+    from sim_node.rig.sil import child_env, run_sil
 
     reader = None
     if odom_reader:

@@ -27,7 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from sim_node.sil import child_env
+from sim_node.rig.sil import child_env
 
 ROOT = Path(__file__).resolve().parent.parent
 FAKE = ROOT / "test" / "bag_fake_publisher.py"

@@ -3,7 +3,7 @@
     PYTHONPATH=. python benchmarks/bench_sweep.py [--runs 32] [--duration 2] [--profile tuned]
 
 Every figure is also given as a ratio to one plain headless run
-(``sim_node.runner.simulate``) measured in the same process, so machines of
+(``sim_node.experiments.runner.simulate``) measured in the same process, so machines of
 different speed can be compared.  No assertions: timings on a shared machine
 are noisy.  The sweep variations (mass/inertia, disturbance, noise, delay,
 initial state) are the default ones of ``quadsil sweep``.
@@ -15,10 +15,10 @@ import argparse
 import time
 from dataclasses import replace
 
-from sim_node.parallel import LocalBackend, SerialBackend, local_cores
-from sim_node.plant_config import load, plant_from_profile
-from sim_node.runner import simulate
-from sim_node.sweep import SweepConfig, run_sweep
+from sim_node.experiments.parallel import LocalBackend, SerialBackend, local_cores
+from sim_node.plant.config import load, plant_from_profile
+from sim_node.experiments.runner import simulate
+from sim_node.experiments.sweep import SweepConfig, run_sweep
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-# Search spaces for `quadsil tune` (sim_node/tuning.py), one per controller.
+# Search spaces for `quadsil tune` (sim_node/experiments/tuning.py), one per controller.
 #
 # Fairness rules (issue 6):
 #  * every controller gets the same budget (--trials), the same sampler (Optuna TPE, seeded per round

@@ -4,7 +4,7 @@
 # I-PID family only) and pid.* from the best trial of the `pid` study (used by variant pid only);
 # the position loop and everything else are shared and equal (the base profile's).
 # Studies: runs/tune/study.db (proposed: proposed-rmse_sum, pid: pid-rmse_sum).
-# Tuned with `quadsil tune` (sim_node/tuning.py): Optuna TPE, objective rmse_sum (sum over x y z phi theta psi of RMSE / scale; scales x 0.185, y 0.226, z 0.175, phi 0.01, theta 0.0142, psi 0.0713),
+# Tuned with `quadsil tune` (sim_node/experiments/tuning.py): Optuna TPE, objective rmse_sum (sum over x y z phi theta psi of RMSE / scale; scales x 0.185, y 0.226, z 0.175, phi 0.01, theta 0.0142, psi 0.0713),
 # base profile paper, scenario 20 s, seed 0, search spaces config/search_spaces.yaml; stress constraints: light_delay2, heavy_delay2.
 # Keys marked 'tuned' differ from the base profile; everything else is the base profile's value.
 #

@@ -24,7 +24,7 @@
 #   the proposed controller keeps a small failure rate and wins z (and phi/theta/psi after 3 s),
 #   not x/y/phi/theta whole-run.
 # Studies: runs/tune-robust/study.db (proposed: proposed-rmse_sum-robust16, pid: pid-rmse_sum-robust16).
-# Tuned with `quadsil tune` (sim_node/tuning.py): Optuna TPE, objective rmse_sum (sum over x y z phi theta psi of RMSE / scale; scales x 0.185, y 0.226, z 0.175, phi 0.01, theta 0.0142, psi 0.0713),
+# Tuned with `quadsil tune` (sim_node/experiments/tuning.py): Optuna TPE, objective rmse_sum (sum over x y z phi theta psi of RMSE / scale; scales x 0.185, y 0.226, z 0.175, phi 0.01, theta 0.0142, psi 0.0713),
 # base profile paper, scenario 20 s, seed 0, search spaces config/search_spaces.yaml; stress constraints: light_delay2, heavy_delay2.
 # Robust scoring (--robust 16): each trial = mean over 16 varied runs (sweep variations, draws seeded per trial index, robust seed 1) of the score, a diverged run counting 100.
 # Keys marked 'tuned' differ from the base profile; everything else is the base profile's value.

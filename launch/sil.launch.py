@@ -10,13 +10,13 @@ default: the package's config/paper.yaml), ``variant`` (controller law),
 (recorder output folder).  The plant waits for ``wait_for_subscribers`` odom
 subscriptions before step 0: 2 with the recorder, 1 without.  When the plant
 finishes, the whole launch is shut down (the controller and recorder get
-SIGINT and exit cleanly).  `quadsil run` (sim_node.sil) does the same without
+SIGINT and exit cleanly).  `quadsil run` (sim_node.rig.sil) does the same without
 the launch system.  Unless you set FASTRTPS_DEFAULT_PROFILES_FILE yourself, the
 nodes get the package's config/fastdds_sil.xml (2 s participant lease).
 
 If ``ros2 launch`` itself is killed (even with SIGKILL, which gives it no
 chance to stop its processes), the nodes do not run on: each is started
-through ``python -m sim_node.parent_watch`` (a launch ``prefix``), which sets
+through ``python -m sim_node.rig.parent_watch`` (a launch ``prefix``), which sets
 the Linux parent-death signal to SIGINT and then execs the node, so the nodes
 stop as on Ctrl-C and the recorder closes its bag.  That is as far as ROS
 allows: launch has no parent-death option of its own, and a process started
@@ -58,8 +58,8 @@ def generate_launch_description():
                               description='bag directory to create ({stamp} = start time; must not exist)'),
     ]
 
-    # end with ros2 launch, even if it is SIGKILLed (sim_node.parent_watch: PR_SET_PDEATHSIG + exec)
-    follow_parent = f'{sys.executable} -m sim_node.parent_watch --parent {os.getpid()} --signal INT --'
+    # end with ros2 launch, even if it is SIGKILLed (sim_node.rig.parent_watch: PR_SET_PDEATHSIG + exec)
+    follow_parent = f'{sys.executable} -m sim_node.rig.parent_watch --parent {os.getpid()} --signal INT --'
 
     recorder = Node(
         package=PACKAGE, executable='recorder', name='recorder', output='screen', prefix=follow_parent,

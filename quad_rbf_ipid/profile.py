@@ -18,7 +18,7 @@ and one validator (:func:`check_value`) serves YAML files, ``--ros-args -p``
 overrides and live ``ros2 param set`` calls alike.  Types are strict, as in
 ROS: a double parameter wants ``8.0``, not ``8``.
 
-The controller's table lives here; the plant's in ``sim_node.plant_config``.
+The controller's table lives here; the plant's in ``sim_node.plant.config``.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """ROS 2 parameters from a :class:`~quad_rbf_ipid.profile.ParamSpec` table.
 
-One table per node (``CONTROLLER_SCHEMA``, ``sim_node.plant_config.PLANT_SCHEMA``)
+One table per node (``CONTROLLER_SCHEMA``, ``sim_node.plant.config.PLANT_SCHEMA``)
 declares every parameter with a full ``ParameterDescriptor`` (description,
 type, ``FloatingPointRange``/``IntegerRange`` on scalars, read-only flag and an
 ``additional_constraints`` text for array lengths, element ranges and

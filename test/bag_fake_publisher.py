@@ -1,7 +1,7 @@
 """Fake SIL run for recorder tests: publishes the topics of a lockstep run from a known series.
 
 Stands in for plant + controller so the recorder can be tested without them.
-The series comes from the headless runner (``sim_node.runner.simulate``, the
+The series comes from the headless runner (``sim_node.experiments.runner.simulate``, the
 paper profile), so the metrics of what was published are known exactly.
 Every step k publishes, in this order, ``/clock``, ``odom``,
 ``controller/reference``, ``controller/internals`` and ``rotor_speeds``, all
@@ -98,8 +98,8 @@ def headless_series(steps: int, controller: str | None = None):
     """(RunResult, h) of a headless paper-profile run of ``steps`` samples."""
     from dataclasses import replace
 
-    from sim_node.plant_config import load, plant_from_profile
-    from sim_node.runner import simulate
+    from sim_node.plant.config import load, plant_from_profile
+    from sim_node.experiments.runner import simulate
 
     prof = load("paper")
     plant = plant_from_profile(prof)
@@ -168,7 +168,7 @@ def main(argv=None) -> int:
     ap.add_argument("--linger", type=float, default=0.0, help="keep the node alive this long after the last step")
     args = ap.parse_args(argv)
 
-    from sim_node.runner import metrics_from_series
+    from sim_node.experiments.runner import metrics_from_series
 
     res, h = headless_series(args.steps)
     series = res.series

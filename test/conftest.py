@@ -50,8 +50,8 @@ def next_domain_id(lo: int = DOMAIN_RANGE[0], hi: int = DOMAIN_RANGE[1]) -> int:
 
 def _same_dds_profile_as_the_nodes() -> None:
     """This process's own participants (in-process nodes, parameter clients) use the children's
-    Fast DDS profile: set before any test creates one (sim_node.sil.use_fastdds_profile)."""
-    from sim_node.sil import use_fastdds_profile
+    Fast DDS profile: set before any test creates one (sim_node.rig.sil.use_fastdds_profile)."""
+    from sim_node.rig.sil import use_fastdds_profile
 
     use_fastdds_profile(os.environ)
 
@@ -60,9 +60,9 @@ _same_dds_profile_as_the_nodes()
 
 
 def make_ros_env(domain_id: int) -> dict[str, str]:
-    """Environment for child processes: :func:`sim_node.sil.child_env` (isolated domain, localhost
+    """Environment for child processes: :func:`sim_node.rig.sil.child_env` (isolated domain, localhost
     discovery, this package first, the short DDS lease), with uncoloured logs (tests read them)."""
-    from sim_node.sil import child_env
+    from sim_node.rig.sil import child_env
 
     env = child_env(domain_id)
     env["RCUTILS_COLORIZED_OUTPUT"] = "0"

@@ -10,7 +10,7 @@ ROS_MODULES = ("rclpy", "nav_msgs", "sensor_msgs", "std_msgs", "geometry_msgs", 
 PURE = [
     "quad_rbf_ipid/laws", "quad_rbf_ipid/mixer.py", "quad_rbf_ipid/trajectory.py",
     "quad_rbf_ipid/position_loop.py", "quad_rbf_ipid/metrics.py", "quad_rbf_ipid/profile.py",
-    "sim_node/dynamics.py", "sim_node/disturbances.py", "sim_node/integrator.py", "sim_node/runner.py",
+    "sim_node/plant/dynamics.py", "sim_node/plant/disturbances.py", "sim_node/plant/integrator.py", "sim_node/experiments/runner.py",
 ]
 
 

@@ -53,7 +53,7 @@ def run_sil(d: Path, domain: int, duration: float, *plant_params: str, during=No
             th = threading.Thread(target=during, args=(ready,), daemon=True)
             th.start()
             ready.wait(60)
-        plant = subprocess.Popen([sys.executable, "-m", "sim_node.plant_node", "--ros-args", "--params-file",
+        plant = subprocess.Popen([sys.executable, "-m", "sim_node.rig.plant_node", "--ros-args", "--params-file",
                                   str(PROFILE), "-p", f"duration:={duration}", "-p", "wait_for_subscribers:=2",
                                   "-p", f"log_path:={d / 'plant.npz'}", "-p", f"summary_path:={d / 'summary.json'}",
                                   *plant_params], env=e, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -139,7 +139,7 @@ def test_sil_run_is_fully_recorded(sil):
 @pytest.mark.timeout(120)
 def test_bag_metrics_equal_the_live_runs(sil):
     from sim_node.bag.reader import read_run, state_as_received as as_received
-    from sim_node.runner import metrics_from_series
+    from sim_node.experiments.runner import metrics_from_series
 
     res, _ = sil
     run = read_run(res["bag"])
@@ -194,7 +194,7 @@ def test_report_of_a_sil_bag(sil, tmp_path):
 def test_diverged_run_is_diverged_in_the_bag_too(tmp_path):
     """The plant stops before publishing a diverged sample: the bag knows from the plant's /rosout line."""
     from sim_node.bag.reader import read_run, state_as_received
-    from sim_node.runner import metrics_from_series
+    from sim_node.experiments.runner import metrics_from_series
 
     res = run_sil(tmp_path, DOMAIN_OFFSET + 48, 1.0, "-p", "inertia:=[5.0e-05, 5.0e-05, 1.0e-04]")
     assert res["plant_code"] == 3, res["plant_out"][-2000:]

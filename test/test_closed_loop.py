@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from quad_rbf_ipid.laws.controller import VARIANTS
-from sim_node.plant_config import load, plant_from_profile
-from sim_node.runner import run_profile, simulate
+from sim_node.plant.config import load, plant_from_profile
+from sim_node.experiments.runner import run_profile, simulate
 
 
 @pytest.fixture(scope="module")

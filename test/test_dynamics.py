@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from sim_node.disturbances import Disturbance, DisturbanceParams
-from sim_node.dynamics import PlantParams, QuadrotorDynamics, hover_thrust
-from sim_node.integrator import rk4_step
+from sim_node.plant.disturbances import Disturbance, DisturbanceParams
+from sim_node.plant.dynamics import PlantParams, QuadrotorDynamics, hover_thrust
+from sim_node.plant.integrator import rk4_step
 
 OFF = DisturbanceParams(scale=0.0)
 

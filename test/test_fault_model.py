@@ -2,7 +2,7 @@
 
 import pytest
 
-from sim_node.faults import FaultInjector, LinkFaults
+from sim_node.rig.faults import FaultInjector, LinkFaults
 
 
 def test_no_faults_passes_everything_unchanged():

@@ -15,8 +15,8 @@ import pytest
 from conftest import make_ros_env, next_domain_id
 from quad_rbf_ipid.laws.controller import Controller
 from quad_rbf_ipid.messages import OdometryCodec
-from sim_node.plant_config import load
-from sim_node.runner import run_profile
+from sim_node.plant.config import load
+from sim_node.experiments.runner import run_profile
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = str(REPO / "config" / "paper.yaml")
@@ -116,7 +116,7 @@ def _plant_against_controller_peer(tmp_path: Path, w: np.ndarray, bad: dict[int,
     summary, samples = tmp_path / "summary.json", tmp_path / "samples.npz"
     try:
         plant = subprocess.run(
-            [sys.executable, "-m", "sim_node.plant_node", "--ros-args", "--params-file", PAPER,
+            [sys.executable, "-m", "sim_node.rig.plant_node", "--ros-args", "--params-file", PAPER,
              "-p", f"duration:={N * 0.001}", "-p", f"summary_path:={summary}", "-p", f"log_path:={samples}",
              "-p", "command_timeout:=5.0"],
             env=env, capture_output=True, text=True, timeout=120)
@@ -224,7 +224,7 @@ def test_controller_killed_and_restarted_mid_run(tmp_path, kill_after_s):
     plog, clog1, clog2 = tmp_path / "plant.log", tmp_path / "ctl1.log", tmp_path / "ctl2.log"
     summary, samples = tmp_path / "summary.json", tmp_path / "samples.npz"
     ctl = start_module("quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER, env=env, log=clog1)
-    plant = start_module("sim_node.plant_node", "--ros-args", "--params-file", PAPER, "-p", "duration:=4.0",
+    plant = start_module("sim_node.rig.plant_node", "--ros-args", "--params-file", PAPER, "-p", "duration:=4.0",
                          "-p", "real_time_factor:=1.0", "-p", "command_timeout:=0.02", "-p", f"summary_path:={summary}",
                          "-p", f"log_path:={samples}", env=env, log=plog)
     ctl2 = None
@@ -278,7 +278,7 @@ def test_controller_killed_and_restarted_mid_run(tmp_path, kill_after_s):
 def test_controller_says_when_the_plant_steps_at_another_period(tmp_path):
     """plant step_size 2 ms, controller control_period 1 ms: the run goes on (lockstep answers every
     sample) but the controller logs, once, that the periods differ."""
-    from sim_node.sil import run_sil
+    from sim_node.rig.sil import run_sil
 
     r = run_sil("paper", "proposed", 0.1, "lockstep", tmp_path, plant_overrides={"step_size": 0.002},
                 sample_log=False)
@@ -396,7 +396,7 @@ print("sent", file=sys.stderr)
 def test_realtime_plant_does_not_latch_on_a_future_command(tmp_path):
     """Realtime: one valid rotor_speeds stamped 10 s ahead is refused (stamped after the newest
     published sample); the plant keeps applying the controller's commands and the run stays bounded."""
-    from sim_node.sil import ProcessSpec, run_sil
+    from sim_node.rig.sil import ProcessSpec, run_sil
 
     r = run_sil("paper", "proposed", 2.0, "realtime", tmp_path / "run", sample_log=False,
                 extra_processes=[ProcessSpec("hostile", [sys.executable, "-c", HOSTILE_COMMAND], odom_subscriber=True)])

@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bag_fake_publisher import headless_series, write_series_bag  # noqa: E402
 
-from sim_node import fuzz  # noqa: E402
+from sim_node.rig import fuzz  # noqa: E402
 
 
 @pytest.fixture(scope="module")

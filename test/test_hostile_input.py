@@ -149,7 +149,7 @@ def test_open_lower_bound_is_enforced_and_described():
     the descriptor text says "strictly greater" (a ROS FloatingPointRange is inclusive)."""
     from quad_rbf_ipid.profile import ProfileError, check_value
     from quad_rbf_ipid.ros_params import constraints_text
-    from sim_node.plant_config import PLANT_SCHEMA, plant_setup
+    from sim_node.plant.config import PLANT_SCHEMA, plant_setup
 
     spec = PLANT_SCHEMA["duration"]
     assert spec.lo_open and spec.expected().endswith("in (0, 1e+06]")

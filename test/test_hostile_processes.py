@@ -39,7 +39,7 @@ def test_sigkill_of_quadsil_run_ends_every_child_and_keeps_the_bag(tmp_path):
         time.sleep(1.5)                                     # some recorded sim time
         kids = psutil.Process(p.pid).children(recursive=True)
         names = {" ".join(k.cmdline()) for k in kids}
-        for module in ("sim_node.plant_node", "quad_rbf_ipid.controller_node", "sim_node.bag.recorder"):
+        for module in ("sim_node.rig.plant_node", "quad_rbf_ipid.controller_node", "sim_node.bag.recorder"):
             assert any(module in n for n in names), names
         p.kill()                                            # SIGKILL: quadsil cannot stop them itself
         p.wait(10)
@@ -67,7 +67,7 @@ def test_sigkill_of_quadsil_run_ends_every_child_and_keeps_the_bag(tmp_path):
 
 def test_parent_watch_refuses_to_start_when_the_parent_is_gone():
     """The fork/prctl race: a wrapper whose stated parent is not its parent does not run the command."""
-    r = subprocess.run([sys.executable, "-m", "sim_node.parent_watch", "--parent", "1", "--", sys.executable,
+    r = subprocess.run([sys.executable, "-m", "sim_node.rig.parent_watch", "--parent", "1", "--", sys.executable,
                         "-c", "print('ran')"], capture_output=True, text=True, timeout=30, cwd=REPO)
     assert r.returncode == 1 and "ran" not in r.stdout and "is gone" in r.stderr
 
@@ -77,7 +77,7 @@ def test_parent_watch_execs_the_command():
     import os
 
     code = "import os, sys; print(os.getpid()); sys.exit(7)"
-    p = subprocess.Popen([sys.executable, "-m", "sim_node.parent_watch", "--parent", str(os.getpid()), "--",
+    p = subprocess.Popen([sys.executable, "-m", "sim_node.rig.parent_watch", "--parent", str(os.getpid()), "--",
                           sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=REPO)
     out, _ = p.communicate(timeout=30)
     assert p.returncode == 7 and int(out.strip()) == p.pid

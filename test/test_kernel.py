@@ -1,4 +1,4 @@
-"""The compiled kernel (sim_node.kernel) held to the pure-Python reference (runner / variations).
+"""The compiled kernel (sim_node.experiments.kernel) held to the pure-Python reference (runner / variations).
 
 Equality is asserted at 1e-9 on the state and the applied U at every step
 (and on every other logged signal), for every variant × profile × trajectory
@@ -15,10 +15,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sim_node import kernel as K
-from sim_node.plant_config import load, plant_from_profile
-from sim_node.runner import simulate as reference
-from sim_node.variations import Variation, VariationSpec, draw_variation, simulate_variation
+from sim_node.experiments import kernel as K
+from sim_node.plant.config import load, plant_from_profile
+from sim_node.experiments.runner import simulate as reference
+from sim_node.experiments.variations import Variation, VariationSpec, draw_variation, simulate_variation
 from quad_rbf_ipid.laws.controller import VARIANTS
 
 pytestmark = [pytest.mark.timeout(300),
@@ -215,7 +215,7 @@ def _run_py(code: str, env: dict[str, str]) -> subprocess.CompletedProcess:
 
 def test_forced_fallback_says_so_once():
     """QUADSIL_ENGINE=python: numba is not even imported; headless runs use the reference, said once."""
-    code = ("import sys\nfrom sim_node import kernel as K\nfrom sim_node.plant_config import load, plant_from_profile\n"
+    code = ("import sys\nfrom sim_node.experiments import kernel as K\nfrom sim_node.plant.config import load, plant_from_profile\n"
             "p = load('paper')\nr = K.simulate(plant_from_profile(p), p.controller(), steps=50, engine_name='kernel')\n"
             "K.simulate(plant_from_profile(p), p.controller(), steps=50)\n"
             "print(K.engine(), 'numba' in sys.modules, r.steps)\n")
@@ -224,8 +224,8 @@ def test_forced_fallback_says_so_once():
     assert out.stdout.split() == ["python", "False", "50"]
     # the explicit kernel request could not be met: said once, with the reason
     assert out.stderr.count("compiled kernel unavailable (ImportError: QUADSIL_ENGINE=python)") == 1
-    broken = ("import sys\nsys.modules['numba'] = None\nfrom sim_node import kernel as K\n"
-              "from sim_node.plant_config import load, plant_from_profile\np = load('paper')\n"
+    broken = ("import sys\nsys.modules['numba'] = None\nfrom sim_node.experiments import kernel as K\n"
+              "from sim_node.plant.config import load, plant_from_profile\np = load('paper')\n"
               "for _ in range(2):\n    K.simulate(plant_from_profile(p), p.controller(), steps=50)\n"
               "print(K.engine())\n")
     out = _run_py(broken, {"QUADSIL_ENGINE": ""})
@@ -323,7 +323,7 @@ def test_batch_matches_reference_randomised(paper, seed):
 
 
 def test_noise_drawn_in_the_kernel_is_the_reference_stream():
-    from sim_node.variations import NoiseStream
+    from sim_node.experiments.variations import NoiseStream
 
     std = np.linspace(0.001, 0.01, 12)
     a, b = NoiseStream(std, 77), NoiseStream(std, 77)

@@ -7,7 +7,7 @@ import pytest
 
 from quad_rbf_ipid import METRIC_AXES
 from quad_rbf_ipid.metrics import axis_metrics, compute_metrics, format_comparison, format_table
-from sim_node.runner import read_series, run_profile, write_run
+from sim_node.experiments.runner import read_series, run_profile, write_run
 
 H = 0.001
 T = np.arange(5000) * H          # 5 s

@@ -42,7 +42,7 @@ def headless_states(profile: str, duration: float, variant: str | None = None,
     """The runner's loop (SPEC §10), optionally with Controller.set_params(change) before step change_at."""
     from quad_rbf_ipid import mixer as mix
     from quad_rbf_ipid.laws.controller import Controller
-    from sim_node.plant_config import load, plant_from_profile
+    from sim_node.plant.config import load, plant_from_profile
 
     prof = load(profile)
     cp = prof.controller()
@@ -69,7 +69,7 @@ def test_descriptors_from_schema():
 
     from quad_rbf_ipid.profile import CONTROLLER_SCHEMA
     from quad_rbf_ipid.ros_params import descriptor
-    from sim_node.plant_config import PLANT_SCHEMA
+    from sim_node.plant.config import PLANT_SCHEMA
 
     d = descriptor(CONTROLLER_SCHEMA["trajectory.psi"])
     assert d.type == ParameterType.PARAMETER_DOUBLE and d.description
@@ -110,7 +110,7 @@ def test_validate_changes_rejects_with_reason():
 
 def test_node_help_without_ros_init(ros_env):
     for mod, words in (("quad_rbf_ipid.controller_node", ("rotor_speeds", "ipid.kp", "odom")),
-                       ("sim_node.plant_node", ("/clock", "missing_command_policy", "exit codes"))):
+                       ("sim_node.rig.plant_node", ("/clock", "missing_command_policy", "exit codes"))):
         r = run_module(mod, "--help", env=ros_env, timeout=60)
         assert r.returncode == 0, r.stderr
         assert all(w in r.stdout for w in words)
@@ -121,7 +121,7 @@ def test_node_help_without_ros_init(ros_env):
 @pytest.mark.timeout(120)
 def test_lockstep_two_processes_matches_headless(ros_env, tmp_path):
     """`quadsil run` (plant and controller processes): state series == headless runner."""
-    from sim_node.runner import run_profile
+    from sim_node.experiments.runner import run_profile
 
     dom = ros_env["ROS_DOMAIN_ID"]
     r = run_module("sim_node.cli", "run", "--profile", "paper", "--duration", "1.5", "--out", str(tmp_path),
@@ -150,7 +150,7 @@ def test_lockstep_two_processes_matches_headless(ros_env, tmp_path):
 @pytest.mark.timeout(120)
 def test_composed_matches_headless(ros_env, tmp_path):
     """Both nodes in one process on one EventsExecutor: same samples."""
-    from sim_node.sil import run_sil
+    from sim_node.rig.sil import run_sil
 
     res = run_sil("paper", "pid", 1.0, "lockstep", tmp_path, composed=True, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     assert res.exit_codes == {"composed": 0}, res.exit_codes
@@ -162,8 +162,8 @@ def test_composed_matches_headless(ros_env, tmp_path):
 
 @pytest.mark.timeout(120)
 def test_divergence_exit_code_3(ros_env, tmp_path):
-    from sim_node.runner import run_profile
-    from sim_node.sil import run_sil
+    from sim_node.experiments.runner import run_profile
+    from sim_node.rig.sil import run_sil
 
     res = run_sil("paper_literal", None, 2.0, "lockstep", tmp_path, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     head = run_profile("paper_literal", None, 2.0)
@@ -177,7 +177,7 @@ def test_divergence_exit_code_3(ros_env, tmp_path):
 
 @pytest.mark.timeout(60)
 def test_plant_without_controller_exits_1(ros_env, tmp_path):
-    r = run_module("sim_node.plant_node", "--ros-args", "--params-file", PAPER, "-p", "start_timeout:=0.5",
+    r = run_module("sim_node.rig.plant_node", "--ros-args", "--params-file", PAPER, "-p", "start_timeout:=0.5",
                    env=ros_env, timeout=50)
     assert r.returncode == 1, r.stdout + r.stderr
     assert "no controller" in r.stderr + r.stdout and "Traceback" not in r.stderr
@@ -242,7 +242,7 @@ def test_parameter_services_live_change_and_rejections(ros_env, tmp_path):
     from rclpy.parameter import Parameter
 
     from quad_rbf_ipid.profile import CONTROLLER_SCHEMA
-    from sim_node.sil import run_sil
+    from sim_node.rig.sil import run_sil
 
     # a profile that differs from the built-in defaults, to see the YAML loading
     data = yaml.safe_load(Path(PAPER).read_text())
@@ -336,7 +336,7 @@ def test_controller_clean_shutdown(ros_env, tmp_path, sig):
 def test_plant_clean_shutdown_mid_run(ros_env, tmp_path):
     clog, plog, summary = tmp_path / "controller.log", tmp_path / "plant.log", tmp_path / "summary.json"
     ctl = start_module("quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER, env=ros_env, log=clog)
-    plant = start_module("sim_node.plant_node", "--ros-args", "--params-file", PAPER, "-p", "duration:=30.0",
+    plant = start_module("sim_node.rig.plant_node", "--ros-args", "--params-file", PAPER, "-p", "duration:=30.0",
                          "-p", "real_time_factor:=1.0", "-p", f"summary_path:={summary}", env=ros_env, log=plog)
     try:
         wait_for_text(plog, "peers matched")
@@ -360,7 +360,7 @@ def test_sil_leaves_no_process_on_interrupt(ros_env, tmp_path):
     """KeyboardInterrupt inside run_sil (as with Ctrl-C of quadsil): every child is gone."""
     import psutil
 
-    from sim_node import sil
+    from sim_node.rig import sil
 
     started = []
     orig = sil._Children.start
@@ -392,7 +392,7 @@ def test_sil_leaves_no_process_on_interrupt(ros_env, tmp_path):
 
 @pytest.mark.timeout(120)
 def test_realtime_mode_runs(ros_env, tmp_path):
-    from sim_node.sil import run_sil
+    from sim_node.rig.sil import run_sil
 
     res = run_sil("paper", None, 1.0, "realtime", tmp_path, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     assert res.exit_codes == {"plant": 0, "controller": 0}, res.exit_codes

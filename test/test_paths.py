@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from conftest import make_ros_env, next_domain_id
-from sim_node.paths import check_inside
+from sim_node.bag.paths import check_inside
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -27,7 +27,7 @@ def test_check_inside(tmp_path):
 
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("module, args", [
-    ("sim_node.plant_node", ["-p", "summary_path:={out}/../escape.json"]),
+    ("sim_node.rig.plant_node", ["-p", "summary_path:={out}/../escape.json"]),
     ("sim_node.bag.recorder", ["-p", "output_dir:={out}/../escape_bag"]),
 ])
 def test_nodes_refuse_output_paths_outside_run_dir(tmp_path, module, args):

@@ -4,7 +4,7 @@ import pytest
 import yaml
 
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, check_value, controller_params
-from sim_node.plant_config import PLANT_SCHEMA, SCHEMAS, load, plant_from_profile
+from sim_node.plant.config import PLANT_SCHEMA, SCHEMAS, load, plant_from_profile
 
 
 def test_paper_profile_matches_spec_table_2():

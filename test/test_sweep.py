@@ -6,11 +6,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sim_node.parallel import LocalBackend, SerialBackend, make_backend
-from sim_node.plant_config import load, plant_from_profile
-from sim_node.runner import simulate
-from sim_node.sweep import SweepConfig, format_summary, run_sweep, summarize, write_sweep
-from sim_node.variations import FACTORS, NOMINAL, Variation, VariationSpec, draw_variation, simulate_variation
+from sim_node.experiments.parallel import LocalBackend, SerialBackend, make_backend
+from sim_node.plant.config import load, plant_from_profile
+from sim_node.experiments.runner import simulate
+from sim_node.experiments.sweep import SweepConfig, format_summary, run_sweep, summarize, write_sweep
+from sim_node.experiments.variations import FACTORS, NOMINAL, Variation, VariationSpec, draw_variation, simulate_variation
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -23,7 +23,7 @@ def paper():
     return plant_from_profile(prof), prof.controller()
 
 
-# -- the variation loop (sim_node.variations) against the headless runner -------------------
+# -- the variation loop (sim_node.experiments.variations) against the headless runner -------------------
 
 @pytest.mark.parametrize("variant", ["proposed", "pid"])
 def test_nominal_variation_reproduces_runner_exactly(paper, variant):

@@ -20,8 +20,8 @@ from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.controller import Controller
 from quad_rbf_ipid.laws.ipid import AccelerationEstimator
 from quad_rbf_ipid.position_loop import PositionLoop
-from sim_node.plant_config import load, plant_from_profile
-from sim_node.runner import divergence_reason, simulate
+from sim_node.plant.config import load, plant_from_profile
+from sim_node.experiments.runner import divergence_reason, simulate
 
 
 @pytest.fixture(scope="module")

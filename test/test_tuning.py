@@ -1,13 +1,13 @@
-"""Fair tuning (sim_node.tuning): tiny budgets, profile output, resumable studies, reproducibility."""
+"""Fair tuning (sim_node.experiments.tuning): tiny budgets, profile output, resumable studies, reproducibility."""
 
 import math
 
 import pytest
 import yaml
 
-from sim_node import tuning as T
-from sim_node.parallel import LocalBackend, SerialBackend
-from sim_node.plant_config import load
+from sim_node.experiments import tuning as T
+from sim_node.experiments.parallel import LocalBackend, SerialBackend
+from sim_node.plant.config import load
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -160,7 +160,7 @@ def test_robust_trials_score_on_the_same_draws_for_every_controller(tmp_path, qu
     # the value is the mean of the per-run scores (recomputed here with the reference loop)
     from dataclasses import replace as dc_replace
 
-    from sim_node.variations import VariationSpec, draw_variation, simulate_variation
+    from sim_node.experiments.variations import VariationSpec, draw_variation, simulate_variation
 
     spaces, settings = T.load_search_spaces(quick_space)
     prof = load("paper")

@@ -1,10 +1,10 @@
 """Read a SIL bag back: runner-layout series and the run's configuration (rosbags AnyReader).
 
 :func:`read_run` returns a :class:`BagRun` whose ``series`` has exactly the
-layout of :func:`sim_node.runner.simulate` (``t`` N, ``state`` N×12, ``ref``
+layout of :func:`sim_node.experiments.runner.simulate` (``t`` N, ``state`` N×12, ``ref``
 N×12, ``x_d``/``x_d_dot``/``x_d_dd`` N×4, ``e``, ``e_dot``, ``u``, ``u_raw``,
 ``rotor_speeds``, ``dH``, ``eps``, ``eps_f``, ``rho`` N×4, ``W`` N×4×M), so
-:func:`sim_node.runner.metrics_from_series` gives the live run's metrics:
+:func:`sim_node.experiments.runner.metrics_from_series` gives the live run's metrics:
 
 * sample k is a step present on ``odom``, ``controller/reference`` and
   ``controller/internals`` with the same stamp (t_k = k h); ``rotor_speeds`` of
@@ -69,7 +69,7 @@ def state_as_received(state) -> np.ndarray:
     return np.asarray(out, dtype=float).reshape(-1, 12)
 
 
-#: the plant's log line when it stops a diverged run (sim_node.plant_node._publish_sample)
+#: the plant's log line when it stops a diverged run (sim_node.rig.plant_node._publish_sample)
 _DIVERGED_RE = re.compile(r"diverged at t = ([-+0-9.eE]+) s \(k = (\d+)\): (.*); stopping")
 
 
@@ -167,8 +167,8 @@ class BagRun:
         return int(self.series["t"].shape[0])
 
     def metrics(self) -> dict[str, Any]:
-        """SPEC §8 metrics, computed exactly like the live run (sim_node.runner.metrics_from_series)."""
-        from sim_node.runner import metrics_from_series
+        """SPEC §8 metrics, computed exactly like the live run (sim_node.experiments.runner.metrics_from_series)."""
+        from sim_node.experiments.runner import metrics_from_series
 
         return metrics_from_series(
             self.series, h=self.h, controller=self.controller, profile=self.profile,
@@ -470,7 +470,7 @@ def _read_run(bag: Path, recover: bool) -> BagRun:
                                axis=1) if m_rbf else np.zeros((n, 4, 0))
     series["rotor_speeds"] = np.asarray([rot.get(s, np.full(4, np.nan)) for s in stamps], dtype=float).reshape(n, 4)
 
-    from sim_node.runner import divergence_reason
+    from sim_node.experiments.runner import divergence_reason
 
     diverged, why = False, None
     for i in range(n):

@@ -58,7 +58,7 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-from sim_node.paths import check_inside
+from sim_node.bag.paths import check_inside
 from sim_node.bag import (
     CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RUN_INFO, DEFAULT_TOPICS, KNOWN_TYPES, PARAMETERS_TOPIC,
     PROFILE_TOPIC, RUN_INFO_TOPIC, msg_class,

@@ -2,7 +2,7 @@
 
 :func:`make_report` reads one bag (or two, to compare, e.g. proposed vs PID)
 with :func:`sim_node.bag.reader.read_run`, computes the metrics with the same
-function as the live run (:func:`sim_node.runner.metrics_from_series`), and
+function as the live run (:func:`sim_node.experiments.runner.metrics_from_series`), and
 writes into ``out``::
 
     metrics.json      one bag: the run's metrics (same schema as quadsil sim);

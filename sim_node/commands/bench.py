@@ -2,7 +2,7 @@
 
 Figures (bench.json keys):
 
-* ``headless_steps_per_s``: :func:`sim_node.runner.simulate` (no middleware);
+* ``headless_steps_per_s``: :func:`sim_node.experiments.runner.simulate` (no middleware);
 * ``lockstep_steps_per_s``: plant and controller in two processes over Fast DDS
   (no sample log; ``lockstep_with_sample_log_steps_per_s``: with the plant's
   sample log, i.e. also receiving ``controller/reference`` and ``/internals``);
@@ -13,7 +13,7 @@ Figures (bench.json keys):
   measured in the plant (two-process lockstep run);
 * ``realtime_answered_{in_time,late,never}``, ``realtime_late_or_never_pct``,
   ``realtime_answer_p99_us``: what happened to each sample of the realtime run
-  (see :mod:`sim_node.plant_node`; ``benchmarks/bench_realtime.py`` runs the
+  (see :mod:`sim_node.rig.plant_node`; ``benchmarks/bench_realtime.py`` runs the
   recorded ten-run version);
 * ``controller_step_us``: per variant, the pure :class:`Controller` step;
 * ``*_ratio_to_headless``: each rate divided by ``headless_steps_per_s``;
@@ -65,8 +65,8 @@ def controller_step_us(profile: str, steps: int) -> dict[str, float]:
     from dataclasses import replace
 
     from quad_rbf_ipid.laws.controller import VARIANTS, Controller
-    from sim_node.plant_config import load, plant_from_profile
-    from sim_node.runner import simulate
+    from sim_node.plant.config import load, plant_from_profile
+    from sim_node.experiments.runner import simulate
 
     prof = load(profile)
     base = prof.controller()
@@ -90,19 +90,19 @@ def controller_step_us(profile: str, steps: int) -> dict[str, float]:
 
 
 def kernel_figures(profile: str, steps: int) -> dict[str, float]:
-    """Compiled kernel (sim_node.kernel) against the reference loop, per variant (issue 10).
+    """Compiled kernel (sim_node.experiments.kernel) against the reference loop, per variant (issue 10).
 
     ``kernel_steps_per_s.<variant>``: one run's loop (law + Eq. 5 plant, no
     series kept), best of 3; ``kernel_ratio_to_reference.<variant>``: that
-    divided by :func:`sim_node.runner.simulate` on the same run.  Empty when
+    divided by :func:`sim_node.experiments.runner.simulate` on the same run.  Empty when
     the kernel is unavailable (the reference path is then all there is).
     """
     from dataclasses import replace
 
     from quad_rbf_ipid.laws.controller import VARIANTS
-    from sim_node import kernel
-    from sim_node.plant_config import load, plant_from_profile
-    from sim_node.runner import simulate
+    from sim_node.experiments import kernel
+    from sim_node.plant.config import load, plant_from_profile
+    from sim_node.experiments.runner import simulate
 
     if kernel.engine() != "kernel":
         return {}
@@ -132,9 +132,9 @@ def _fmt_target(key: str, value: Any) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim_node.plant_config import load, plant_from_profile
-    from sim_node.runner import simulate
-    from sim_node.sil import pick_domain_id, run_sil
+    from sim_node.plant.config import load, plant_from_profile
+    from sim_node.experiments.runner import simulate
+    from sim_node.rig.sil import pick_domain_id, run_sil
 
     prof = load(args.profile)
     plant = plant_from_profile(prof)

@@ -128,7 +128,7 @@ def add_run_options(p: argparse.ArgumentParser, *, out_default: str | None = Non
 
 def check_duration_steps(profile: str, duration_s: float | None) -> None:
     """Refuse (ProfileError) a duration shorter than one step of the profile's plant."""
-    from sim_node.runner import profile_setup
+    from sim_node.experiments.runner import profile_setup
 
     _check_steps(profile_setup(profile, None, duration_s)[2])
 
@@ -139,12 +139,12 @@ def _check_steps(plant: Any) -> None:
 
 
 def simulate_interruptible(profile: str, controller: str | None, duration_s: float | None) -> tuple[Any, bool]:
-    """``sim_node.runner.run_profile``, but Ctrl-C (SIGINT) ends the run at the next 0.1 s of sim time
+    """``sim_node.experiments.runner.run_profile``, but Ctrl-C (SIGINT) ends the run at the next 0.1 s of sim time
     and keeps what was simulated (a second Ctrl-C aborts at once).  Returns (RunResult, interrupted).
 
     A duration shorter than one step is refused (ProfileError) instead of running zero steps.
     """
-    from sim_node.runner import profile_setup, simulate
+    from sim_node.experiments.runner import profile_setup, simulate
 
     prof, cparams, plant = profile_setup(profile, controller, duration_s)
     _check_steps(plant)

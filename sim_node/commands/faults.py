@@ -2,7 +2,7 @@
 
 Each scenario runs the paper scenario in ``realtime`` mode (wall-clock 1 kHz,
 the controller uses the latest odometry) with a fault relay
-(:mod:`sim_node.fault_relay`) between the plant's ``odom`` and the
+(:mod:`sim_node.rig.fault_relay`) between the plant's ``odom`` and the
 controller, and reports: messages lost or duplicated on the link, the plant's
 late/missed commands, whether the loop stayed bounded, and the tracking
 error against the fault-free baseline.
@@ -50,11 +50,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def relay_spec(out: Path, drop: float, delay: float, duplicate: float, seed: int, corrupt: float = 0.0):
-    from sim_node.sil import ProcessSpec, python_module
+    from sim_node.rig.sil import ProcessSpec, python_module
 
     return ProcessSpec(
         name="fault_relay",
-        argv=python_module("sim_node.fault_relay", "--ros-args", "-p", "input:=odom", "-p", "output:=odom_faulty",
+        argv=python_module("sim_node.rig.fault_relay", "--ros-args", "-p", "input:=odom", "-p", "output:=odom_faulty",
                            "-p", f"drop:={drop}", "-p", f"delay:={delay}", "-p", f"duplicate:={duplicate}",
                            "-p", f"corrupt:={corrupt}", "-p", f"seed:={seed}",
                            "-p", f"summary_path:={out / 'relay.json'}"),
@@ -78,7 +78,7 @@ def _tracking(m: dict | None) -> dict[str, Any]:
 def run_scenarios(profile: str, controller: str, duration: float, out: Path, seed: int = 0, say=print,
                   scenarios: dict[str, dict] | None = None) -> list[dict]:
     """Link faults (``scenarios``, default :data:`SCENARIOS`): one realtime run each, a row each."""
-    from sim_node.sil import run_sil
+    from sim_node.rig.sil import run_sil
 
     rows = []
     for name, sc in (SCENARIOS if scenarios is None else scenarios).items():
@@ -108,7 +108,7 @@ _STEPS_RE = re.compile(r"controller done: (\d+) steps")
 
 def controller_counts(log: Path | None) -> dict[str, int | None]:
     """From the controller's shutdown line: steps, and on how many u(t-h) was the plant's report."""
-    from sim_node.sil import read_log
+    from sim_node.rig.sil import read_log
 
     text = read_log(log) if log is not None else ""
     m, n = _TDE_RE.search(text), _STEPS_RE.search(text)
@@ -149,7 +149,7 @@ PROCESS_SCENARIOS = {
 
 def _started_re() -> re.Pattern:
     """ROS console line "[INFO] [<unix time>] [plant]: peers matched ..." (realtime stepping starts there)."""
-    from sim_node.sil import STARTED_LINE
+    from sim_node.rig.sil import STARTED_LINE
 
     return re.compile(r"\[(\d+\.\d+)\] " + re.escape(STARTED_LINE))
 
@@ -186,7 +186,7 @@ def killed_bag_check(bag: Path, plant_log: Path, killed_at: float | None) -> dic
     out.update(readable=True, readers_agree=counts == counts_mcap, odom_messages=len(stamps),
                odom_gap_free=bool(stamps) and all(b - a == stamps[1] - stamps[0] for a, b in zip(stamps, stamps[1:])),
                last_odom_s=stamps[-1] / 1e9 if stamps else None)
-    from sim_node.sil import read_log
+    from sim_node.rig.sil import read_log
 
     m = _started_re().search(read_log(plant_log))
     if m and killed_at is not None and stamps:
@@ -199,7 +199,7 @@ def run_process_scenarios(profile: str, controller: str, duration: float, out: P
                           scenarios: dict[str, tuple] | None = None) -> list[dict]:
     """Process faults (``scenarios``, default :data:`PROCESS_SCENARIOS`): what the plant counted,
     whether the run finished, tracking, and for a recorded run what the bag kept."""
-    from sim_node.sil import run_sil
+    from sim_node.rig.sil import run_sil
 
     rows = []
     for name, (mode, events, record) in (PROCESS_SCENARIOS if scenarios is None else scenarios).items():

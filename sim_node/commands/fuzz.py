@@ -40,7 +40,7 @@ def _cell(s: str, n: int) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim_node import fuzz
+    from sim_node.rig import fuzz
 
     say = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
     work = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="quadsil-fuzz-"))

@@ -39,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim_node.sil import run_sil
+    from sim_node.rig.sil import run_sil
 
     names = COMPARE if args.compare else (args.controller,)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
@@ -120,7 +120,7 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _profile_variant(profile: str) -> str:
-    from sim_node.plant_config import load
+    from sim_node.plant.config import load
 
     return load(profile).controller().variant
 

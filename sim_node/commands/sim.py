@@ -20,14 +20,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--compare", action="store_true", help="run proposed and pid side by side, print both and ratios")
     p.add_argument("--engine", choices=("kernel", "python"), default=None,
                    help="kernel: the compiled loop (default when numba is available); python: the "
-                   "readable reference loop (sim_node.runner). Same series and metrics either way")
+                   "readable reference loop (sim_node.experiments.runner). Same series and metrics either way")
     p.add_argument("--quiet", action="store_true", help="print only the final table")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim_node.kernel import engine, run_profile
-    from sim_node.runner import write_run
+    from sim_node.experiments.kernel import engine, run_profile
+    from sim_node.experiments.runner import write_run
 
     eng = engine(args.engine)
     names = COMPARE if args.compare else (args.controller,)

@@ -88,7 +88,7 @@ def growth(curve: list[tuple[float, float]], skip_s: float = 5.0, tail_s: float 
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim_node.sil import run_sil
+    from sim_node.rig.sil import run_sil
 
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="quadsil-soak-"))
     say = lambda s: print(s, file=sys.stderr)  # noqa: E731

@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from sim_node.commands.common import MAX_DURATION_S, add_force, duration, number, out_dir
-from sim_node.variations import FACTORS
+from sim_node.experiments.variations import FACTORS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,9 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim_node.parallel import make_backend
-    from sim_node.sweep import SweepConfig, format_summary, parse_controllers, run_sweep, write_sweep
-    from sim_node.variations import VariationSpec
+    from sim_node.experiments.parallel import make_backend
+    from sim_node.experiments.sweep import SweepConfig, format_summary, parse_controllers, run_sweep, write_sweep
+    from sim_node.experiments.variations import VariationSpec
 
     try:
         controllers = parse_controllers(args.controllers)

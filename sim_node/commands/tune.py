@@ -54,8 +54,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim_node.parallel import make_backend
-    from sim_node import tuning as T
+    from sim_node.experiments.parallel import make_backend
+    from sim_node.experiments import tuning as T
 
     if args.trials < 0 or args.robust < 0:
         print("quadsil tune: error: --trials and --robust must be >= 0", file=sys.stderr)
@@ -80,7 +80,7 @@ def main(args: argparse.Namespace) -> int:
         base_vals = base.values("controller", T.CONTROLLER_SCHEMA)
         notes = Path(args.notes).read_text().splitlines() if args.notes else []
         header_common = [
-            f"Tuned with `quadsil tune` (sim_node/tuning.py): Optuna TPE, objective {args.objective} "
+            f"Tuned with `quadsil tune` (sim_node/experiments/tuning.py): Optuna TPE, objective {args.objective} "
             f"(sum over x y z phi theta psi of RMSE / scale; scales {', '.join(f'{a} {s:g}' for a, s in zip(T.METRIC_AXES, settings.scales))}),",
             f"base profile {base.name}, scenario {summary['duration_s']:g} s, seed {args.seed}, search spaces "
             f"config/search_spaces.yaml; stress constraints: {', '.join(c.get('name', '?') for c in settings.constraints) or 'none'}.",
@@ -142,7 +142,7 @@ def main(args: argparse.Namespace) -> int:
 
 def _write_heldout(out: Path, h: dict) -> None:
     """OUT/heldout.json and heldout.txt, and the table on stdout."""
-    from sim_node import tuning as T
+    from sim_node.experiments import tuning as T
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "heldout.json").write_text(json.dumps(h, indent=2) + "\n")

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from sim_node.disturbances import Disturbance, DisturbanceParams
+from sim_node.plant.disturbances import Disturbance, DisturbanceParams
 
 State = tuple[float, ...]
 
@@ -111,7 +111,7 @@ class QuadrotorDynamics:
     def step(self, u: tuple[float, float, float, float], om: float) -> State:
         """One RK4 step of length h with held U [N, N·m] and Om [rad/s]; returns the new state.
 
-        Numerically the same RK4 as :func:`sim_node.integrator.rk4_step` over
+        Numerically the same RK4 as :func:`sim_node.plant.integrator.rk4_step` over
         :func:`derivative` (a test holds them to 1e-12); this version is
         fused for speed because it is the inner loop of every run.
         """

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @dataclass
@@ -345,7 +345,7 @@ def fuzz_parameters(*, n: int = 5000, seed: int = 0, budget_s: float = 20.0) -> 
     from quad_rbf_ipid.profile import (CONTROLLER_SCHEMA, DOUBLE, DOUBLE_ARRAY, INTEGER, ProfileError, check_value,
                                        controller_params)
     from quad_rbf_ipid.ros_params import validate_changes
-    from sim_node.plant_config import PLANT_SCHEMA, plant_setup
+    from sim_node.plant.config import PLANT_SCHEMA, plant_setup
 
     rng = random.Random(seed)
     specs = [(CONTROLLER_SCHEMA, s, controller_params) for s in CONTROLLER_SCHEMA.values()] + \
@@ -406,7 +406,7 @@ def _through_a_profile_file(spec: Any, plant: bool, value: Any, st: FuzzStats) -
 
     from quad_rbf_ipid.profile import ProfileError, parse_profile
     from quad_rbf_ipid.safe_yaml import YamlLimitError, load_yaml_text
-    from sim_node.plant_config import SCHEMAS
+    from sim_node.plant.config import SCHEMAS
 
     nested: Any = value
     for part in reversed(spec.name.split(".")):
@@ -434,7 +434,7 @@ def sigkill_run(work: Path, *, wait_s: float = 20.0) -> tuple[list[str], str]:
     import psutil
 
     from sim_node.bag.recover import damage, needs_recovery
-    from sim_node.sil import read_log
+    from sim_node.rig.sil import read_log
 
     out = work / "killed-run"
     shutil.rmtree(out, ignore_errors=True)

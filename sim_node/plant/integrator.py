@@ -1,7 +1,7 @@
 """Generic classic Runge–Kutta 4 step (SPEC §1: RK4 at h = 1 ms, ZOH inputs).
 
 The plant's hot loop uses a fused copy of this scheme
-(:meth:`sim_node.dynamics.QuadrotorDynamics.step`); this plain version is the
+(:meth:`sim_node.plant.dynamics.QuadrotorDynamics.step`); this plain version is the
 reference it is tested against, and serves any other model.
 """
 

@@ -36,7 +36,7 @@ from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.controller import Controller, ControllerParams
 from quad_rbf_ipid.metrics import compute_metrics
 from quad_rbf_ipid.profile import Profile
-from sim_node.plant_config import PlantSetup, load, plant_from_profile
+from sim_node.plant.config import PlantSetup, load, plant_from_profile
 
 ATTITUDE_LIMIT = math.pi / 2      # |phi|, |theta| beyond this: diverged (SPEC §10)
 POSITION_LIMIT = 100.0            # |position| [m] beyond this: diverged
@@ -104,7 +104,7 @@ def simulate(
 ) -> RunResult:
     """Run plant + controller for ``steps`` samples (default duration/h), SPEC §10.
 
-    Hooks for robustness studies (:mod:`sim_node.variations`), all off by
+    Hooks for robustness studies (:mod:`sim_node.experiments.variations`), all off by
     default: ``noise()`` gives 12 offsets added to the state the controller
     sees (the log keeps the true state); ``delay_steps`` holds the rotor
     speeds that many samples before they reach the plant (rotors at rest

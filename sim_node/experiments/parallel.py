@@ -122,7 +122,7 @@ def _ray_call(fn: Callable[[Any], Any], item: Any) -> Any:
 
 def _import_paths() -> list[str]:
     """Folders that make this package importable (for Ray workers started from this driver)."""
-    here = Path(__file__).resolve().parent.parent      # holds sim_node/ and quad_rbf_ipid/
+    here = Path(__file__).resolve().parents[2]      # holds sim_node/ and quad_rbf_ipid/
     return [str(here)]
 
 

@@ -1,15 +1,15 @@
 """Software-in-the-loop orchestration without the launch system.
 
 :func:`run_sil` starts the ``plant`` and ``controller`` nodes as separate
-processes (``python -m sim_node.plant_node`` / ``python -m
+processes (``python -m sim_node.rig.plant_node`` / ``python -m
 quad_rbf_ipid.controller_node`` with ``--ros-args --params-file <profile>``
 plus ``-p`` overrides), or both nodes in one process on one EventsExecutor
-(``composed=True``, like component composition: ``python -m sim_node.sil``),
+(``composed=True``, like component composition: ``python -m sim_node.rig.sil``),
 waits for the plant to finish, stops the other processes with SIGINT and
 collects every exit code.  No process outlives the call, whatever happens
 (plant failure, timeout, Ctrl-C or SIGTERM of the caller): survivors get
 SIGINT, then SIGTERM, then SIGKILL.  Not even a SIGKILL of the caller: every
-child runs under :mod:`sim_node.parent_watch` (Linux parent-death signal), so
+child runs under :mod:`sim_node.rig.parent_watch` (Linux parent-death signal), so
 it gets SIGINT when the caller dies and stops as it would on Ctrl-C (the
 recorder drains and closes its bag).
 
@@ -28,7 +28,7 @@ Every ``odom_subscriber`` adds one to the plant's ``wait_for_subscribers``.
 Metrics (SPEC §8): the plant writes its own sample log (``log_path`` =
 ``OUT/samples.npz``: state, applied commands and the controller signals it
 receives on ``controller/reference`` and ``controller/internals``), from
-which :func:`sim_node.runner.metrics_from_series` computes ``metrics.json``.
+which :func:`sim_node.experiments.runner.metrics_from_series` computes ``metrics.json``.
 
 Output folder::
 
@@ -58,7 +58,7 @@ import numpy as np
 
 from quad_rbf_ipid.laws.controller import VARIANTS
 from quad_rbf_ipid.profile import ProfileError
-from sim_node.plant_config import MODES, PLANT_SCHEMA, load, plant_from_profile
+from sim_node.plant.config import MODES, PLANT_SCHEMA, load, plant_from_profile
 
 #: Domain ids chosen by run_sil when none is given (tests use their own ranges below 100).
 AUTO_DOMAIN_RANGE = (100, 200)
@@ -213,7 +213,7 @@ def child_env(domain_id: int, extra: Mapping[str, str] | None = None) -> dict[st
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
     use_fastdds_profile(env)
     # the children import the very package this process runs
-    root = str(Path(__file__).resolve().parent.parent)
+    root = str(Path(__file__).resolve().parents[2])
     pp = env.get("PYTHONPATH", "")
     if root not in pp.split(os.pathsep):
         env["PYTHONPATH"] = root + (os.pathsep + pp if pp else "")
@@ -232,9 +232,9 @@ class _Children:
 
     def start(self, name: str, argv: Sequence[str], env: Mapping[str, str], log: Path, stop_timeout: float,
               append: bool = False) -> None:
-        """Start ``argv`` under :mod:`sim_node.parent_watch`: it gets SIGINT (its clean stop; the
+        """Start ``argv`` under :mod:`sim_node.rig.parent_watch`: it gets SIGINT (its clean stop; the
         recorder closes its bag) if this process dies, even by SIGKILL, instead of running on."""
-        from sim_node.parent_watch import wrap
+        from sim_node.rig.parent_watch import wrap
 
         self.specs[name] = (list(argv), dict(env), log, stop_timeout)
         f = open(log, "ab" if append else "wb")
@@ -411,7 +411,7 @@ def run_sil(
             overrides = out / "overrides.yaml"
             _write_overrides(overrides, {"plant": plant_params, "controller": ctl_params})
             main_name = "composed"
-            argv = python_module("sim_node.sil", *ros, "--params-file", str(overrides))
+            argv = python_module("sim_node.rig.sil", *ros, "--params-file", str(overrides))
         else:
             main_name = "plant"
             res.logs["controller"] = out / "logs" / "controller.log"
@@ -419,7 +419,7 @@ def run_sil(
             children.start("controller", python_module("quad_rbf_ipid.controller_node", *ros, *param_args(ctl_params),
                                                        *remaps),
                            env, res.logs["controller"], 10.0)
-            argv = python_module("sim_node.plant_node", *ros, *param_args(plant_params))
+            argv = python_module("sim_node.rig.plant_node", *ros, *param_args(plant_params))
         res.logs[main_name] = out / "logs" / f"{main_name}.log"
         say(f"sil: {prof.name}/{variant}, {mode}{' (composed)' if composed else ''}, {dur:g} s, "
             f"ROS_DOMAIN_ID={dom}, output {out}")
@@ -491,7 +491,7 @@ def run_sil(
 def metrics_of(series: Mapping[str, np.ndarray], h: float, variant: str, profile: str,
                summary: Mapping[str, Any] | None, steps_planned: int) -> dict[str, Any] | None:
     """SPEC §8 metrics from a plant sample log (None without the controller signals)."""
-    from sim_node.runner import metrics_from_series
+    from sim_node.experiments.runner import metrics_from_series
 
     if not all(k in series for k in ("state", "ref", "x_d", "u")) or series["state"].shape[0] == 0:
         return None
@@ -531,17 +531,17 @@ def _write_overrides(path: Path, sections: Mapping[str, Mapping[str, Any]]) -> N
 # -- composed: both nodes in one process --------------------------------------------
 
 def composed_main(argv: list[str] | None = None) -> int:
-    """``python -m sim_node.sil --ros-args --params-file ...``: plant + controller on one EventsExecutor.
+    """``python -m sim_node.rig.sil --ros-args --params-file ...``: plant + controller on one EventsExecutor.
 
     Like component composition: both nodes read their sections of the same
     parameter files; the plant's run loop spins the shared executor, so the
     controller answers inside it.  Exit code: the plant's.
     """
     from quad_rbf_ipid.controller_node import ControllerNode
-    from sim_node.plant_node import run_plant_process
+    from sim_node.rig.plant_node import run_plant_process
 
     return run_plant_process(
-        argv, "sim_node.sil", "plant and controller nodes composed in one process",
+        argv, "sim_node.rig.sil", "plant and controller nodes composed in one process",
         "parameters: as for the plant and controller nodes (per-node sections of the --params-file YAML)",
         label="composed", before=(ControllerNode,))
 

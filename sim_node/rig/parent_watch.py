@@ -1,4 +1,4 @@
-"""End with the parent: ``python -m sim_node.parent_watch --parent PID [--signal INT] -- CMD ARGS...``.
+"""End with the parent: ``python -m sim_node.rig.parent_watch --parent PID [--signal INT] -- CMD ARGS...``.
 
 A child of ``quadsil run`` (or of the launch file) must not outlive its parent,
 even when the parent is killed with SIGKILL and has no chance to stop it.
@@ -44,11 +44,11 @@ def wrap(argv: list[str], parent: int | None = None, sig: int = signal.SIGINT) -
     """``argv`` run under this wrapper with ``parent`` (default: this process) as the parent to watch."""
     pid = os.getpid() if parent is None else int(parent)
     name = signal.Signals(sig).name.removeprefix("SIG")
-    return [sys.executable, "-m", "sim_node.parent_watch", "--parent", str(pid), "--signal", name, "--", *argv]
+    return [sys.executable, "-m", "sim_node.rig.parent_watch", "--parent", str(pid), "--signal", name, "--", *argv]
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sim_node.parent_watch", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m sim_node.rig.parent_watch", description=__doc__.split("\n\n")[0])
     p.add_argument("--parent", type=int, required=True, help="pid of the parent to follow")
     p.add_argument("--signal", default="INT", help="signal sent on the parent's death (default INT)")
     p.add_argument("cmd", nargs=argparse.REMAINDER, help="-- CMD ARGS...")

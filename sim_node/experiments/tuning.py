@@ -7,7 +7,7 @@ sampler settings live in ``config/search_spaces.yaml``; every controller gets
 the same budget, sampler, objective and constraints.
 
 A round asks ``batch`` trials (a fixed number, not the worker count), runs
-them in parallel on a :class:`sim_node.parallel.Backend` and tells the
+them in parallel on a :class:`sim_node.experiments.parallel.Backend` and tells the
 results in trial order.  The TPE sampler is re-seeded every round from
 ``(seed, number of trials so far)``: the proposals depend only on the seed
 and the history, so the same seed gives the same study on 1 worker, on all
@@ -17,7 +17,7 @@ uninterrupted one would have.
 A trial:
 
 1. the stress constraints (short runs of the paper scenario on a varied
-   plant, :class:`sim_node.variations.Variation`); a divergence rejects the
+   plant, :class:`sim_node.experiments.variations.Variation`); a divergence rejects the
    trial (value = ``divergence_penalty``);
 2. the scored run (the profile's scenario, default 20 s); the objective is
    ``sum_axes rmse_axis / scale_axis`` (``rmse_sum``; see the YAML); the run
@@ -28,18 +28,18 @@ A trial:
 ``--robust N`` (:attr:`TuneConfig.robust`) scores each trial on N varied runs
 instead of the nominal one: run i of trial t uses
 ``draw_variation(spec, robust_seed(seed, t), i)`` — the robustness sweep's
-variations (:class:`sim_node.variations.VariationSpec`, mass/inertia,
+variations (:class:`sim_node.experiments.variations.VariationSpec`, mass/inertia,
 disturbance, odometry noise, delay, initial offsets), seeded per trial index,
 so trial t of every controller sees the very same N draws.  The objective is
 the mean over the N runs of the run's score (the normalised RMSE sum above),
 a diverged run counting ``failure_penalty`` (``robust:`` in the YAML); no
 pruning.  Every controller gets the same budget, draws and penalty.
 
-All runs are headless runs on the compiled kernel (:mod:`sim_node.kernel`;
+All runs are headless runs on the compiled kernel (:mod:`sim_node.experiments.kernel`;
 the reference loop when numba is unavailable).
 
 The best trial of each study becomes a profile (a ROS 2 parameter file that
-:func:`sim_node.plant_config.load` accepts); :func:`merge_profiles` puts the
+:func:`sim_node.plant.config.load` accepts); :func:`merge_profiles` puts the
 proposed controller's ipid/rbf/robust values and the PID baseline's pid.*
 values into one file so that ``quadsil sim --compare --profile tuned`` runs
 tuned against tuned.
@@ -60,9 +60,9 @@ import numpy as np
 
 from quad_rbf_ipid import CONTROL_AXES, METRIC_AXES
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, Profile, ProfileError, check_value, config_dirs, controller_params
-from sim_node.parallel import Backend, SerialBackend
-from sim_node.plant_config import PLANT_SCHEMA, PlantSetup, load, plant_from_profile
-from sim_node.variations import Variation, VariationSpec, draw_variation, rmse_vector
+from sim_node.experiments.parallel import Backend, SerialBackend
+from sim_node.plant.config import PLANT_SCHEMA, PlantSetup, load, plant_from_profile
+from sim_node.experiments.variations import Variation, VariationSpec, draw_variation, rmse_vector
 
 OBJECTIVES = ("rmse_sum", "rmse_after_3s_sum", "log_rmse_sum")
 #: which metric each objective sums
@@ -263,7 +263,7 @@ def robust_seed(seed: int, trial_number: int) -> int:
 
 def evaluate_trial(task: dict[str, Any]) -> dict[str, Any]:
     """Work item of a tuning round (module level: runs in worker processes and on Ray)."""
-    from sim_node import kernel
+    from sim_node.experiments import kernel
 
     t0 = time.perf_counter()
     kernel.set_threads(int(task.get("threads", 1)))
@@ -364,8 +364,8 @@ def tune(cfg: TuneConfig, backend: Backend | None = None, *, progress: bool = Tr
     """Run (or resume) the studies; returns a summary dict (also written to OUT/tune.json)."""
     import optuna
 
-    from sim_node import kernel
-    from sim_node.parallel import local_cores
+    from sim_node.experiments import kernel
+    from sim_node.experiments.parallel import local_cores
 
     if cfg.objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {cfg.objective!r}; expected one of {', '.join(OBJECTIVES)}")
@@ -699,9 +699,9 @@ HELDOUT_CASES: tuple[tuple[str, str, dict[str, Any], dict[str, Any]], ...] = (
 
 def run_case(task: tuple) -> dict[str, Any]:
     """Work item: ``(profile_path, controller, case_name, ctl_overrides, plant_overrides, duration)``."""
-    from sim_node.plant_config import plant_setup
+    from sim_node.plant.config import plant_setup
 
-    from sim_node import kernel
+    from sim_node.experiments import kernel
 
     path, controller, name, ctl_ov, plant_ov, duration = task[:6]
     eng = task[6] if len(task) > 6 else None

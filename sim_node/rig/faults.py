@@ -1,7 +1,7 @@
 """Fault models for message streams (issue: faults, bad input and load).
 
 Pure logic, no ROS: decides for each incoming message whether it is dropped,
-delayed and/or duplicated.  The relay node (:mod:`sim_node.fault_relay`)
+delayed and/or duplicated.  The relay node (:mod:`sim_node.rig.fault_relay`)
 applies the decisions to a live topic.
 """
 

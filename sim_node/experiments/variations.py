@@ -15,11 +15,11 @@ A :class:`Variation` describes one Monte Carlo case:
   rotors are at rest (w = 0);
 * ``initial_offset`` (12): added to the profile's initial state.
 
-:func:`simulate_variation` is the loop of :func:`sim_node.runner.simulate`
+:func:`simulate_variation` is the loop of :func:`sim_node.experiments.runner.simulate`
 (SPEC §10) with the noise and delay hooks; with :data:`NOMINAL` it produces
 the same series bit for bit (a test holds it to that).  Noise comes from a
 ``numpy`` Generator seeded with ``noise_seed``, drawn in blocks of
-:data:`NOISE_BLOCK` samples, so the compiled kernel (:mod:`sim_node.kernel`,
+:data:`NOISE_BLOCK` samples, so the compiled kernel (:mod:`sim_node.experiments.kernel`,
 which draws the same blocks between its calls) reproduces the same numbers.
 
 :class:`VariationSpec` + :func:`draw_variation` draw a case from a seeded
@@ -34,8 +34,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from quad_rbf_ipid.laws.controller import ControllerParams
-from sim_node.plant_config import PlantSetup
-from sim_node.runner import RunResult, _jsonable, simulate
+from sim_node.plant.config import PlantSetup
+from sim_node.experiments.runner import RunResult, _jsonable, simulate
 
 #: Noise samples drawn per Generator call (both the reference loop and the kernel).
 NOISE_BLOCK = 1000
@@ -193,7 +193,7 @@ def simulate_variation(
     monitor: Monitor | None = None,
     check_every: int = 1000,
 ) -> RunResult:
-    """:func:`sim_node.runner.simulate` under ``variation`` (noise, delay, plant changes).
+    """:func:`sim_node.experiments.runner.simulate` under ``variation`` (noise, delay, plant changes).
 
     The plant is ``variation.apply(plant)``; the controller sees the true
     state plus noise; its rotor speeds reach the plant ``delay_steps`` later.

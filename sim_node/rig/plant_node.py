@@ -34,7 +34,7 @@ stops the run: the reason and time are logged, exit code 3.  Optional outputs:
 ``summary_path`` (run summary JSON) and ``log_path`` (sample log .npz with
 state, applied commands and, from ``controller/reference`` and
 ``controller/internals``, the controller signals, in the layout of
-:func:`sim_node.runner.write_run`'s timeseries).
+:func:`sim_node.experiments.runner.write_run`'s timeseries).
 
 Exit codes: 0 finished (or interrupted by SIGINT/SIGTERM), 1 no controller /
 stopped by the missing-command policy, 2 parameter error, 3 diverged.
@@ -62,9 +62,9 @@ from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help
 from quad_rbf_ipid.scheduling import apply_scheduling
 from quad_rbf_ipid.timing_stats import DurationHistogram
-from sim_node.paths import check_inside
-from sim_node.plant_config import PLANT_SCHEMA, plant_setup, rotor_speed_limit
-from sim_node.runner import divergence_reason
+from sim_node.bag.paths import check_inside
+from sim_node.plant.config import PLANT_SCHEMA, plant_setup, rotor_speed_limit
+from sim_node.experiments.runner import divergence_reason
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
 #: Labels of ``plant/timing`` (realtime answer accounting, cumulative; times in microseconds).
@@ -638,7 +638,7 @@ def run_plant_process(argv: list[str] | None, prog: str, description: str, epilo
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``plant`` executable: ``python -m sim_node.plant_node [--ros-args ...]``."""
+    """``plant`` executable: ``python -m sim_node.rig.plant_node [--ros-args ...]``."""
     return run_plant_process(
         argv, "plant", "Quadrotor plant node: Eq. 5 with RK4, clock authority (SPEC §1-3, §10).",
         HELP_EPILOG.format(params=params_help(PLANT_SCHEMA, 30)))

@@ -1,17 +1,17 @@
 """Monte Carlo robustness sweeps (issue 6): many varied runs per controller, summarised.
 
-Run i of a sweep uses the variation :func:`sim_node.variations.draw_variation`
+Run i of a sweep uses the variation :func:`sim_node.experiments.variations.draw_variation`
 ``(spec, seed, i)`` for *every* controller (paired comparison): plant mass
 and inertia ±30 % (the controllers keep their nominal M_bar / nominal mass),
 disturbance amplitude 0–2×, odometry noise, 0/1/2-step actuation delay and
 initial-state offsets, all drawn at once.
 
 Runs are cut into chunks (consecutive run indices of one controller) and the
-chunks go to a :class:`sim_node.parallel.Backend` (in-process, local process
+chunks go to a :class:`sim_node.experiments.parallel.Backend` (in-process, local process
 pool or Ray).  A chunk is evaluated by the compiled kernel
-(:func:`sim_node.kernel.simulate_many`, engine ``kernel``, the default: the
+(:func:`sim_node.experiments.kernel.simulate_many`, engine ``kernel``, the default: the
 chunk's runs in parallel over the threads this worker may use) or run by run
-by the reference loop (:func:`sim_node.variations.simulate_variation`, engine
+by the reference loop (:func:`sim_node.experiments.variations.simulate_variation`, engine
 ``python``, also the fallback when numba is missing).  A run's numbers depend
 only on (profile, controller, spec, seed, index): not on the worker count,
 the chunking or where it ran.
@@ -41,9 +41,9 @@ import numpy as np
 from quad_rbf_ipid import METRIC_AXES
 from quad_rbf_ipid.laws.controller import ControllerParams
 from quad_rbf_ipid.profile import Profile
-from sim_node.parallel import Backend, SerialBackend, chunked
-from sim_node.plant_config import PlantSetup, load, plant_from_profile
-from sim_node.variations import VariationSpec, draw_variation, rmse_vector, simulate_variation
+from sim_node.experiments.parallel import Backend, SerialBackend, chunked
+from sim_node.plant.config import PlantSetup, load, plant_from_profile
+from sim_node.experiments.variations import VariationSpec, draw_variation, rmse_vector, simulate_variation
 
 #: how a chunk is evaluated (``batch``/``single``: the former names, still accepted)
 ENGINES = ("kernel", "python")
@@ -77,7 +77,7 @@ def run_chunk(task: tuple) -> list[dict[str, Any]]:
 
     ``threads``: kernel threads this worker may use (all local cores divided by the workers).
     """
-    from sim_node import kernel
+    from sim_node.experiments import kernel
 
     engine, plant, cparams, spec, seed, indices, steps, threads = task
     variations = [draw_variation(spec, seed, i) for i in indices]
@@ -109,8 +109,8 @@ def controller_for(profile: Profile, name: str) -> ControllerParams:
 
 def run_sweep(cfg: SweepConfig, backend: Backend | None = None, *, progress: bool = True) -> dict[str, Any]:
     """Run the sweep; returns ``{"config", "runs": {controller: [records]}, "summary", "wall_s"}``."""
-    from sim_node import kernel
-    from sim_node.parallel import local_cores
+    from sim_node.experiments import kernel
+    from sim_node.experiments.parallel import local_cores
 
     engine = kernel.engine(resolve_engine(cfg.engine))
     backend = backend or SerialBackend()

@@ -3,8 +3,8 @@
 The project keeps exactly two implementations of the closed loop:
 
 * the readable pure-Python reference — :class:`quad_rbf_ipid.laws.controller.Controller`
-  over :class:`sim_node.dynamics.QuadrotorDynamics`, stepped by
-  :func:`sim_node.runner.simulate` (and by the ROS nodes);
+  over :class:`sim_node.plant.dynamics.QuadrotorDynamics`, stepped by
+  :func:`sim_node.experiments.runner.simulate` (and by the ROS nodes);
 * this kernel, which performs the same floating-point operations in the same
   order (a test holds it to the reference at 1e-9 on state and applied U at
   every step, for every variant, profile, trajectory and variation).
@@ -12,7 +12,7 @@ The project keeps exactly two implementations of the closed loop:
 What one kernel step does (SPEC §10, one run ``r``, sample ``k``, ``t_k = k h``):
 
 1. the true state at ``t_k``; the controller sees it plus odometry noise
-   (:class:`sim_node.variations.NoiseStream`, the same random streams);
+   (:class:`sim_node.experiments.variations.NoiseStream`, the same random streams);
 2. reference (Eq. 41 spiral, hover, step, figure-eight; SPEC §4) and the
    position loop (Eqs. 43–44, SPEC §5) → ``X_d``, ``X_d_dot``, ``X_d_dd``;
 3. per axis ``e``, ``e_dot``, ``∫e``, the acceleration estimate (velocity
@@ -33,7 +33,7 @@ switch (variant, memory, estimate, trajectory type, delay, noise) is per run,
 so any set of runs can share one call.  Runs go in parallel over the cores
 (``prange``); nothing mixes runs, so a run's numbers never depend on its
 neighbours.  The loop is resumable: it advances every run over a block of
-samples (:data:`BLOCK`, the noise block of :mod:`sim_node.variations`) and
+samples (:data:`BLOCK`, the noise block of :mod:`sim_node.experiments.variations`) and
 keeps the whole loop state in arrays, so noise is drawn per block in Python
 with numpy's own Generator and a caller may stop runs between blocks
 (pruning).  What depends on time only is computed once per call for all the
@@ -71,11 +71,11 @@ from quad_rbf_ipid.laws.controller import _VARIANT_TERMS, ControllerParams
 from quad_rbf_ipid.metrics import AFTER_S, INPUTS, TOLERANCE, after_window
 from quad_rbf_ipid.profile import Profile
 from quad_rbf_ipid import METRIC_AXES
-from sim_node.plant_config import PlantSetup
-from sim_node.runner import (
+from sim_node.plant.config import PlantSetup
+from sim_node.experiments.runner import (
     ATTITUDE_LIMIT, POSITION_LIMIT, RunResult, _jsonable, divergence_reason, metrics_from_series, profile_setup,
 )
-from sim_node.variations import NOISE_BLOCK, NOMINAL, NoiseStream, Variation
+from sim_node.experiments.variations import NOISE_BLOCK, NOMINAL, NoiseStream, Variation
 
 #: samples per kernel call (= the noise block, so noise draws match the reference)
 BLOCK = NOISE_BLOCK
@@ -358,7 +358,7 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
     hh = 0.5 * h
     h6 = h / 6.0
     hsq = h * h
-    # plant constants (sim_node.dynamics.QuadrotorDynamics._build_fused)
+    # plant constants (sim_node.plant.dynamics.QuadrotorDynamics._build_fused)
     m_inv = p[M_INV]
     g = p[G]
     ix_inv = p[IX_INV]
@@ -676,7 +676,7 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
                     z[ZUP + i] = fb[i] - p[MB + i] * extra[i]
                 else:
                     z[ZUP + i] = fb[i]
-        # 7. RK4 of Eq. 5 with Eq. 42 in every stage (sim_node.dynamics, fused form)
+        # 7. RK4 of Eq. 5 with Eq. 42 in every stage (sim_node.plant.dynamics, fused form)
         f = uz * m_inv
         jo = jr * om
         fo0 = a0 * SIN[fgroup, j, 0] + c0
@@ -844,7 +844,7 @@ def draw_noise(rng, std, out):
     """``out[:] = rng.standard_normal(out.shape) * std`` for a (block, 12) ``out``, without the GIL.
 
     numba's Generator runs numpy's own algorithms on the Generator's own bit
-    generator, so this is :meth:`sim_node.variations.NoiseStream.next_block`
+    generator, so this is :meth:`sim_node.experiments.variations.NoiseStream.next_block`
     number for number (a test holds it to that) and advances the same stream.
     """
     for i in range(out.shape[0]):
@@ -1002,7 +1002,7 @@ def _metrics(a: np.ndarray, h: float, *, controller: str, profile: str, duration
 
 
 def _series(rec: np.ndarray, k_done: int, h: float, M: int) -> dict[str, np.ndarray]:
-    """One run's recorded columns in the layout of :class:`sim_node.runner.RunResult` series."""
+    """One run's recorded columns in the layout of :class:`sim_node.experiments.runner.RunResult` series."""
     rec = rec[:k_done]
     out = {"t": np.arange(k_done, dtype=float) * h}
     for name, width in REC_COLS:
@@ -1177,7 +1177,7 @@ def state_bytes(cases: Sequence[Case], *, steps: int, record: bool = False) -> i
 
 def _reference_case(c: Case, n: int, record: bool, monitor: Monitor | None, index: int = 0) -> BatchResult:
     """The reference path for one case (what :func:`simulate_many` does without the kernel)."""
-    from sim_node.variations import simulate_variation
+    from sim_node.experiments.variations import simulate_variation
 
     mon = None
     if monitor is not None:
@@ -1209,15 +1209,15 @@ def simulate(
     profile_name: str = "",
     engine_name: str | None = None,
 ) -> RunResult:
-    """One recorded run, a drop-in for :func:`sim_node.runner.simulate` / ``simulate_variation``.
+    """One recorded run, a drop-in for :func:`sim_node.experiments.runner.simulate` / ``simulate_variation``.
 
     The series come from the kernel; the metrics are computed from them by
-    the same :func:`sim_node.runner.metrics_from_series` as the reference, so
+    the same :func:`sim_node.experiments.runner.metrics_from_series` as the reference, so
     ``metrics.json`` is the reference's to the printed precision.
     """
     if engine(engine_name) == "python":
-        from sim_node.runner import simulate as reference
-        from sim_node.variations import simulate_variation
+        from sim_node.experiments.runner import simulate as reference
+        from sim_node.experiments.variations import simulate_variation
 
         if variation is None:
             return reference(plant, cparams, steps=steps, controller_name=controller_name, profile_name=profile_name)
@@ -1250,8 +1250,8 @@ def run_profile(
     *,
     engine_name: str | None = None,
 ) -> RunResult:
-    """:func:`sim_node.runner.run_profile` on the chosen engine (default: the kernel when available)."""
-    from sim_node.runner import run_profile as reference_run_profile
+    """:func:`sim_node.experiments.runner.run_profile` on the chosen engine (default: the kernel when available)."""
+    from sim_node.experiments.runner import run_profile as reference_run_profile
 
     if engine(engine_name) == "python":
         return reference_run_profile(profile, controller, duration)

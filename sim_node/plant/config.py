@@ -15,8 +15,8 @@ from quad_rbf_ipid.profile import (
     BOOL, CONTROLLER_SCHEMA, DOUBLE, DOUBLE_ARRAY, INTEGER, SCHEDULING_SPECS, STRING, ParamSpec, Profile, ProfileError,
     Schema, load_profile, make_schema,
 )
-from sim_node.disturbances import DisturbanceParams
-from sim_node.dynamics import PlantParams, QuadrotorDynamics
+from sim_node.plant.disturbances import DisturbanceParams
+from sim_node.plant.dynamics import PlantParams, QuadrotorDynamics
 
 MODES = ("lockstep", "realtime")
 #: ``rotor_speed_limit: 0`` means this many hover speeds (the paper's controllers stay below ~11).

@@ -20,7 +20,7 @@ import json
 import sys
 import time
 
-from sim_node.faults import FaultInjector, LinkFaults
+from sim_node.rig.faults import FaultInjector, LinkFaults
 
 
 def _msg_class(type_name: str):

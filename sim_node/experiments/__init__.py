@@ -1,0 +1,1 @@
+"""Headless experiments: runner, compiled kernel, variations, tuning, sweeps, parallel backends (pure)."""

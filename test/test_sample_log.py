@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from quad_rbf_ipid.messages import REFERENCE_LABELS, internals_labels, split_internals, split_reference
-from sim_node.sample_log import SampleLog
+from sim_node.rig.sample_log import SampleLog
 
 
 def _fill(log: SampleLog, n: int, m: int, skip: set[int]) -> tuple[list, list]:

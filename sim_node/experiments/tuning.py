@@ -335,6 +335,32 @@ def storage_url(out: str | Path) -> str:
     return f"sqlite:///{Path(out).resolve() / 'study.db'}"
 
 
+def open_storage(url: str) -> Any:
+    """Optuna's RDB storage on ``url``; for sqlite, in write-ahead-log mode with ``synchronous=NORMAL``.
+
+    Optuna commits every parameter and user attribute of a trial on its own; with sqlite's
+    default (a rollback journal synced to disk on every commit) those syncs took a third of
+    ``quadsil tune``'s time after compilation (5.9 s of commits for 150 trials, profiled).  In WAL
+    mode with NORMAL sync a commit is not synced, only the periodic checkpoints are; the file
+    stays consistent (a power cut can lose the last trials, not the study).  The file is an
+    ordinary Optuna sqlite study (optuna-dashboard, ``optuna.load_study``).
+    """
+    import optuna
+    from sqlalchemy import event
+
+    storage = optuna.storages.RDBStorage(url)
+    if url.startswith("sqlite:"):
+        def _pragmas(conn: Any, _record: Any) -> None:
+            cur = conn.cursor()
+            cur.execute("PRAGMA journal_mode=WAL")
+            cur.execute("PRAGMA synchronous=NORMAL")
+            cur.close()
+
+        event.listen(storage.engine, "connect", _pragmas)
+        storage.engine.dispose()          # connections opened while creating the schema: reopen with these
+    return storage
+
+
 def study_name(controller: str, objective: str, robust: int = 0) -> str:
     return f"{controller}-{objective}" + (f"-robust{int(robust)}" if robust else "")
 
@@ -382,6 +408,7 @@ def tune(cfg: TuneConfig, backend: Backend | None = None, *, progress: bool = Tr
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     storage = storage_url(out)
+    rdb = open_storage(storage)
     batch = int(cfg.batch or settings.batch)
     summary: dict[str, Any] = {"profile": prof.name, "profile_path": prof.path, "objective": cfg.objective,
                                "seed": cfg.seed, "storage": storage, "search_spaces": settings.path,
@@ -399,7 +426,7 @@ def tune(cfg: TuneConfig, backend: Backend | None = None, *, progress: bool = Tr
                                path=settings.path)
         space = spaces[cname]
         t0 = time.perf_counter()
-        study = optuna.create_study(study_name=study_name(cname, cfg.objective, cfg.robust), storage=storage,
+        study = optuna.create_study(study_name=study_name(cname, cfg.objective, cfg.robust), storage=rdb,
                                     direction="minimize", load_if_exists=True)
         study.set_user_attr("profile", prof.name)
         study.set_user_attr("objective", cfg.objective)

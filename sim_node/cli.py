@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "sim_node.commands.run",       # run: plant + controller over ROS 2 (two processes)
     "sim_node.commands.bench",     # bench: speed figures
     "sim_node.commands.report",    # report: metrics and plots from bags
+    "sim_node.commands.claims",    # claims: the paper's Sec. 4.2 claims vs the committed profiles
     "sim_node.commands.replay",    # replay: republish a bag
     "sim_node.commands.bag_recover",  # bag-recover: make a killed recorder's bag readable
     "sim_node.commands.faults",    # faults: fault-injection table

@@ -11,7 +11,7 @@ ROS_MODULES = ("rclpy", "nav_msgs", "sensor_msgs", "std_msgs", "geometry_msgs", 
 PURE = [
     "quad_rbf_ipid/laws", "quad_rbf_ipid/mixer.py", "quad_rbf_ipid/trajectory.py",
     "quad_rbf_ipid/position_loop.py", "quad_rbf_ipid/metrics.py", "quad_rbf_ipid/profile.py",
-    "sim_node/plant", "sim_node/experiments", "sim_node/rig/faults.py",
+    "quad_rbf_ipid/convergence.py", "sim_node/plant", "sim_node/experiments", "sim_node/rig/faults.py",
 ]
 #: room -> the sim_node rooms its modules may import (each README.md says the same in words)
 ROOMS = {

@@ -57,8 +57,12 @@ def _labels(runs, labels: Sequence[str] | None) -> list[str]:
 
 
 def make_report(bags: Sequence[str | Path], out: str | Path, *, labels: Sequence[str] | None = None,
-                plots: bool = True) -> Report:
-    """Metrics + plots of one bag, or of two bags compared.  Returns what was written."""
+                plots: bool = True, claims_profiles: Sequence[str] | bool = False) -> Report:
+    """Metrics + plots of one bag, or of two bags compared.  Returns what was written.
+
+    report.md always gets the paper's Sec. 4.2 claims measured on the bag(s) (sim_node.experiments.claims);
+    ``claims_profiles`` (True: every committed profile, or a list of names) adds the claims table of
+    headless runs of those profiles, also written to claims.json."""
     from sim_node.bag.reader import read_run
 
     if not 1 <= len(bags) <= 2:
@@ -80,9 +84,25 @@ def make_report(bags: Sequence[str | Path], out: str | Path, *, labels: Sequence
                  notes=[f"{r.bag}: {r.recovered}; metrics cover the intact part only" for r in runs if r.recovered])
     if plots:
         rep.figures = plot_runs(runs, names, out)
-    rep.text = _markdown(runs, names, metrics, rep.figures)
+    rep.text = _markdown(runs, names, metrics, rep.figures) + _claims_markdown(runs, names, claims_profiles, out)
     (out / "report.md").write_text(rep.text)
     return rep
+
+
+def _claims_markdown(runs, names, claims_profiles, out: Path) -> str:
+    """report.md's section "The paper's claims (Sec. 4.2)": measured on the bags; with
+    ``claims_profiles``, the side-by-side table of the profiles too (and claims.json)."""
+    from sim_node.experiments.claims import all_claims, claims_for_runs, claims_markdown, definitions_markdown
+
+    lines = ["", "## The paper's claims (Sec. 4.2)", "", "Measured on the bag(s) above, next to the paper's figure for "
+             "the law it ran (the proposed controller's for an I-PID variant).", "", definitions_markdown(), "",
+             claims_for_runs(names, runs), ""]
+    if claims_profiles:
+        pcs = all_claims(None if claims_profiles is True else list(claims_profiles))
+        (out / "claims.json").write_text(json.dumps([pc.to_dict() for pc in pcs], indent=2) + "\n")
+        lines += ["### Side by side: headless runs of the committed profiles (`quadsil claims`)", "",
+                  claims_markdown(pcs, definitions=False), ""]
+    return "\n".join(lines)
 
 
 def tables(metrics: Sequence[dict[str, Any]]) -> str:

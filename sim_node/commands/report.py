@@ -22,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "runs/compare-<A>-vs-<B>)")
     p.add_argument("--labels", nargs=2, default=None, metavar=("A", "B"), help="run names for a comparison")
     p.add_argument("--no-plots", action="store_true", help="tables and metrics.json only")
+    p.add_argument("--no-claims", action="store_true",
+                   help="leave out report.md's side-by-side table of the paper's claims over the committed profiles "
+                   "(headless runs; the claims measured on the bags stay)")
     p.set_defaults(func=main)
 
 
@@ -47,7 +50,8 @@ def main(args: argparse.Namespace) -> int:
             return 2
     out = Path(args.out) if args.out else default_out(bags)
     try:
-        rep = make_report(bags, out, labels=args.labels, plots=not args.no_plots)
+        rep = make_report(bags, out, labels=args.labels, plots=not args.no_plots,
+                          claims_profiles=not args.no_claims)
     except (RecoverError, ValueError) as exc:     # BagError included: one line, no numbers
         print(f"quadsil report: error: {exc}", file=sys.stderr)
         return 1

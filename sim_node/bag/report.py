@@ -33,7 +33,13 @@ from quad_rbf_ipid import CONTROL_AXES
 from quad_rbf_ipid.metrics import format_comparison, format_table
 
 FIGURES = ("trajectory_3d", "position", "attitude", "inputs", "internals", "rbf_weights")
-STYLES = ({"color": "tab:blue", "ls": "-"}, {"color": "tab:red", "ls": "--"})
+#: one style per run, by position: the same law keeps its colour in every figure (the first two are the
+#: historical proposed-vs-pid pair; then tab10's other colours, line styles cycling)
+STYLES = ({"color": "tab:blue", "ls": "-"}, {"color": "tab:red", "ls": "--"}) + tuple(
+    {"color": c, "ls": ls} for c, ls in zip(
+        ("tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray"),
+        ("-.", ":", "-", "--", "-.", ":", "-", "--")))
+MAX_RUNS = len(STYLES)
 REF_STYLE = {"color": "black", "ls": ":", "lw": 1.2}
 
 
@@ -51,24 +57,29 @@ def _labels(runs, labels: Sequence[str] | None) -> list[str]:
     if labels:
         return list(labels)
     out = [r.controller or r.bag.name for r in runs]
-    if len(out) == 2 and out[0] == out[1]:
+    if len(set(out)) < len(out):         # the same law twice: name the runs by their folders
         out = [f"{o} ({r.bag.parent.name}/{r.bag.name})" for o, r in zip(out, runs)]
     return out
 
 
 def make_report(bags: Sequence[str | Path], out: str | Path, *, labels: Sequence[str] | None = None,
                 plots: bool = True, claims_profiles: Sequence[str] | bool = False) -> Report:
-    """Metrics + plots of one bag, or of two bags compared.  Returns what was written.
+    """Metrics + plots of one bag, or of several compared (at most :data:`MAX_RUNS`).  Returns what was
+    written.
 
     report.md always gets the paper's Sec. 4.2 claims measured on the bag(s) (sim_node.experiments.claims);
     ``claims_profiles`` (True: every committed profile, or a list of names) adds the claims table of
     headless runs of those profiles, also written to claims.json."""
     from sim_node.bag.reader import read_run
 
-    if not 1 <= len(bags) <= 2:
-        raise ValueError("report takes one bag, or two to compare")
+    if not 1 <= len(bags) <= MAX_RUNS:
+        raise ValueError(f"report takes one bag, or up to {MAX_RUNS} to compare")
+    if labels is not None and len(labels) != len(bags):
+        raise ValueError(f"{len(labels)} labels for {len(bags)} bags")
     runs = [read_run(b) for b in bags]
     names = _labels(runs, labels)
+    if len(set(names)) < len(names):
+        raise ValueError(f"two runs share a label ({', '.join(names)}); give --labels")
     metrics = [r.metrics() for r in runs]
     for r, m in zip(runs, metrics):
         if r.recovered:        # a repaired bag: the numbers are of what it kept, and say so
@@ -78,7 +89,7 @@ def make_report(bags: Sequence[str | Path], out: str | Path, *, labels: Sequence
     if len(runs) == 1:
         doc: Any = metrics[0]
     else:
-        doc = {names[0]: metrics[0], names[1]: metrics[1]}
+        doc = dict(zip(names, metrics))
     (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
     rep = Report(out=out, labels=names, metrics=metrics,
                  notes=[f"{r.bag}: {r.recovered}; metrics cover the intact part only" for r in runs if r.recovered])
@@ -105,12 +116,17 @@ def _claims_markdown(runs, names, claims_profiles, out: Path) -> str:
     return "\n".join(lines)
 
 
-def tables(metrics: Sequence[dict[str, Any]]) -> str:
-    """The text printed by ``quadsil report``: the table(s) and, for two runs, the comparisons."""
+def tables(metrics: Sequence[dict[str, Any]], labels: Sequence[str] | None = None) -> str:
+    """The text printed by ``quadsil report``: the table(s) and, for two runs, the ratio comparisons;
+    for more, one table per metric with the best per axis marked (sim_node.compare)."""
     parts = [(f"PARTIAL DATA: {m['partial']}\n" if m.get("partial") else "") + format_table(m) for m in metrics]
     if len(metrics) == 2:
         parts.append(format_comparison(metrics[0], metrics[1], "rmse"))
         parts.append(format_comparison(metrics[0], metrics[1], "rmse_after_3s"))
+    elif len(metrics) > 2:
+        from sim_node.compare import format_rankings
+
+        parts.append(format_rankings(metrics, labels))
     return "\n\n".join(parts)
 
 
@@ -135,7 +151,7 @@ def _markdown(runs, names, metrics, figures: Sequence[Path]) -> str:
                       "|---:|---|---|---|"]
             lines += [f"| {c['t']:.3f} | `{c['node']}` | `{c['name']}` | `{c['value']}` |" for c in changes]
             lines.append("")
-    lines += ["## Metrics (SPEC §8)", "", "```", tables(metrics), "```", ""]
+    lines += ["## Metrics (SPEC §8)", "", "```", tables(metrics, names if len(metrics) > 2 else None), "```", ""]
     if figures:
         lines += ["## Figures", ""]
         captions = {

@@ -110,8 +110,43 @@ def check_caps(args: argparse.Namespace) -> str | None:
             return f"{opt} {v:g} is longer than {limit:g} s; pass --force to run it anyway"
     return None
 
-#: ``--compare`` runs these two, in this order
+#: a bare ``--compare`` runs these two, in this order (``--compare A,B,C`` names any laws: sim_node.compare)
 COMPARE = ("proposed", "pid")
+
+
+def add_compare_option(p: argparse.ArgumentParser, what: str) -> None:
+    """``--compare [A,B,...]``: bare = proposed,pid; a list names any laws (sim_node.compare.parse_laws)."""
+    p.add_argument("--compare", nargs="?", const="", default=None, metavar="A,B,...",
+                   help=f"{what} each law named (comma-separated, at least two; bare: proposed,pid), print each "
+                   "table and compare them: for two laws the ratio tables, for more one table per metric with the "
+                   "best per axis marked")
+
+
+def compare_names(args: argparse.Namespace) -> list[str] | None:
+    """The laws of ``--compare`` (None when not given); ProfileError for a bad list (one line, exit 2)."""
+    if getattr(args, "compare", None) is None:
+        return None
+    from sim_node.compare import parse_laws
+
+    try:
+        return parse_laws(args.compare)
+    except ValueError as exc:
+        raise ProfileError(f"--compare: {exc}") from None
+
+
+def print_comparisons(metrics: list[Mapping[str, Any]], out: str | None) -> None:
+    """``--compare`` output: two runs, :func:`print_comparison` (unchanged); more, one table per metric
+    with the best per axis marked (:func:`sim_node.compare.format_rankings`) and OUT/comparison.json
+    ``{law: metrics}``."""
+    if len(metrics) == 2:
+        print_comparison(metrics[0], metrics[1], out)
+        return
+    from sim_node.compare import format_rankings
+
+    print(format_rankings(metrics))
+    if out:
+        doc = {str(m.get("controller", i)): m for i, m in enumerate(metrics)}
+        (Path(out) / "comparison.json").write_text(json.dumps(doc, indent=2) + "\n")
 
 
 def add_run_options(p: argparse.ArgumentParser, *, out_default: str | None = None) -> None:
@@ -169,12 +204,15 @@ def simulate_interruptible(profile: str, controller: str | None, duration_s: flo
 
 
 def print_comparison(a: Mapping[str, Any], b: Mapping[str, Any], out: str | None) -> None:
-    """``--compare`` output: whole-run and after-3-s RMSE tables of proposed (a) vs pid (b), and
-    OUT/comparison.json with both metric sets when ``out`` is given."""
+    """Two-law ``--compare`` output: whole-run and after-3-s RMSE tables of a vs b (e.g. proposed vs
+    pid), and OUT/comparison.json with both metric sets (keyed by law) when ``out`` is given."""
     from quad_rbf_ipid.metrics import format_comparison
 
     print(format_comparison(a, b, "rmse"))
     print()
     print(format_comparison(a, b, "rmse_after_3s"))
     if out:
-        (Path(out) / "comparison.json").write_text(json.dumps({"proposed": a, "pid": b}, indent=2) + "\n")
+        ka, kb = str(a.get("controller") or "proposed"), str(b.get("controller") or "pid")
+        if ka == kb:
+            ka, kb = "proposed", "pid"
+        (Path(out) / "comparison.json").write_text(json.dumps({ka: a, kb: b}, indent=2) + "\n")

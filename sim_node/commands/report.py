@@ -9,18 +9,20 @@ from pathlib import Path
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "report", help="metrics table and plots from a recorded bag (or two, compared)",
+        "report", help="metrics table and plots from a recorded bag (or several, compared)",
         description="Read a run's bag (rosbag2, MCAP) and compute the SPEC §8 metrics exactly as the live run "
         "did; write metrics.json, the paper's figures (PNG) and report.md into --out.  With two bags "
-        "(e.g. proposed and pid) print one comparison table and overlay both runs in every figure.  A bag "
+        "(e.g. proposed and pid) print the ratio tables; with more, one table per metric with the best per "
+        "axis marked; every figure overlays all runs (one colour per run, the same in every figure).  A bag "
         "left by a killed recorder is recovered first (see `quadsil bag-recover`).  A damaged bag (checksums, "
         "metadata.yaml) is refused with one error line and exit 1, no numbers; after `quadsil bag-recover` "
         "its report covers the intact part and says so (PARTIAL DATA).")
-    p.add_argument("bags", nargs="+", metavar="BAG", help="bag directory (one, or two to compare)")
+    p.add_argument("bags", nargs="+", metavar="BAG", help="bag directory (one, or several to compare)")
     p.add_argument("--out", default=None,
-                   help="output folder (default: BAG/../report; for two bags runs/<A>/bag, runs/<B>/bag: "
-                   "runs/compare-<A>-vs-<B>)")
-    p.add_argument("--labels", nargs=2, default=None, metavar=("A", "B"), help="run names for a comparison")
+                   help="output folder (default: BAG/../report; for bags runs/<A>/bag, runs/<B>/bag, ...: "
+                   "runs/compare-<A>-vs-<B>[-vs-...])")
+    p.add_argument("--labels", nargs="+", default=None, metavar="NAME",
+                   help="run names for a comparison, one per bag (default: each bag's controller)")
     p.add_argument("--no-plots", action="store_true", help="tables and metrics.json only")
     p.add_argument("--no-claims", action="store_true",
                    help="leave out report.md's side-by-side table of the paper's claims over the committed profiles "
@@ -31,9 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def default_out(bags: list[Path]) -> Path:
     if len(bags) == 1:
         return bags[0].resolve().parent / "report"
-    a, b = (x.resolve() for x in bags)
     run = lambda p: p.parent if p.name == "bag" else p  # noqa: E731  (runs/<run>/bag -> runs/<run>)
-    return run(a).parent / f"compare-{run(a).name}-vs-{run(b).name}"
+    dirs = [run(x.resolve()) for x in bags]
+    return dirs[0].parent / ("compare-" + "-vs-".join(d.name for d in dirs))
 
 
 def main(args: argparse.Namespace) -> int:
@@ -41,8 +43,13 @@ def main(args: argparse.Namespace) -> int:
     from sim_node.bag.report import make_report, tables
 
     bags = [Path(b) for b in args.bags]
-    if len(bags) > 2:
-        print("quadsil report: error: give one bag, or two to compare", file=sys.stderr)
+    from sim_node.bag.report import MAX_RUNS
+
+    if len(bags) > MAX_RUNS:
+        print(f"quadsil report: error: give one bag, or up to {MAX_RUNS} to compare", file=sys.stderr)
+        return 2
+    if args.labels is not None and len(args.labels) != len(bags):
+        print(f"quadsil report: error: --labels: {len(args.labels)} names for {len(bags)} bags", file=sys.stderr)
         return 2
     for b in bags:
         if not b.is_dir():
@@ -57,7 +64,7 @@ def main(args: argparse.Namespace) -> int:
         return 1
     for note in rep.notes:
         print(f"quadsil report: note: {note}", file=sys.stderr)
-    print(tables(rep.metrics))
+    print(tables(rep.metrics, rep.labels if len(rep.metrics) > 2 else None))
     print(f"\nwrote {out}/ (report.md, metrics.json" + (f", {len(rep.figures)} figures" if rep.figures else "")
           + ")", file=sys.stderr)
     return 0

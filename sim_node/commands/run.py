@@ -7,7 +7,9 @@ import sys
 from pathlib import Path
 
 from quad_rbf_ipid.metrics import format_table
-from sim_node.commands.common import COMPARE, add_run_options, number, out_dir, print_comparison
+from sim_node.commands.common import (
+    add_compare_option, add_run_options, compare_names, number, out_dir, print_comparisons,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="realtime: SCHED_FIFO priority 1-99 of plant and controller, 0 for normal scheduling "
                    "(default: 50, so the 1 kHz loop pre-empts the recorder and other work; the nodes say so if "
                    "the system refuses)")
-    p.add_argument("--compare", action="store_true", help="run proposed and pid, print both and their ratios")
+    add_compare_option(p, "run (over DDS, one after the other)")
     p.add_argument("--quiet", action="store_true", help="print only the tables")
     p.add_argument("--no-record", action="store_true", help="no bag (and so no report)")
     p.add_argument("--no-report", action="store_true", help="record, but do not write report/ (plots take ~5 s)")
@@ -41,7 +43,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def main(args: argparse.Namespace) -> int:
     from sim_node.rig.sil import run_sil
 
-    names = COMPARE if args.compare else (args.controller,)
+    compare = compare_names(args)
+    names = compare or (args.controller,)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         print("quadsil run: error: --domain-id must be in 0..232", file=sys.stderr)
         return 2
@@ -60,7 +63,7 @@ def main(args: argparse.Namespace) -> int:
     reports = []
     for name in names:
         if args.out:
-            out = Path(args.out) / (name or "run") if args.compare else Path(args.out)
+            out = Path(args.out) / (name or "run") if compare else Path(args.out)
         else:
             out = new_run_dir(args.runs_dir, name or _profile_variant(args.profile))
         r = run_sil(args.profile, name, args.duration, args.mode, out, composed=args.composed,
@@ -99,9 +102,9 @@ def main(args: argparse.Namespace) -> int:
         if r.metrics:
             print(format_table(r.metrics))
             print()
-    if args.compare and all(r.metrics for r in results):
-        print_comparison(results[0].metrics, results[1].metrics, args.out)
-    if args.compare and record and not args.no_report and all(r.bag is not None and r.bag.is_dir() for r in results):
+    if compare and all(r.metrics for r in results):
+        print_comparisons([r.metrics for r in results], args.out)
+    if compare and record and not args.no_report and all(r.bag is not None and r.bag.is_dir() for r in results):
         from sim_node.commands.report import default_out
 
         bags = [r.bag for r in results]

@@ -8,7 +8,8 @@ from pathlib import Path
 
 from quad_rbf_ipid.metrics import format_table
 from sim_node.commands.common import (
-    COMPARE, add_run_options, check_duration_steps, print_comparison, simulate_interruptible,
+    add_compare_option, add_run_options, check_duration_steps, compare_names, print_comparisons,
+    simulate_interruptible,
 )
 
 
@@ -17,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Run the plant and a controller in one loop (SPEC §10); write the time "
                        "series and metrics.json to --out and print the SPEC §8 metrics table.")
     add_run_options(p)
-    p.add_argument("--compare", action="store_true", help="run proposed and pid side by side, print both and ratios")
+    add_compare_option(p, "run")
     p.add_argument("--engine", choices=("kernel", "python"), default=None,
                    help="kernel: the compiled loop (default when numba is available); python: the "
                    "readable reference loop (sim_node.experiments.runner). Same series and metrics either way")
@@ -30,7 +31,8 @@ def main(args: argparse.Namespace) -> int:
     from sim_node.experiments.runner import write_run
 
     eng = engine(args.engine)
-    names = COMPARE if args.compare else (args.controller,)
+    compare = compare_names(args)
+    names = compare or (args.controller,)
     check_duration_steps(args.profile, args.duration)
     results = []
     interrupted = False
@@ -41,7 +43,7 @@ def main(args: argparse.Namespace) -> int:
             r, interrupted = run_profile(args.profile, name, args.duration, engine_name=eng), False
         results.append(r)
         if args.out:
-            out = Path(args.out) / r.controller if args.compare else Path(args.out)
+            out = Path(args.out) / r.controller if compare else Path(args.out)
             write_run(r, out)
             if not args.quiet:
                 print(f"wrote {out}/ (timeseries.npz, metrics.json, run.json)", file=sys.stderr)
@@ -58,8 +60,8 @@ def main(args: argparse.Namespace) -> int:
     for r in results:
         print(format_table(r.metrics))
         print()
-    if args.compare and len(results) == 2:
-        print_comparison(results[0].metrics, results[1].metrics, args.out)
+    if compare and len(results) == len(compare):
+        print_comparisons([r.metrics for r in results], args.out)
     if interrupted:
         return 130
     return 3 if any(r.diverged for r in results) else 0

@@ -12,6 +12,7 @@ PURE = [
     "quad_rbf_ipid/laws", "quad_rbf_ipid/mixer.py", "quad_rbf_ipid/trajectory.py",
     "quad_rbf_ipid/position_loop.py", "quad_rbf_ipid/metrics.py", "quad_rbf_ipid/profile.py",
     "quad_rbf_ipid/convergence.py", "sim_node/plant", "sim_node/experiments", "sim_node/rig/faults.py",
+    "sim_node/bag/through_law.py",
 ]
 #: room -> the sim_node rooms its modules may import (each README.md says the same in words)
 ROOMS = {

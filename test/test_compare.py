@@ -22,7 +22,7 @@ def _m(name, values, diverged=False, metric="rmse"):
 
 
 def test_parse_laws_resolves_names_and_refuses_bad_lists():
-    from sim_node.compare import DEFAULT_COMPARE, known_laws, parse_laws, resolve_law
+    from sim_node.experiments.compare import DEFAULT_COMPARE, known_laws, parse_laws, resolve_law
 
     assert parse_laws(None) == parse_laws("") == list(DEFAULT_COMPARE) == ["proposed", "pid"]
     assert parse_laws(" pid, ipid ,proposed") == ["pid", "ipid", "proposed"]
@@ -36,7 +36,7 @@ def test_parse_laws_resolves_names_and_refuses_bad_lists():
 
 
 def test_ranking_marks_the_lowest_per_axis_and_never_a_diverged_or_missing_value():
-    from sim_node.compare import best_per_axis, format_ranking
+    from sim_node.experiments.compare import best_per_axis, format_ranking
 
     ms = [_m("a", [1, 2, 3, None, 5, 1]), _m("b", [2, 1, 3, 4, 6, 0.5]), _m("c", [0.1] * 6, diverged=True)]
     best = best_per_axis(ms, "rmse")

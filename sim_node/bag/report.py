@@ -118,13 +118,13 @@ def _claims_markdown(runs, names, claims_profiles, out: Path) -> str:
 
 def tables(metrics: Sequence[dict[str, Any]], labels: Sequence[str] | None = None) -> str:
     """The text printed by ``quadsil report``: the table(s) and, for two runs, the ratio comparisons;
-    for more, one table per metric with the best per axis marked (sim_node.compare)."""
+    for more, one table per metric with the best per axis marked (sim_node.experiments.compare)."""
     parts = [(f"PARTIAL DATA: {m['partial']}\n" if m.get("partial") else "") + format_table(m) for m in metrics]
     if len(metrics) == 2:
         parts.append(format_comparison(metrics[0], metrics[1], "rmse"))
         parts.append(format_comparison(metrics[0], metrics[1], "rmse_after_3s"))
     elif len(metrics) > 2:
-        from sim_node.compare import format_rankings
+        from sim_node.experiments.compare import format_rankings
 
         parts.append(format_rankings(metrics, labels))
     return "\n\n".join(parts)

@@ -110,12 +110,12 @@ def check_caps(args: argparse.Namespace) -> str | None:
             return f"{opt} {v:g} is longer than {limit:g} s; pass --force to run it anyway"
     return None
 
-#: a bare ``--compare`` runs these two, in this order (``--compare A,B,C`` names any laws: sim_node.compare)
+#: a bare ``--compare`` runs these two, in this order (``--compare A,B,C`` names any laws: sim_node.experiments.compare)
 COMPARE = ("proposed", "pid")
 
 
 def add_compare_option(p: argparse.ArgumentParser, what: str) -> None:
-    """``--compare [A,B,...]``: bare = proposed,pid; a list names any laws (sim_node.compare.parse_laws)."""
+    """``--compare [A,B,...]``: bare = proposed,pid; a list names any laws (sim_node.experiments.compare.parse_laws)."""
     p.add_argument("--compare", nargs="?", const="", default=None, metavar="A,B,...",
                    help=f"{what} each law named (comma-separated, at least two; bare: proposed,pid), print each "
                    "table and compare them: for two laws the ratio tables, for more one table per metric with the "
@@ -126,7 +126,7 @@ def compare_names(args: argparse.Namespace) -> list[str] | None:
     """The laws of ``--compare`` (None when not given); ProfileError for a bad list (one line, exit 2)."""
     if getattr(args, "compare", None) is None:
         return None
-    from sim_node.compare import parse_laws
+    from sim_node.experiments.compare import parse_laws
 
     try:
         return parse_laws(args.compare)
@@ -136,12 +136,12 @@ def compare_names(args: argparse.Namespace) -> list[str] | None:
 
 def print_comparisons(metrics: list[Mapping[str, Any]], out: str | None) -> None:
     """``--compare`` output: two runs, :func:`print_comparison` (unchanged); more, one table per metric
-    with the best per axis marked (:func:`sim_node.compare.format_rankings`) and OUT/comparison.json
+    with the best per axis marked (:func:`sim_node.experiments.compare.format_rankings`) and OUT/comparison.json
     ``{law: metrics}``."""
     if len(metrics) == 2:
         print_comparison(metrics[0], metrics[1], out)
         return
-    from sim_node.compare import format_rankings
+    from sim_node.experiments.compare import format_rankings
 
     print(format_rankings(metrics))
     if out:

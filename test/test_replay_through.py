@@ -104,3 +104,66 @@ def test_change_schedule_uses_the_nodes_applied_step_else_the_log_time():
     assert _applied_steps(rosout) == [(103, rosout[0][1])]
     sched = change_schedule(config, "/controller", 0.001, _applied_steps(rosout))
     assert sched == {103: {"ipid.kp": [9.0] * 4}, 200: {"rbf.gamma": [1.0] * 4}}
+
+
+@pytest.mark.timeout(180)
+def test_a_live_parameter_change_is_replayed_at_the_step_the_node_applied_it(tmp_path, monkeypatch):
+    """A lockstep run whose robust threshold is lowered live (ros2 param set) at ~0.3 s: the change
+    matters at once (|eps| > 1e-3 by then), so the replay is identical only if the change is applied
+    before the very step the controller applied it."""
+    import os
+    import time
+
+    from test_bag_e2e import run_sil
+
+    dom = DOMAIN_OFFSET + 52
+    changed = {}
+
+    def lower_threshold(ready):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter import Parameter
+        from rclpy.parameter_client import AsyncParameterClient
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        ctx = rclpy.Context()
+        ctx.init(domain_id=dom)
+        node = rclpy.create_node("param_setter", context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        try:
+            ex.add_node(node)
+            now = {"ns": 0}
+            node.create_subscription(Clock, "/clock", lambda m: now.update(ns=m.clock.sec * 10**9 + m.clock.nanosec),
+                                     QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+            cli = AsyncParameterClient(node, "controller")
+            if not cli.wait_for_services(timeout_sec=30.0):
+                return
+            ready.set()
+            end = time.monotonic() + 60
+            while now["ns"] < 300_000_000 and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            fut = cli.set_parameters([Parameter("robust.threshold", Parameter.Type.DOUBLE_ARRAY, [0.001] * 4)])
+            ex.spin_until_future_complete(fut, timeout_sec=10.0)
+            changed["ok"] = fut.done() and all(r.successful for r in fut.result().results)
+        finally:
+            ready.set()
+            ex.shutdown()
+            node.destroy_node()
+            ctx.try_shutdown()
+
+    res = run_sil(tmp_path, dom, 1.5, "-p", "real_time_factor:=1.0", during=lower_threshold)
+    assert res["plant_code"] == 0 and changed.get("ok"), res["plant_out"][-2000:]
+    from sim_node.bag.through_law import replay_through
+
+    d = replay_through(res["bag"], "proposed")
+    assert any("robust.threshold" in n for n in d.notes), d.notes        # the change was found and scheduled
+    assert d.identical, d.format()
+    # without the change the commands differ from the step the node applied it at
+    import sim_node.bag.through_law as tl
+
+    k_applied = int(next(n for n in d.notes if "robust.threshold" in n).split("k = ")[1].split()[0])
+    monkeypatch.setattr(tl, "change_schedule", lambda *a, **k: {})
+    d0 = tl.replay_through(res["bag"], "proposed")
+    assert not d0.identical and d0.first_difference()["k"] == k_applied

@@ -1,14 +1,16 @@
 """``quadsil report``: SPEC §8 metrics and the paper's figures, from bags only.
 
-:func:`make_report` reads one bag (or two, to compare, e.g. proposed vs PID)
+:func:`make_report` reads one bag (or several, to compare, e.g. proposed vs PID)
 with :func:`sim_node.bag.reader.read_run`, computes the metrics with the same
 function as the live run (:func:`sim_node.experiments.runner.metrics_from_series`), and
 writes into ``out``::
 
     metrics.json      one bag: the run's metrics (same schema as quadsil sim);
-                      two bags: {label_a: metrics, label_b: metrics}
-    report.md         tables (format_table / format_comparison), run facts,
-                      parameter changes, and the figures below embedded
+                      several: {label: metrics, ...} in the order given
+    report.md         tables (format_table; two runs: format_comparison; more:
+                      sim_node.compare.format_rankings), run facts, parameter
+                      changes, the figures below embedded, and the paper's
+                      Sec. 4.2 claims measured on the bags (sim_node.claims)
     trajectory_3d.png     3D trajectory vs reference (paper Fig. 4)
     position.png          x, y, z tracking and errors (Figs. 5-7)
     attitude.png          phi vs phi_d, theta vs theta_d, psi vs psi_r, errors (Figs. 8-10)
@@ -16,7 +18,8 @@ writes into ``out``::
     internals.png         dH, eps, eps_f, rho per controlled axis
     rbf_weights.png       RBF weights W per axis
 
-With two bags every figure overlays both runs (reference drawn once).
+With several bags every figure overlays all runs (reference drawn once), each
+run in its own colour (:data:`STYLES`, by position), the same in every figure.
 Errors are reference minus actual, as in the metrics.
 """
 

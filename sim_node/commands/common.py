@@ -22,6 +22,7 @@ from typing import Any, Callable, Mapping
 
 from quad_rbf_ipid.laws.controller import VARIANTS
 from quad_rbf_ipid.profile import ProfileError
+from sim_node.experiments.compare import DEFAULT_COMPARE
 
 #: longest scenario [s] accepted without --force (600 s = 600 000 samples at 1 kHz, ~0.6 GB headless)
 MAX_DURATION_S = 600.0
@@ -111,7 +112,7 @@ def check_caps(args: argparse.Namespace) -> str | None:
     return None
 
 #: a bare ``--compare`` runs these two, in this order (``--compare A,B,C`` names any laws: sim_node.experiments.compare)
-COMPARE = ("proposed", "pid")
+COMPARE = DEFAULT_COMPARE
 
 
 def add_compare_option(p: argparse.ArgumentParser, what: str) -> None:

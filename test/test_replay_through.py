@@ -1,6 +1,6 @@
 """``quadsil replay BAG --through LAW`` (issue 14): a lockstep bag recorded by ``quadsil run`` replays
 through the same law to the exact commands; a changed parameter shows where and by how much.
-DDS: domain id DOMAIN_OFFSET + 51."""
+DDS: domain ids DOMAIN_OFFSET + 51, 52."""
 
 import json
 import subprocess

@@ -234,3 +234,19 @@ def test_report_md_gets_the_claims_of_the_bag_and_of_the_profiles(tmp_path):
     rep2 = make_report([bag], tmp_path / "rep2", plots=False)
     assert "## The paper's claims (Sec. 4.2)" in rep2.text and "**Profile `paper`**" not in rep2.text
     assert not (tmp_path / "rep2" / "claims.json").exists()
+
+
+def test_quadsil_claims_holds_another_law_to_the_proposed_figures(tmp_path):
+    """Issue 14: the attitude claims are those of the bare I-PID: `--laws ... ipid` on `paper` gives its
+    39.8 % psi overshoot, held to the paper's 39 %."""
+    out = tmp_path / "c.json"
+    _quadsil("claims", "--profiles", "paper", "--laws", "proposed,pid,ipid", "--json", str(out))
+    doc = json.loads(out.read_text())[0]
+    over = next(row for row in doc["rows"] if row["claim"] == "ψ: overshoot")["laws"]
+    assert list(over) == ["proposed", "pid", "ipid"]
+    assert over["ipid"]["paper"] == "39 %" and over["ipid"]["verdict"] == "yes"
+    assert float(over["ipid"]["measured"].split()[0]) == pytest.approx(39.8, abs=0.1)
+    r = _quadsil("claims", "--laws", "proposed,nope", check=False)
+    assert r.returncode == 2 and "unknown law 'nope'" in r.stderr
+    r = _quadsil("claims", "--laws", "ipid,pid", "--readme", str(tmp_path / "R.md"), check=False)
+    assert r.returncode == 2 and "--readme" in r.stderr

@@ -19,6 +19,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "quad_rbf_ipid/convergence.py), whether each claim is reproduced, and the cause where it is known.")
     p.add_argument("--profiles", default=None, metavar="A,B,...",
                    help="profiles (names in config/ or YAML paths; default: every committed profile)")
+    p.add_argument("--laws", default="proposed,pid", metavar="A,B,...",
+                   help="laws to run (default: proposed,pid, the paper's two); pid is held to the paper's PID "
+                   "figures, any other law to the proposed controller's (e.g. proposed,pid,ipid)")
     p.add_argument("--duration", type=duration, default=None, help="scenario length [s] (default: the profile's)")
     p.add_argument("--markdown", action="store_true", help="print Markdown (the README's form) instead of text")
     p.add_argument("--json", default=None, metavar="FILE", help="also write every measurement and verdict as JSON")
@@ -34,7 +37,20 @@ def main(args: argparse.Namespace) -> int:
     if args.profiles is not None and not profiles:
         print("quadsil claims: error: --profiles names no profile", file=sys.stderr)
         return 2
-    pcs = all_claims(profiles, args.duration)
+    from sim_node.experiments.compare import resolve_law
+
+    try:
+        laws = [resolve_law(x) for x in args.laws.split(",") if x.strip()]
+    except ValueError as exc:
+        print(f"quadsil claims: error: --laws: {exc}", file=sys.stderr)
+        return 2
+    if not laws:
+        print("quadsil claims: error: --laws names no law", file=sys.stderr)
+        return 2
+    if args.readme and laws != ["proposed", "pid"]:
+        print("quadsil claims: error: --readme writes the paper's two laws only (drop --laws)", file=sys.stderr)
+        return 2
+    pcs = all_claims(profiles, args.duration, laws=laws)
     if args.markdown or args.readme:
         md = claims_markdown(pcs)
         if args.readme:

@@ -315,7 +315,8 @@ _WORSE_WORDS = ("never", "later", "x the printed", "no samples", "shorter")
 
 
 def claim_rows(measured: Mapping[str, Measured], facts: RunFacts) -> list[Row]:
-    """The claims table: one row per printed claim, one cell per law of ``measured`` (proposed, pid)."""
+    """The claims table: one row per printed claim, one cell per law of ``measured`` (proposed, pid, or any
+    law: each is held to the paper's figures for :func:`paper_law` of it)."""
     rows: list[Row] = []
 
     def cell(row: Row, law: str, paper: str, meas: str, vr: tuple[str, str], axis: str,
@@ -333,7 +334,7 @@ def claim_rows(measured: Mapping[str, Measured], facts: RunFacts) -> list[Row]:
         conv = Row(f"{ax}: converged at", ax)
         err = Row(f"{ax}: max error after convergence", ax)
         for law in measured:
-            pc, pe = PAPER[law][ax]
+            pc, pe = PAPER[paper_law(law)][ax]
             c = measured[law].axes[ax]
             cell(conv, law, pc.text, _t(c.converged_at), time_verdict(c.converged_at, pc.value), ax)
             flag = "" if c.converged else f" (after {HORIZON_S:g} s)"
@@ -344,7 +345,7 @@ def claim_rows(measured: Mapping[str, Measured], facts: RunFacts) -> list[Row]:
     summ = Row("summary", "all")
     for law in measured:
         m = measured[law]
-        pp = PAPER_PSI[law]
+        pp = PAPER_PSI[paper_law(law)]
         slow = m.psi_settling_s is None or m.psi_settling_s > PAPER_PSI["proposed"]["settled"].value + TIME_ABS_S
         cell(over, law, pp["overshoot"].text, "-" if m.psi_overshoot_pct is None else f"{m.psi_overshoot_pct:.1f} %",
              overshoot_verdict(m.psi_overshoot_pct, pp["overshoot"].value), "psi", worse=slow)
@@ -359,15 +360,15 @@ def claim_rows(measured: Mapping[str, Measured], facts: RunFacts) -> list[Row]:
         horizon = PAPER_SUMMARY["proposed"].value
         late = [ax for ax, c in m.axes.items() if c.converged_at is None or c.converged_at > horizon]
         meas = "all six by 3 s" if not late else "not by 3 s: " + ", ".join(late)
-        if PAPER_SUMMARY[law].value is None:
-            summ.cells[law] = Cell(PAPER_SUMMARY[law].text, meas, "n/a")
+        if PAPER_SUMMARY[paper_law(law)].value is None:
+            summ.cells[law] = Cell(PAPER_SUMMARY[paper_law(law)].text, meas, "n/a")
         elif not late:
-            summ.cells[law] = Cell(PAPER_SUMMARY[law].text, meas, "yes")
+            summ.cells[law] = Cell(PAPER_SUMMARY[paper_law(law)].text, meas, "yes")
         else:
             causes: list[str] = []
             for ax in late:
                 causes += [k for k in known_causes(law, ax, m, facts, worse=True) if k not in causes]
-            summ.cells[law] = Cell(PAPER_SUMMARY[law].text, meas, "no", "", tuple(causes),
+            summ.cells[law] = Cell(PAPER_SUMMARY[paper_law(law)].text, meas, "no", "", tuple(causes),
                                    m.divergence if m.diverged else None)
     rows += [over, sett, summ]
     return rows
@@ -406,13 +407,17 @@ def committed_profiles() -> list[str]:
     return sorted(names, key=lambda n: (n != "paper", n != "tuned", n))
 
 
-def profile_claims(profile: str, duration: float | None = None, *, engine_name: str | None = None) -> ProfileClaims:
-    """Run ``profile`` headless as proposed and as pid and compare with the paper's claims."""
+def profile_claims(profile: str, duration: float | None = None, *, engine_name: str | None = None,
+                   laws: Sequence[str] = PAPER_LAWS) -> ProfileClaims:
+    """Run ``profile`` headless as each of ``laws`` (default: proposed and pid) and compare with the
+    paper's claims (a law other than pid is held to the proposed controller's figures)."""
     from sim_node.experiments.kernel import run_profile
     from sim_node.experiments.runner import profile_setup
 
     measured = {}
-    for law in PAPER_LAWS:
+    from sim_node.experiments.compare import resolve_law
+
+    for law in (resolve_law(x) for x in laws):
         r = run_profile(profile, law, duration, engine_name=engine_name)
         measured[law] = measure(r.series, diverged=r.diverged,
                                 divergence=(f"{r.divergence} at t = {r.divergence_time:.3f} s" if r.diverged else None))
@@ -498,13 +503,13 @@ def definitions_markdown() -> str:
 def claims_for_runs(labels: Sequence[str], runs: Sequence[Any]) -> str:
     """Markdown section of ``quadsil report``: the claims' quantities measured on each bag, next to the
     paper's figures for the law it ran (proposed's for an I-PID variant, PID's for pid)."""
-    lines = ["| claim | " + " | ".join(f"{lab} | paper ({_paper_law(r.controller)})" for lab, r in zip(labels, runs))
+    lines = ["| claim | " + " | ".join(f"{lab} | paper ({paper_law(r.controller)})" for lab, r in zip(labels, runs))
              + " |", "|---|" + "---:|---:|" * len(runs)]
     ms = [measure(r.series, diverged=r.diverged, divergence=r.divergence) for r in runs]
     for ax in ("x", "y", "z", "phi", "theta"):
         conv, err = [], []
         for r, m in zip(runs, ms):
-            pc, pe = PAPER[_paper_law(r.controller)][ax]
+            pc, pe = PAPER[paper_law(r.controller)][ax]
             c = m.axes[ax]
             conv += [_t(c.converged_at), pc.text]
             err += [_e(c.max_error) + ("" if c.converged else f" (after {HORIZON_S:g} s)"), pe.text]
@@ -512,7 +517,7 @@ def claims_for_runs(labels: Sequence[str], runs: Sequence[Any]) -> str:
         lines.append(f"| {ax}: max error after convergence | " + " | ".join(err) + " |")
     ov, st = [], []
     for r, m in zip(runs, ms):
-        pp = PAPER_PSI[_paper_law(r.controller)]
+        pp = PAPER_PSI[paper_law(r.controller)]
         ov += ["-" if m.psi_overshoot_pct is None else f"{m.psi_overshoot_pct:.1f} %", pp["overshoot"].text]
         st += [_t(m.psi_settling_s), pp["settled"].text]
     lines.append("| ψ: overshoot | " + " | ".join(ov) + " |")
@@ -520,7 +525,8 @@ def claims_for_runs(labels: Sequence[str], runs: Sequence[Any]) -> str:
     return "\n".join(lines)
 
 
-def _paper_law(controller: str) -> str:
+def paper_law(controller: str) -> str:
+    """Whose figures in the paper a law is held to: PID's for ``pid``, the proposed controller's otherwise."""
     return "pid" if controller == "pid" else "proposed"
 
 
@@ -530,9 +536,9 @@ README_END = "<!-- claims:end -->"
 
 
 def all_claims(profiles: Sequence[str] | None = None, duration: float | None = None,
-               engine_name: str | None = None) -> list[ProfileClaims]:
+               engine_name: str | None = None, laws: Sequence[str] = PAPER_LAWS) -> list[ProfileClaims]:
     """:func:`profile_claims` of the named profiles (default: every committed profile)."""
-    return [profile_claims(p, duration, engine_name=engine_name) for p in (profiles or committed_profiles())]
+    return [profile_claims(p, duration, engine_name=engine_name, laws=laws) for p in (profiles or committed_profiles())]
 
 
 def claims_markdown(pcs: Sequence[ProfileClaims], *, definitions: bool = True) -> str:

@@ -11,18 +11,18 @@ same quantities from a run's series (runner layout: a headless run's
 cause where it is known (SPEC §9 and friends); :func:`profile_claims` runs
 a profile's proposed and PID headless and does all of it.
 
-Bands (``|e| <= band`` for the rest of the run = converged):
-
-Converged also requires the axis to stay in its band for at least ``MIN_HOLD_S``
-(1 s) before the end of the run.
+Bands (``|e| <= band`` from then on, for at least ``MIN_HOLD_S`` = 1 s before the
+end of the run = converged):
 
 * x, y, z: **0.05 m** -- the paper's own max error after convergence on x
   (proposed, 0.05) and 5 % of the spiral's 1 m radius; it is also the band of
   SPEC §8's settling time, so the two agree on position.
-* φ, θ: **0.01 rad** (0.57°) -- the paper's φ max error (proposed) is 0.008 rad,
-  so a band under 0.01 would contradict its own figure; a wider band (0.05)
-  would count θ converged at t = 0 (its initial error is 0.035 rad) and φ
-  almost so (0.05 rad), i.e. measure nothing.
+* φ, θ: **0.01 rad** (0.57°) -- the paper's φ max error after convergence
+  (proposed) is 0.008 rad, so 0.01 is the tightest round band its own figure
+  passes; SPEC §8's 0.05 would call φ/θ converged while they keep several
+  times that error (e.g. 0.029 / 0.023 rad after 3 s on paper_rbf_precision).
+  The errors are against φ_d, θ_d of the position loop, so both start well
+  outside either band (about -0.14 / -0.20 rad).
 * ψ: **0.02 rad** -- 2 % of the 1 rad yaw step (the usual settling criterion),
   so ψ "settled" and ψ "converged" are the same number.
 
@@ -411,12 +411,11 @@ def profile_claims(profile: str, duration: float | None = None, *, engine_name: 
                    laws: Sequence[str] = PAPER_LAWS) -> ProfileClaims:
     """Run ``profile`` headless as each of ``laws`` (default: proposed and pid) and compare with the
     paper's claims (a law other than pid is held to the proposed controller's figures)."""
+    from sim_node.experiments.compare import resolve_law
     from sim_node.experiments.kernel import run_profile
     from sim_node.experiments.runner import profile_setup
 
     measured = {}
-    from sim_node.experiments.compare import resolve_law
-
     for law in (resolve_law(x) for x in laws):
         r = run_profile(profile, law, duration, engine_name=engine_name)
         measured[law] = measure(r.series, diverged=r.diverged,

@@ -493,7 +493,7 @@ def definitions_markdown() -> str:
             f"(bands: {b}; ψ's 0.02 rad is 2 % of its 1 rad step), for at least {MIN_HOLD_S:g} s before the run ends. *Max error after convergence*: max |e| from "
             f"then on (for an axis that never converges: from {HORIZON_S:g} s, marked \"(after {HORIZON_S:g} s)\"). "
             f"*ψ overshoot*: max excursion beyond ψ_r in % of the step; *settled*: converged within 2 % of the step. "
-            f"Reproduced (ok = yes): a time within max({TIME_ABS_S:g} s, {TIME_REL:.0%}) of the printed one; a max "
+            f"Reproduced (yes): a time within max({TIME_ABS_S:g} s, {TIME_REL:.0%}) of the printed one; a max "
             f"error at most {1 + ERROR_REL:g}x the printed one (read as a bound); ψ overshoot within "
             f"{OVERSHOOT_PP:g} points; PID ψ's oscillation range within {OSC_ABS:g} rad at both ends; the summary: "
             "all six axes converged by 3 s. Errors are reference minus actual (SPEC §8; φ, θ against φ_d, θ_d).")

@@ -8,9 +8,10 @@ writes into ``out``::
     metrics.json      one bag: the run's metrics (same schema as quadsil sim);
                       several: {label: metrics, ...} in the order given
     report.md         tables (format_table; two runs: format_comparison; more:
-                      sim_node.compare.format_rankings), run facts, parameter
-                      changes, the figures below embedded, and the paper's
-                      Sec. 4.2 claims measured on the bags (sim_node.claims)
+                      sim_node.experiments.compare.format_rankings), run facts,
+                      parameter changes, the figures below embedded, and the
+                      paper's Sec. 4.2 claims measured on the bags
+                      (sim_node.experiments.claims)
     trajectory_3d.png     3D trajectory vs reference (paper Fig. 4)
     position.png          x, y, z tracking and errors (Figs. 5-7)
     attitude.png          phi vs phi_d, theta vs theta_d, psi vs psi_r, errors (Figs. 8-10)

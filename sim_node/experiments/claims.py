@@ -223,7 +223,7 @@ _AXIS_INDEX = {"z": 0, "phi": 1, "theta": 2, "psi": 3}
 #: the known causes, once each (cited by the rows that are not reproduced)
 CAUSES = {
     "position_loop": "x/y: the position loop every law shares (Eqs. 43–44 with SPEC §5's gains; the paper gives "
-                     "none) has no integral action and leaves Eq. 42's x/y disturbance as a 0.4–0.6 m error; the "
+                     "none) has no integral action and leaves Eq. 42's x/y disturbance as an error of tenths of a metre; the "
                      "TDE cancels D_z while Eq. 44 assumes z̈_e + g (issue 14)",
     "rbf_global": "rbf.width >> the centres' span: every Gaussian ≈ 1, the RBF output integrates E^T P B and "
                   "remembers the initial error: slow or no convergence on attitude (SPEC §9)",

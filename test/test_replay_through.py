@@ -94,8 +94,10 @@ def test_change_schedule_uses_the_nodes_applied_step_else_the_log_time():
     from sim_node.bag.through_law import _applied_steps, change_schedule
 
     config = {"parameters_stamp_ns": {"/controller": 0}, "changes": [
-        {"node": "/controller", "kind": "changed", "name": "ipid.kp", "value": [9.0] * 4, "t": 0.1004, "stamp_ns": 100400000},
-        {"node": "/controller", "kind": "changed", "name": "rbf.gamma", "value": [1.0] * 4, "t": 0.2, "stamp_ns": 200000000},
+        {"node": "/controller", "kind": "changed", "name": "ipid.kp", "value": [9.0] * 4, "t": 0.1004,
+         "stamp_ns": 100400000},
+        {"node": "/controller", "kind": "changed", "name": "rbf.gamma", "value": [1.0] * 4, "t": 0.2,
+         "stamp_ns": 200000000},
         {"node": "/controller", "kind": "new", "name": "variant", "value": "pid", "t": 0.0, "stamp_ns": 0},
         {"node": "/plant", "kind": "changed", "name": "duration", "value": 3.0, "t": 0.1, "stamp_ns": 100000000},
     ]}

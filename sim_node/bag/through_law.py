@@ -114,7 +114,8 @@ class ReplayDiff:
             lines.append(f"identical: every command within {self.tolerance:g} rad/s of the recorded one")
         else:
             lines.append(f"first difference: sample k = {fd['k']} (t = {fd['t']:.3f} s), {fd['rotor']}: recorded "
-                         f"{fd['recorded']:.12g}, replayed {fd['replayed']:.12g} (difference {fd['difference']:.3g} rad/s)")
+                         f"{fd['recorded']:.12g}, replayed {fd['replayed']:.12g} "
+                         f"(difference {fd['difference']:.3g} rad/s)")
         lines += [f"note: {n}" for n in self.notes]
         return "\n".join(lines)
 
@@ -239,7 +240,8 @@ def replay_through(bag: str | Path, law: str | None = None, overrides: Mapping[s
         odom_raw, rot_raw, int_raw, rosout = _read(bag)
     node = _controller_node(config.get("parameters", {}))
     if node is None:
-        raise ValueError(f"{bag}: no controller parameters recorded (/quadsil/parameters): nothing to rebuild the law from")
+        raise ValueError(f"{bag}: no controller parameters recorded (/quadsil/parameters): "
+                         "nothing to rebuild the law from")
     recorded = {k: v for k, v in config["parameters"][node].items() if k in CONTROLLER_SCHEMA}
     values = validate_section(recorded, CONTROLLER_SCHEMA, path=str(bag), node="controller")
     recorded_law = str(values.get(LAW_KEY, ""))
@@ -291,7 +293,8 @@ def replay_through(bag: str | Path, law: str | None = None, overrides: Mapping[s
     n = len(ks)
     return ReplayDiff(
         bag=bag, law=law, recorded_law=recorded_law, overrides=overrides, h=h, k=np.asarray(ks, dtype=np.int64),
-        recorded_w=np.asarray(w_rec, dtype=float).reshape(n, 4), replayed_w=np.asarray(w_rep, dtype=float).reshape(n, 4),
+        recorded_w=np.asarray(w_rec, dtype=float).reshape(n, 4),
+        replayed_w=np.asarray(w_rep, dtype=float).reshape(n, 4),
         recorded_u=np.asarray(u_rec, dtype=float).reshape(n, 4) if int_raw else None,
         replayed_u=np.asarray(u_rep, dtype=float).reshape(n, 4), tolerance=float(tolerance), notes=notes)
 

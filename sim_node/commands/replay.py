@@ -42,7 +42,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def main(args: argparse.Namespace) -> int:
     if args.through is None:
         if args.set_params or args.out or args.tolerance or args.no_plot:
-            print("quadsil replay: error: --set, --tolerance, --out and --no-plot go with --through LAW", file=sys.stderr)
+            print("quadsil replay: error: --set, --tolerance, --out and --no-plot go with --through LAW",
+                  file=sys.stderr)
             return 2
         from sim_node.bag.replay import run
 

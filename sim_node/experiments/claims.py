@@ -223,8 +223,8 @@ _AXIS_INDEX = {"z": 0, "phi": 1, "theta": 2, "psi": 3}
 #: the known causes, once each (cited by the rows that are not reproduced)
 CAUSES = {
     "position_loop": "x/y: the position loop every law shares (Eqs. 43–44 with SPEC §5's gains; the paper gives "
-                     "none) has no integral action and leaves Eq. 42's x/y disturbance as an error of tenths of a metre; the "
-                     "TDE cancels D_z while Eq. 44 assumes z̈_e + g (issue 14)",
+                     "none) has no integral action and leaves Eq. 42's x/y disturbance as an error of tenths of a "
+                     "metre; the TDE cancels D_z while Eq. 44 assumes z̈_e + g (issue 14)",
     "rbf_global": "rbf.width >> the centres' span: every Gaussian ≈ 1, the RBF output integrates E^T P B and "
                   "remembers the initial error: slow or no convergence on attitude (SPEC §9)",
     "pid_design": "the paper gives no PID design: SPEC §7 uses Table 2's gains as force/torque gains, one "
@@ -490,7 +490,8 @@ def definitions_markdown() -> str:
     """The stated definitions (for report.md and the README)."""
     b = ", ".join(f"{ax} {BANDS[ax]:g} {UNITS[ax]}" for ax in METRIC_AXES)
     return (f"*Converged at*: the first time after which |e| stays within the axis' band for the rest of the run "
-            f"(bands: {b}; ψ's 0.02 rad is 2 % of its 1 rad step), for at least {MIN_HOLD_S:g} s before the run ends. *Max error after convergence*: max |e| from "
+            f"(bands: {b}; ψ's 0.02 rad is 2 % of its 1 rad step), for at least {MIN_HOLD_S:g} s before the run "
+            f"ends. *Max error after convergence*: max |e| from "
             f"then on (for an axis that never converges: from {HORIZON_S:g} s, marked \"(after {HORIZON_S:g} s)\"). "
             f"*ψ overshoot*: max excursion beyond ψ_r in % of the step; *settled*: converged within 2 % of the step. "
             f"Reproduced (yes): a time within max({TIME_ABS_S:g} s, {TIME_REL:.0%}) of the printed one; a max "

@@ -111,11 +111,15 @@ def test_report_styles_give_each_run_its_own_colour():
     assert len({s["color"] for s in STYLES}) == MAX_RUNS >= 5
 
 
-def test_run_compare_runs_each_law_over_dds(tmp_path):
+def test_run_compare_runs_each_law_over_dds_and_reports_them_together(tmp_path):
     dom = DOMAIN_OFFSET + 50
-    r = _quadsil("run", "--compare", "pid,ipid,proposed", "--duration", "0.5", "--no-record", "--quiet",
+    r = _quadsil("run", "--compare", "pid,ipid,proposed", "--duration", "0.5", "--quiet",
                  "--domain-id", str(dom), "--out", str(tmp_path), env=make_ros_env(dom))
     assert "rmse: pid, ipid, proposed (profile paper; * = best per axis)" in r.stdout
     assert list(json.loads((tmp_path / "comparison.json").read_text())) == ["pid", "ipid", "proposed"]
     for n in ("pid", "ipid", "proposed"):
         assert json.loads((tmp_path / n / "metrics.json").read_text())["controller"] == n
+        assert (tmp_path / n / "bag").is_dir() and (tmp_path / n / "report" / "report.md").is_file()
+    md = (tmp_path / "compare" / "report.md").read_text()           # the bags, reported together
+    assert "# Run report: pid vs ipid vs proposed" in md and "* = best per axis" in md
+    assert list(json.loads((tmp_path / "compare" / "metrics.json").read_text())) == ["pid", "ipid", "proposed"]

@@ -290,6 +290,9 @@ def replay_through(bag: str | Path, law: str | None = None, overrides: Mapping[s
         u_rec.append(icodec.decode_list(ir)[1][:4] if ir is not None else [np.nan] * 4)
     if malformed:
         notes.append(f"{malformed} malformed odometry message(s) skipped, as the node does")
+    if ks and ks[0] > 0:
+        notes.append(f"the bag starts at sample k = {ks[0]}: a controller joining a running plant takes its first "
+                     "u(t-h) from the plant's report, this replay from its own (zero) memory")
     n = len(ks)
     return ReplayDiff(
         bag=bag, law=law, recorded_law=recorded_law, overrides=overrides, h=h, k=np.asarray(ks, dtype=np.int64),

@@ -56,7 +56,7 @@ ROS_ENV := AMENT_PREFIX_PATH="$(abspath $(VENV))$(if $(AMENT_PREFIX_PATH),:$(AME
 # Everything that ends up in the installed package.
 PKG_DIRS := quad_rbf_ipid sim_node config launch resource
 PKG_SOURCES := setup.py setup.cfg package.xml \
-	$(shell find $(PKG_DIRS) -name __pycache__ -prune -o \( -type d -o -name '*.py' -o -name '*.yaml' -o -name '*.xml' -o -path 'resource/*' \) -print 2>/dev/null)
+	$(shell find $(PKG_DIRS) -name __pycache__ -prune -o \( -type d -o -name '*.py' -o -name '*.yaml' -o -name '*.xml' -o -name '*.json' -o -name '*.rviz' -o -path 'resource/*' \) -print 2>/dev/null)
 
 .PHONY: venv test demo colcon-check clean
 

@@ -126,7 +126,8 @@ setup(
         ('share/ament_index/resource_index/packages',
             ['resource/' + PACKAGE_NAME]),
         ('share/' + PACKAGE_NAME, ['package.xml']),
-        ('share/' + PACKAGE_NAME + '/config', sorted(glob.glob('config/*.yaml') + glob.glob('config/*.xml'))),
+        ('share/' + PACKAGE_NAME + '/config', sorted(glob.glob('config/*.yaml') + glob.glob('config/*.xml')
+                                                       + glob.glob('config/*.json') + glob.glob('config/*.rviz'))),
         ('share/' + PACKAGE_NAME + '/launch', sorted(glob.glob('launch/*.py'))),
     ],
     install_requires=['numpy', 'PyYAML'],

@@ -71,6 +71,7 @@ from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, MalformedMessage, OdometryCodec, OdometryLimits, RotorSpeedsCodec,
     decode_stamp, internals_labels, internals_values, reference_values, rotor_command_problem, step_index, step_ns,
 )
+from quad_rbf_ipid.reference_path import ReferencePathPublisher, touches_path
 from quad_rbf_ipid.scheduling import apply_scheduling
 from quad_rbf_ipid.sample_guard import DUPLICATE, JUMP, RESYNC_AHEAD, RESYNC_BACK, SampleGuard
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params
@@ -226,6 +227,7 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.cmd_pub = self.create_publisher(JointState, "rotor_speeds", wqos)
         self.ref_pub = LazyPublisher(self, JointState, "controller/reference", wqos)
         self.int_pub = LazyPublisher(self, JointState, "controller/internals", wqos)
+        self.ref_path = ReferencePathPublisher(self, v)       # controller/reference_path (latched)
         self.odom_sub = self.create_subscription(Odometry, "odom", self._on_odom, qos, raw=True)
         # TDE feedback (SPEC §6 u(t-h)): the input the plant applied, by sample index.  With
         # tde_feedback = command the subscription lives until the first step only (bumpless pick-up).
@@ -286,8 +288,12 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
 
     # -- parameters ----------------------------------------------------------
     def _stage(self, changes: dict[str, Any]) -> None:
-        """Accepted by the on-set callback: applied at the next step boundary."""
+        """Accepted by the on-set callback: applied at the next step boundary.  A trajectory change
+        republishes the reference path now (stamped with the last sample's time)."""
         self._staged.update(changes)
+        if touches_path(changes):
+            ns = 0 if self._last_k is None else self._last_k * self.h_ns
+            self.ref_path.publish({**self.values, **self._staged}, ns)
 
     def _apply_staged(self) -> None:
         changes, self._staged = self._staged, {}
@@ -558,6 +564,8 @@ topics (relative names; remap with --ros-args -r):
                               the input the plant holds)
   controller/reference   out  JointState labelled vector (x_r ... psi_d_dd), if publish_internals
   controller/internals   out  JointState labelled vector (U_z ... W_psi_4), if publish_internals
+  controller/reference_path out nav_msgs/msg/Path in odom: the reference over [0, reference_path.duration],
+                              RELIABLE TRANSIENT_LOCAL depth 1; again on each trajectory.* change
   QoS: odom reader RELIABLE, KEEP_ALL, VOLATILE; writers RELIABLE, VOLATILE, KEEP_ALL (lockstep) or
        KEEP_LAST 1000 (realtime); rotor_speeds/applied reader BEST_EFFORT, KEEP_LAST 256
   the law steps in the odom callback (both modes); realtime: a steady-clock watchdog every

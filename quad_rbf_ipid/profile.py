@@ -275,6 +275,9 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     # node-only parameters
     _P("watchdog_timeout", DOUBLE, 0.02, "realtime mode: odometry older than this [s] triggers the safe output",
        1e-4, 10.0),
+    _P("reference_path.duration", DOUBLE, 20.0, "display: controller/reference_path (nav_msgs/Path, latched) "
+       "shows the reference over t in [0, this] [s]; quadsil run sets the scenario's duration; 0 = not "
+       "published (quad_rbf_ipid.reference_path)", 0.0, 1e6),
     _P("publish_internals", BOOL, True, "publish reference and internal signals (U, dH, eps, eps_f, rho)"),
     _P("mode", STRING, "lockstep", "lockstep: the plant waits for every answer (deterministic) | realtime: the "
        "plant runs on the wall clock; both step the law when a sample arrives", choices=("lockstep", "realtime"),

@@ -66,6 +66,14 @@ PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
     *SCHEDULING_SPECS,
     _P("wait_for_subscribers", INTEGER, 1, "before step 0, wait until `odom` has this many subscriptions "
        "(1 = controller; 2 with a recorder)", 0, 64, read_only=True),
+    _P("display_rate", DOUBLE, 30.0, "display: vehicle markers (vehicle/markers) and /tf per second of sim "
+       "time [Hz]; 0 = no display output at all (sim_node.display)", 0.0, 1000.0, read_only=True),
+    _P("trail_rate", DOUBLE, 10.0, "display: poses per second of sim time on the travelled path "
+       "(vehicle/path) [Hz]; 0 = no trail", 0.0, 1000.0, read_only=True),
+    _P("trail_length", DOUBLE, 30.0, "display: the travelled path keeps the poses of the last this many "
+       "seconds of sim time [s]", 0.1, 3600.0, read_only=True),
+    _P("progress_path", STRING, "", "if set, write the progress (sim time, duration, wall time) to this "
+       "file a few times a second of wall time while running (sim_node.progress; '' = none)", read_only=True),
     _P("ack_timeout", DOUBLE, 5.0, "at the end, wait this long [s] for subscribers to acknowledge", 0.0, 600.0),
     _P("run_dir", STRING, "", "if set, summary_path and log_path must lie inside this folder ('' = anywhere)",
        read_only=True),

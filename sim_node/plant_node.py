@@ -62,8 +62,10 @@ from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help
 from quad_rbf_ipid.scheduling import apply_scheduling
 from quad_rbf_ipid.timing_stats import DurationHistogram
+from sim_node.display import DisplayPublisher
 from sim_node.paths import check_inside
 from sim_node.plant_config import PLANT_SCHEMA, plant_setup, rotor_speed_limit
+from sim_node.progress import ProgressWriter
 from sim_node.runner import divergence_reason
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
@@ -115,14 +117,16 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         self._applied = LazyPublisher(self, JointState, "rotor_speeds/applied", wqos)
         self._timing_codec = LabelledCodec(TIMING_LABELS)
         self._timing = LazyPublisher(self, JointState, "plant/timing", wqos)
+        self.display = DisplayPublisher(self, self.values, self.h)     # vehicle/markers, vehicle/path, /tf
         self.speed_limit = rotor_speed_limit(self.values)
-        for key in ("log_path", "summary_path"):
+        for key in ("log_path", "summary_path", "progress_path"):
             if self.values[key]:
                 try:
                     check_inside(self.values[key], self.values["run_dir"], key)
                 except ValueError as exc:
                     raise ProfileError(str(exc), key=key) from None
         self.log_path = self.values["log_path"]
+        self.progress = ProgressWriter(self.values["progress_path"], self.n_steps, self.h)
         self._ref_rows: dict[int, list[float]] = {}
         self._int_rows: dict[int, list[float]] = {}
         self._signal_subs: list[Any] = []
@@ -294,8 +298,12 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         if self._applied.active():       # published before odom k+1, so it normally arrives first
             self._applied.publish(self._cmd.encode_speeds(self.integrations * self.h_ns, w))
         uz, up, ut, us, om = mix.forward(self.setup.mixer, w)
+        if self.integrations == self.display.next_k:        # display_rate, in sim time
+            self.display.draw(self.integrations, self.dyn.state, w, uz)
         self.dyn.step((uz, up, ut, us), om)
         self.integrations += 1
+        if self.integrations == self.progress.next_k:
+            self.progress.tick(self.integrations)
 
     # -- the run ----------------------------------------------------------------
     def wait_for_peers(self, executor: Any) -> bool:
@@ -335,6 +343,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         """The whole scenario; returns the exit code (see module docstring)."""
         try:
             if self.wait_for_peers(executor):
+                self.progress.start()
                 t0 = time.perf_counter()
                 try:
                     if self.mode == "lockstep":
@@ -343,6 +352,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
                         self._run_realtime(executor)
                 finally:
                     self.wall_s = time.perf_counter() - t0
+                    self.progress.finish(self.integrations)
                 t1 = time.perf_counter()
                 self._close_answers()
                 self._wait_for_signals(executor)
@@ -475,7 +485,7 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         if (self.mode == "lockstep" and not self.missed and self.integrations == self.steps
                 and self.odom_pub.get_subscription_count() <= 1):
             pubs = [self.clock_pub, self._timing.publisher]
-        for pub in pubs:
+        for pub in pubs + self.display.publishers():
             if not pub.wait_for_all_acked(Duration(nanoseconds=int(t * 1e9))):
                 self.get_logger().warning(f"{pub.topic_name}: not all samples acknowledged within {t:g} s")
 
@@ -579,6 +589,10 @@ topics (relative names; remap with --ros-args -r):
                               (while it has subscribers: a realtime controller's TDE feedback)
   controller/reference   in   (only with log_path) labelled vectors for the sample log
   controller/internals   in
+  vehicle/markers        out  visualization_msgs/msg/MarkerArray in odom (arms, rotors coloured by speed,
+                              thrust arrow), display_rate Hz of sim time (while read; sim_node.display)
+  vehicle/path           out  nav_msgs/msg/Path in odom: the last trail_length s, trail_rate Hz (while read)
+  /tf                    out  odom -> base_link at display_rate, only where tf2_msgs is importable
   plant/timing           out  JointState labelled vector (published, in_time, late, never, implausible,
                               answer_p50/p99/max_us, tick_jitter_p99_us; -1 = not measured),
                               cumulative, every 1000 samples and at the end (while read)

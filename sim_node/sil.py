@@ -306,6 +306,7 @@ def run_sil(
     record: bool = False,
     controller_remaps: Sequence[str] = (),
     events: Sequence[tuple[float, Callable[["_Children"], None]]] = (),
+    progress: Callable[[Any], None] | None = None,
 ) -> SilResult:
     """Run one SIL scenario (see the module docstring) and compute its metrics.
 
@@ -325,6 +326,9 @@ def run_sil(
     ``composed``).  ``events``: ``(seconds, action)`` pairs; ``action(children)``
     runs that many wall-clock seconds after the plant logged "peers matched"
     (stepping starts; process start-up time does not count), e.g. a SIGKILL.
+    ``progress``: called with each :class:`sim_node.progress.Progress` report
+    (sim time, duration, wall time) while the plant runs (it writes
+    ``OUT/progress.json``), e.g. a :class:`sim_node.progress.ProgressPrinter`.
     Raises ProfileError for a bad profile or option.
     """
     say = log or (lambda s: None)
@@ -363,7 +367,12 @@ def run_sil(
     }
     if real_time_factor is not None:
         plant_params["real_time_factor"] = float(real_time_factor)
-    ctl_params: dict[str, Any] = {"variant": variant, "mode": mode, "publish_internals": True}
+    ctl_params: dict[str, Any] = {"variant": variant, "mode": mode, "publish_internals": True,
+                                  "reference_path.duration": n_steps * plant.h}
+    progress_path = out / "progress.json"
+    progress_path.unlink(missing_ok=True)
+    if progress is not None:
+        plant_params["progress_path"] = str(progress_path)
     # Scheduling (README: "Realtime loop"): idle cores poll instead of halting (each hop between the nodes
     # waits for a wake-up), plant and controller on cores of their own; in realtime the 1 kHz loop also
     # pre-empts the recorder and other work.  (Lockstep stays at normal priority: it runs flat out.)
@@ -450,7 +459,13 @@ def run_sil(
                     continue
                 pending.pop(0)
                 action(children)
-            children.procs[main_name].wait(max(1.0, timeout - (time.monotonic() - t_main)))
+            left = max(1.0, timeout - (time.monotonic() - t_main))
+            if progress is None:
+                children.procs[main_name].wait(left)
+            else:
+                from sim_node.progress import wait_reporting
+
+                wait_reporting(children.procs[main_name], left, progress_path, progress)
         except subprocess.TimeoutExpired:
             say(f"sil: {main_name} did not finish within {timeout:.0f} s; stopping everything")
         # the main process first, then the others in start order: the recorder (an extra process)

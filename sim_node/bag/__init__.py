@@ -26,6 +26,10 @@ bag's log time of each message):
 
 * ``/odom``, ``/rotor_speeds``, ``/controller/reference``,
   ``/controller/internals``: header.stamp (sim time t_k = k h);
+* ``/vehicle/path``, ``/controller/reference_path`` (nav_msgs/Path; the
+  reference path is latched, TRANSIENT_LOCAL, and so subscribed),
+  ``/tf`` (where tf2_msgs exists): header.stamp (of the first transform);
+  ``/vehicle/markers`` (MarkerArray): the first marker's header.stamp;
 * ``/clock``: its ``clock`` field;
 * ``/parameter_events``, ``/rosout``: their own ``stamp`` when it is on the
   time base of the data (sim time), otherwise (a node without use_sim_time;
@@ -47,10 +51,24 @@ time; an auxiliary message on the other base than the data gets the current
 data time instead (its own stamp stays inside the message).
 """
 
+def _tf_importable() -> bool:
+    """tf2_msgs is there (a ROS 2 install; not in the wheel-based venv): the plant publishes /tf."""
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec("tf2_msgs") is not None
+    except (ImportError, ValueError):
+        return False
+
+
+#: Display topics (sim_node.display, quad_rbf_ipid.reference_path), recorded by default.
+DISPLAY_TOPICS: tuple[str, ...] = ("vehicle/markers", "vehicle/path", "controller/reference_path",
+                                   *(("/tf",) if _tf_importable() else ()))
+
 #: Topics recorded by default (relative names resolve in the recorder's namespace).
 DEFAULT_TOPICS: tuple[str, ...] = (
     "odom", "rotor_speeds", "controller/reference", "controller/internals", "plant/timing",
-    "/clock", "/parameter_events", "/rosout",
+    *DISPLAY_TOPICS, "/clock", "/parameter_events", "/rosout",
 )
 
 #: Message types of the known topics (keyed by name without a leading slash).
@@ -60,6 +78,10 @@ KNOWN_TYPES: dict[str, str] = {
     "controller/reference": "sensor_msgs/msg/JointState",
     "controller/internals": "sensor_msgs/msg/JointState",
     "plant/timing": "sensor_msgs/msg/JointState",
+    "vehicle/markers": "visualization_msgs/msg/MarkerArray",
+    "vehicle/path": "nav_msgs/msg/Path",
+    "controller/reference_path": "nav_msgs/msg/Path",
+    "tf": "tf2_msgs/msg/TFMessage",
     "clock": "rosgraph_msgs/msg/Clock",
     "parameter_events": "rcl_interfaces/msg/ParameterEvent",
     "rosout": "rcl_interfaces/msg/Log",

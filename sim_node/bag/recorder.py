@@ -243,7 +243,7 @@ def _qos_to_rosbags(q) -> list:
 
 
 class _Topic:
-    __slots__ = ("given", "name", "msgtype", "aux", "gate", "sub", "conn", "stamped")
+    __slots__ = ("given", "name", "msgtype", "aux", "gate", "sub", "conn", "stamped", "elem_stamped")
 
     def __init__(self, given: str, msgtype: str | None, aux: bool, gate: bool) -> None:
         self.given, self.msgtype, self.aux, self.gate = given, msgtype, aux, gate
@@ -251,6 +251,7 @@ class _Topic:
         self.sub = None
         self.conn = None
         self.stamped = False
+        self.elem_stamped = False       # MarkerArray, TFMessage: the first element's stamp
 
 
 class Recorder:
@@ -310,10 +311,11 @@ class Recorder:
             except (ValueError, TypeError) as exc:
                 raise RecorderSetupError(f"run_info must be a JSON object: {exc}") from None
 
-        from sim_node.bag.storage import BagWriter, first_field_is_stamp, serialize_string
+        from sim_node.bag.storage import BagWriter, first_element_is_stamped, first_field_is_stamp, serialize_string
 
         self._serialize_string = serialize_string
         self._first_field_is_stamp = first_field_is_stamp
+        self._first_element_is_stamped = first_element_is_stamped
         self.writer = BagWriter(self.path, compression=compression, chunk_bytes=p_cb.value,
                                 chunk_span_s=p_cs.value, flush_period_s=p_fp.value)
         try:
@@ -453,13 +455,17 @@ class Recorder:
         else:
             best_effort = bool(pubs) and any(
                 p.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for p in pubs)
+            # latched topics (controller/reference_path): transient-local too, or what was published
+            # before this subscription (at the publisher's start) would be missed
+            latched = bool(pubs) and all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
             qos = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                              reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.VOLATILE)
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
         offered = _qos_to_rosbags(pubs[0].qos_profile) if pubs else _qos_to_rosbags(qos)
         t.name = self.node.resolve_topic_name(t.given)
         try:
             t.stamped = self._first_field_is_stamp(t.msgtype)
+            t.elem_stamped = not t.stamped and self._first_element_is_stamped(t.msgtype)
             t.conn = self.writer.add(t.name, t.msgtype, offered)
             cls = msg_class(t.msgtype)
         except (KeyError, ImportError, AttributeError, ValueError) as exc:
@@ -472,9 +478,17 @@ class Recorder:
     def _callback(self, t: _Topic):
         write = self.writer.write
         conn = t.conn
-        from sim_node.bag.storage import cdr_stamp_ns
+        from sim_node.bag.storage import cdr_first_element_stamp_ns, cdr_stamp_ns
 
-        if t.stamped and not t.aux:
+        if t.elem_stamped and not t.aux:
+            def cb(data: bytes) -> None:         # MarkerArray, TFMessage: the first element's stamp
+                ts = cdr_first_element_stamp_ns(data)
+                if ts is None:
+                    ts = self._now
+                elif ts > self._now:
+                    self._now = ts
+                write(conn, ts, data)
+        elif t.stamped and not t.aux:
             def cb(data: bytes) -> None:         # data topics: their stamp (sim time t_k)
                 ts = cdr_stamp_ns(data)
                 if ts > self._now:

@@ -110,6 +110,32 @@ def first_field_is_stamp(msgtype: str) -> bool:
     return sub in ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
 
 
+def first_element_is_stamped(msgtype: str) -> bool:
+    """True if ``msgtype`` starts with a sequence of messages that start with a Header
+    (visualization_msgs/MarkerArray, tf2_msgs/TFMessage): its time is the first element's stamp."""
+    ensure_type(msgtype)
+    fields = typestore().fielddefs[msgtype][1]
+    if not fields:
+        return False
+    _name, (kind, sub) = fields[0]
+    if kind.name != "SEQUENCE" or sub[0][0].name != "NAME":
+        return False
+    elem = sub[0][1]
+    ensure_type(elem)
+    return first_field_is_stamp(elem)
+
+
+def cdr_first_element_stamp_ns(data: bytes | memoryview) -> int | None:
+    """Nanoseconds of the stamp of a CDR message's first sequence element (after the 4-byte
+    encapsulation header and the uint32 count), or None for an empty sequence."""
+    le = data[1] & 1
+    (count,) = struct.unpack_from("<I" if le else ">I", data, 4)
+    if count == 0:
+        return None
+    sec, nsec = (_STAMP_LE if le else _STAMP_BE).unpack_from(data, 8)
+    return sec * 1_000_000_000 + nsec
+
+
 def cdr_stamp_ns(data: bytes | memoryview) -> int:
     """Nanoseconds of the Time that starts a CDR message (after the 4-byte encapsulation header)."""
     sec, nsec = (_STAMP_LE if data[1] & 1 else _STAMP_BE).unpack_from(data, 4)

@@ -25,9 +25,10 @@ import os
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, TextIO
+from typing import Any, Callable, Iterator, TextIO
 
 #: The plant looks at the clock every this many steps ...
 CHECK_EVERY = 100
@@ -59,8 +60,8 @@ class Progress:
 
     @property
     def real_time_factor(self) -> float | None:
-        """Sim seconds per wall second so far (None before any wall time passed)."""
-        return self.sim_s / self.wall_s if self.wall_s > 0.0 else None
+        """Sim seconds per wall second so far (None before the first step)."""
+        return self.sim_s / self.wall_s if self.wall_s > 0.0 and self.k > 0 else None
 
     def text(self) -> str:
         """``sim 12.30 / 20.00 s (62 %), 2.45x real time``."""
@@ -216,3 +217,15 @@ class ProgressPrinter:
 def printer(enabled: bool, label: str = "", stream: TextIO | None = None) -> ProgressPrinter | None:
     """A :class:`ProgressPrinter`, or None when ``enabled`` is false (``--quiet``)."""
     return ProgressPrinter(label, stream) if enabled else None
+
+
+@contextmanager
+def showing(enabled: bool, label: str = "", stream: TextIO | None = None) -> Iterator[ProgressPrinter | None]:
+    """``with showing(not args.quiet, name) as p: run_sil(..., progress=p)``: a printer (closed at
+    the end, so a terminal line gets its newline) or None."""
+    p = printer(enabled, label, stream)
+    try:
+        yield p
+    finally:
+        if p is not None:
+            p.close()

@@ -20,6 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--profile", default="paper", help="profile (default: paper)")
     p.add_argument("--duration", type=duration, default=None, help="scenario length [s] (default: the profile's, 20 s)")
     p.add_argument("--runs-dir", default="runs", help="where run folders are created (default: runs/)")
+    p.add_argument("--quiet", action="store_true", help="print only the tables (no progress line)")
     add_force(p, ("duration", MAX_DURATION_S))
     p.set_defaults(func=main)
 
@@ -30,6 +31,8 @@ def main(args: argparse.Namespace) -> int:
     argv = ["run", "--compare", "--profile", args.profile, "--runs-dir", args.runs_dir]
     if args.duration is not None:
         argv += ["--duration", repr(args.duration)] + (["--force"] if args.force else [])
+    if args.quiet:
+        argv.append("--quiet")
     print(f"quadsil demo: quadsil {' '.join(argv)}", flush=True)
     code = quadsil(argv)
     if code == 3:

@@ -45,6 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=duration, default=10.0, help="seconds per scenario (default 10)")
     p.add_argument("--out", type=out_dir, default=None, help="folder for runs and faults.json (default: a temp folder)")
     p.add_argument("--seed", type=number(int, 0, 2**63 - 1), default=0)
+    p.add_argument("--quiet", action="store_true", help="no progress line while a scenario runs")
     add_force(p, ("duration", MAX_DURATION_S))
     p.set_defaults(func=main)
 
@@ -76,8 +77,10 @@ def _tracking(m: dict | None) -> dict[str, Any]:
 
 
 def run_scenarios(profile: str, controller: str, duration: float, out: Path, seed: int = 0, say=print,
-                  scenarios: dict[str, dict] | None = None) -> list[dict]:
-    """Link faults (``scenarios``, default :data:`SCENARIOS`): one realtime run each, a row each."""
+                  scenarios: dict[str, dict] | None = None, progress: bool = False) -> list[dict]:
+    """Link faults (``scenarios``, default :data:`SCENARIOS`): one realtime run each, a row each
+    (``progress``: a progress line on stderr while each runs)."""
+    from sim_node.progress import showing
     from sim_node.sil import run_sil
 
     rows = []
@@ -86,8 +89,11 @@ def run_scenarios(profile: str, controller: str, duration: float, out: Path, see
         overrides = dict(sc.get("controller") or {})
         d = _scenario_dir(out, name)
         say(f"faults: {name} ...")
-        r = run_sil(profile, controller, duration, "realtime", d, extra_processes=[relay_spec(d, drop, delay, dup, seed, corrupt)],
-                    controller_remaps=["odom:=odom_faulty"], record=False, controller_overrides=overrides)
+        with showing(progress, f"faults: {name}") as pr:
+            r = run_sil(profile, controller, duration, "realtime", d,
+                        extra_processes=[relay_spec(d, drop, delay, dup, seed, corrupt)],
+                        controller_remaps=["odom:=odom_faulty"], record=False, controller_overrides=overrides,
+                        progress=pr)
         relay = json.loads((d / "relay.json").read_text()) if (d / "relay.json").is_file() else {}
         s = r.summary or {}
         rows.append({
@@ -196,9 +202,10 @@ def killed_bag_check(bag: Path, plant_log: Path, killed_at: float | None) -> dic
 
 
 def run_process_scenarios(profile: str, controller: str, duration: float, out: Path, say=print,
-                          scenarios: dict[str, tuple] | None = None) -> list[dict]:
+                          scenarios: dict[str, tuple] | None = None, progress: bool = False) -> list[dict]:
     """Process faults (``scenarios``, default :data:`PROCESS_SCENARIOS`): what the plant counted,
     whether the run finished, tracking, and for a recorded run what the bag kept."""
+    from sim_node.progress import showing
     from sim_node.sil import run_sil
 
     rows = []
@@ -211,8 +218,10 @@ def run_process_scenarios(profile: str, controller: str, duration: float, out: P
             import shutil
 
             shutil.rmtree(d / "bag")
-        r = run_sil(profile, controller, duration, mode, d, events=events, record=record,
-                    real_time_factor=1.0 if mode == "lockstep" else None, plant_overrides=plant_overrides)
+        with showing(progress, f"faults: {name}") as pr:
+            r = run_sil(profile, controller, duration, mode, d, events=events, record=record,
+                        real_time_factor=1.0 if mode == "lockstep" else None, plant_overrides=plant_overrides,
+                        progress=pr)
         s = r.summary or {}
         bag = (killed_bag_check(r.bag, r.logs.get("plant", d / "logs" / "plant.log"), _KILLED_AT.get("recorder"))
                if record and r.bag is not None else None)
@@ -276,10 +285,10 @@ def format_faults(rows: list[dict]) -> str:
 def main(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="quadsil-faults-"))
     rows = run_scenarios(args.profile, args.controller, args.duration, out, args.seed,
-                         say=lambda s: print(s, file=sys.stderr))
+                         say=lambda s: print(s, file=sys.stderr), progress=not args.quiet)
     print(format_faults(rows))
     prows = run_process_scenarios(args.profile, args.controller, args.duration, out,
-                                  say=lambda s: print(s, file=sys.stderr))
+                                  say=lambda s: print(s, file=sys.stderr), progress=not args.quiet)
     print()
     print("process faults (RMSE whole run, i.e. during and after the fault, and after 3 s):")
     print(format_process_faults(prows))

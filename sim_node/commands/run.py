@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(default: 50, so the 1 kHz loop pre-empts the recorder and other work; the nodes say so if "
                    "the system refuses)")
     p.add_argument("--compare", action="store_true", help="run proposed and pid, print both and their ratios")
-    p.add_argument("--quiet", action="store_true", help="print only the tables")
+    p.add_argument("--quiet", action="store_true", help="print only the tables (no progress line either)")
     p.add_argument("--no-record", action="store_true", help="no bag (and so no report)")
     p.add_argument("--no-report", action="store_true", help="record, but do not write report/ (plots take ~5 s)")
     p.add_argument("--runs-dir", default="runs", help="where run folders go when --out is not given (default: runs)")
@@ -54,6 +54,7 @@ def main(args: argparse.Namespace) -> int:
     prio = None if args.cpu_priority is None else {"cpu_priority": args.cpu_priority}
     say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr))
     from sim_node.bag.recorder import new_run_dir
+    from sim_node.progress import showing
 
     record = not args.no_record
     results = []
@@ -63,9 +64,10 @@ def main(args: argparse.Namespace) -> int:
             out = Path(args.out) / (name or "run") if args.compare else Path(args.out)
         else:
             out = new_run_dir(args.runs_dir, name or _profile_variant(args.profile))
-        r = run_sil(args.profile, name, args.duration, args.mode, out, composed=args.composed,
-                    domain_id=args.domain_id, real_time_factor=args.real_time_factor, log=say, record=record,
-                    controller_overrides=prio, plant_overrides=prio)
+        with showing(not args.quiet, name or "run") as progress:
+            r = run_sil(args.profile, name, args.duration, args.mode, out, composed=args.composed,
+                        domain_id=args.domain_id, real_time_factor=args.real_time_factor, log=say, record=record,
+                        controller_overrides=prio, plant_overrides=prio, progress=progress)
         results.append(r)
         if r.bag is not None and r.bag.is_dir() and not args.no_report:
             reports.append(_report([r.bag], r.out_dir / "report", say))

@@ -28,6 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--run-duration", type=duration, default=3.0, help="sim seconds per lockstep run (default 3)")
     p.add_argument("--realtime-duration", type=duration, default=300.0, help="realtime run length [s] (default 300)")
     p.add_argument("--out", type=out_dir, default=None, help="folder for the runs and soak.json (default: a temp folder)")
+    p.add_argument("--quiet", action="store_true", help="no progress line while a run goes")
     add_force(p, ("run_duration", MAX_DURATION_S), ("realtime_duration", MAX_DURATION_S))
     p.set_defaults(func=main)
 
@@ -88,6 +89,7 @@ def growth(curve: list[tuple[float, float]], skip_s: float = 5.0, tail_s: float 
 
 
 def main(args: argparse.Namespace) -> int:
+    from sim_node.progress import showing
     from sim_node.sil import run_sil
 
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="quadsil-soak-"))
@@ -97,8 +99,9 @@ def main(args: argparse.Namespace) -> int:
     parent = __import__("psutil").Process()
     rss0 = None                 # measured after the first run (imports and caches settle)
     for i in range(args.runs):
-        r = run_sil(args.profile, args.controller, args.run_duration, "lockstep", out / f"lockstep-{i:02d}",
-                    record=True)
+        with showing(not args.quiet, f"soak: lockstep {i + 1}/{args.runs}") as pr:
+            r = run_sil(args.profile, args.controller, args.run_duration, "lockstep", out / f"lockstep-{i:02d}",
+                        record=True, progress=pr)
         s = r.summary or {}
         left = leftover_processes()
         row = {"run": i, "exit_code": r.exit_code(), "steps": s.get("steps"), "steps_planned": s.get("steps_planned"),
@@ -112,10 +115,10 @@ def main(args: argparse.Namespace) -> int:
             f"{row['missed_commands']}, {row['steps_per_s'] or 0:,.0f} steps/s, leftovers {len(left)}")
     result["quadsil_rss_growth"] = parent.memory_info().rss / rss0 - 1.0 if rss0 else 0.0
     if args.realtime_duration > 0:
-        with RssSampler() as rss:
+        with RssSampler() as rss, showing(not args.quiet, "soak: realtime") as pr:
             # no in-memory sample log (it grows by design); the recorder keeps the data on disk
             r = run_sil(args.profile, args.controller, args.realtime_duration, "realtime", out / "realtime",
-                        record=True, sample_log=False, timeout=args.realtime_duration + 120.0)
+                        record=True, sample_log=False, timeout=args.realtime_duration + 120.0, progress=pr)
         s = r.summary or {}
         rt = {"exit_code": r.exit_code(), "realtime": s.get("realtime"), "steps": s.get("steps"),
               "leftover_processes": leftover_processes(),

@@ -89,9 +89,7 @@ class DisplayPublisher:
         self.tf_pub = LazyPublisher(node, tf_cls, TF_TOPIC, qos) if tf_cls is not None else None
         self._tf_msg = self._new_tf(tf_cls) if tf_cls is not None else None
         self._encoder: MarkerArrayEncoder | None = None
-        steps = [s for s in (self.every, self.trail_every) if s]
-        self.step = math.gcd(*steps) if steps else 0
-        self.next_k = 0 if self.step else -1           # -1: never (off)
+        self.next_k = 0 if self.every else -1          # -1: never (off)
         self.drawn = 0                                 # marker arrays published
         self.trail_published = 0
 
@@ -115,7 +113,7 @@ class DisplayPublisher:
     def draw(self, k: int, state: Sequence[float], rotor_speeds: Sequence[float], thrust: float) -> None:
         """Sample k (state at t_k = k h in the SPEC §1 layout, rotor speeds [rad/s] and thrust U_z [N]
         applied over [t_k, t_k+1)): publish what is due at k; set :attr:`next_k`."""
-        self.next_k = k + self.step - (k % self.step)
+        self.next_k = min(k + s - k % s for s in (self.every, self.trail_every) if s)
         ns = k * self.h_ns
         if self.every and k % self.every == 0:
             if self.markers_pub.active():

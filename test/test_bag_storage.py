@@ -64,6 +64,17 @@ def key_values(topic: str, m) -> tuple:
         return (m.data,)
     if hasattr(m, "level") and hasattr(m, "msg"):                       # rcl_interfaces/Log
         return (m.stamp.sec, m.stamp.nanosec, m.level, m.name, m.msg)
+    if hasattr(m, "poses"):                                             # nav_msgs/Path
+        return (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id, tuple(
+            (p.header.stamp.sec, p.header.stamp.nanosec, p.pose.position.x, p.pose.position.y, p.pose.position.z,
+             p.pose.orientation.z, p.pose.orientation.w) for p in m.poses))
+    if hasattr(m, "markers"):                                           # visualization_msgs/MarkerArray
+        return tuple((k.header.stamp.sec, k.header.stamp.nanosec, k.header.frame_id, k.id, k.type,
+                      k.pose.position.x, k.pose.position.y, k.pose.position.z, k.scale.x,
+                      k.color.r, k.color.g, k.color.b, tuple((q.x, q.y, q.z) for q in k.points)) for k in m.markers)
+    if hasattr(m, "transforms"):                                        # tf2_msgs/TFMessage
+        return tuple((t.header.stamp.sec, t.header.stamp.nanosec, t.header.frame_id, t.child_frame_id,
+                      t.transform.translation.x, t.transform.rotation.w) for t in m.transforms)
     if hasattr(m, "changed_parameters"):
         return (m.node, tuple(p.name for p in m.new_parameters), tuple(p.name for p in m.changed_parameters))
     return (repr(type(m)),)

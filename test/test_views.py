@@ -281,6 +281,17 @@ def test_report_of_a_bag_with_display_topics(demo_bag):
         assert m["axes"][ax]["rmse"] == sil["axes"][ax]["rmse"]
 
 
+def test_replay_keeps_the_reference_path_latched():
+    """`quadsil replay` republishes the reference path transient-local, as the controller does (a
+    transient-local reader, e.g. RViz's config, does not match a volatile writer)."""
+    from rclpy.qos import DurabilityPolicy
+
+    from sim_node.bag.replay import _qos_for
+
+    assert _qos_for("/controller/reference_path").durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert _qos_for("/vehicle/markers").durability == DurabilityPolicy.VOLATILE
+
+
 # -- the reference path follows a live trajectory change ------------------------------------
 
 @pytest.mark.timeout(120)

@@ -10,7 +10,8 @@ republished with the rest, so nodes with ``use_sim_time`` follow the replayed
 sim time; a bag without ``/clock`` gets one synthesized from the message times
 (``--no-clock`` to skip).  QoS: RELIABLE + KEEP_ALL for data topics and
 ``/clock`` (matches reliable and best-effort subscribers), the recorder's own
-``/quadsil/*`` topics TRANSIENT_LOCAL (late joiners get the profile),
+``/quadsil/*`` topics and the reference path TRANSIENT_LOCAL (late joiners get the
+profile; RViz's transient-local reference path display matches),
 ``/parameter_events`` with its standard profile.  ``/rosout`` is not replayed
 unless named in ``--topics``.  Topic names are replayed as recorded; relative
 names are not re-resolved (use ``--remap-prefix`` to move them).
@@ -54,7 +55,7 @@ def _qos_for(topic: str):
 
     if topic == "/parameter_events":
         return qos_profile_parameter_events
-    if topic.startswith("/quadsil/"):
+    if topic.startswith("/quadsil/") or topic.endswith("/reference_path"):     # latched (viewers join late)
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
     if topic == "/rosout":

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 from quad_rbf_ipid.messages import (
-    CDR_LE_HEADER, NS_PER_S, WORLD_FRAME, euler_to_quaternion, rotation_matrix,
+    NS_PER_S, WORLD_FRAME, euler_to_quaternion, rotation_matrix,
 )
 
 Vec3 = tuple[float, float, float]
@@ -207,7 +207,7 @@ class MarkerArrayEncoder:
         for i, part in enumerate(template):
             sec, nsec, base = 1_234_000 + i, 987_000_000 + i, 9.87654321e5 + 17.0 * i
             pts = tuple((base + 4.0 + 3 * j, base + 5.0 + 3 * j, base + 6.0 + 3 * j) for j in range(len(part.points)))
-            fill_marker_array(arr.markers[i:i + 1] and _Single(arr.markers[i]), [Part(
+            fill_marker_array(_Single(arr.markers[i]), [Part(
                 part.id, part.kind, (base, 0.0, 0.0), part.orientation, part.scale, part.colour, pts)], 0)
             m = arr.markers[i]
             m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec

@@ -65,7 +65,8 @@ def test_marker_array_encoder_matches_rclpy():
     from rclpy.serialization import deserialize_message, serialize_message
     from visualization_msgs.msg import MarkerArray
 
-    from sim_node.visuals import MarkerArrayEncoder, fill_marker_array, new_marker_array, vehicle_geometry, vehicle_parts
+    from sim_node.visuals import (MarkerArrayEncoder, fill_marker_array, new_marker_array, vehicle_geometry,
+                                  vehicle_parts)
 
     g = vehicle_geometry(0.17, 1.0, 9.81, 1.8e-4)
     enc = MarkerArrayEncoder(vehicle_parts((0,) * 12, (1, 1, 1, 1), 1.0, g))

@@ -158,7 +158,7 @@ def test_quadsil_run_progress_and_quiet(tmp_path):
     p = _quadsil("run", "--duration", "1", "--no-record", "--out", str(tmp_path / "a"),
                  domain=DOMAIN_OFFSET + 52)
     assert p.returncode == 0, p.stderr[-2000:]
-    assert "run: sim 1.00 / 1.00 s (100 %)" in p.stderr and "x real time" in p.stderr, p.stderr[-2000:]
+    assert "proposed: sim 1.00 / 1.00 s (100 %)" in p.stderr and "x real time" in p.stderr, p.stderr[-2000:]
     assert "\r" not in p.stderr                                   # not a terminal: plain lines
     assert "sim 1.00 / 1.00 s" not in (tmp_path / "a" / "logs" / "plant.log").read_text()
     q = _quadsil("run", "--duration", "1", "--no-record", "--quiet", "--out", str(tmp_path / "b"),

@@ -64,7 +64,7 @@ def main(args: argparse.Namespace) -> int:
             out = Path(args.out) / (name or "run") if args.compare else Path(args.out)
         else:
             out = new_run_dir(args.runs_dir, name or _profile_variant(args.profile))
-        with showing(not args.quiet, name or "run") as progress:
+        with showing(not args.quiet, name or _profile_variant(args.profile)) as progress:
             r = run_sil(args.profile, name, args.duration, args.mode, out, composed=args.composed,
                         domain_id=args.domain_id, real_time_factor=args.real_time_factor, log=say, record=record,
                         controller_overrides=prio, plant_overrides=prio, progress=progress)

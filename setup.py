@@ -27,8 +27,7 @@ import glob
 import os
 import stat
 
-import setuptools  # noqa: F401  (must come first: provides `distutils`)
-from setuptools import find_packages, setup
+from setuptools import find_packages, setup  # first: setuptools provides `distutils`
 
 try:
     from distutils.command.install_data import install_data as _install_data

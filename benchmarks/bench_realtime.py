@@ -50,7 +50,7 @@ print(count[0], file=sys.stderr)
 
 def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priority: int | None,
             odom_reader: bool) -> dict[str, Any]:
-    from sim_node.rig.sil import child_env, run_sil
+    from sim_node.rig.sil import child_env, SilConfig, run_sil
 
     reader = None
     if odom_reader:
@@ -59,8 +59,8 @@ def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priori
     over = None if cpu_priority is None else (
         {"cpu_priority": cpu_priority} if cpu_priority else {"cpu_priority": 0, "cpu_core": -1, "cpu_latency_us": -1})
     try:
-        r = run_sil(profile, None, duration, "realtime", out, domain_id=domain_id, record=True,
-                    controller_overrides=over, plant_overrides=over)
+        r = run_sil(SilConfig(profile, None, duration, "realtime", out, domain_id=domain_id, record=True,
+                    controller_overrides=over, plant_overrides=over))
     finally:
         if reader is not None:
             reader.send_signal(2)
@@ -125,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
                 rows.append(row)
                 print(f"run {i + 1}/{args.runs}: {row['in_time']} in time, {row['late']} late, {row['never']} never "
                       f"of {row['published']} ({row['late_or_never_pct']:.2f} %); answer p50 "
-                      f"{row['answer_p50_us']:.0f} us p99 {row['answer_p99_us']:.0f} us max {row['answer_max_us']:.0f} us; "
+                      f"{row['answer_p50_us']:.0f} us p99 {row['answer_p99_us']:.0f} us "
+                      f"max {row['answer_max_us']:.0f} us; "
                       f"exit {row['exit_codes']}", file=sys.stderr, flush=True)
     finally:
         for p in busy:

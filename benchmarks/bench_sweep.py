@@ -25,7 +25,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=32, help="runs per measurement (default 32)")
     ap.add_argument("--duration", type=float, default=2.0, help="simulated seconds per run (default 2)")
-    ap.add_argument("--profile", default="tuned", help="default tuned: its runs rarely diverge (diverged runs end early and would inflate runs/s)")
+    ap.add_argument("--profile", default="tuned",
+                    help="default tuned: its runs rarely diverge (diverged runs end early and would inflate runs/s)")
     ap.add_argument("--controller", default="proposed")
     ap.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
     a = ap.parse_args()

@@ -59,11 +59,11 @@ wire format is the standard one, only the Python (de)serialization is skipped.
 
 from __future__ import annotations
 
-import argparse
+import json
 import math
-import signal
 import sys
 import time
+from pathlib import Path
 from typing import Any, Sequence
 
 from quad_rbf_ipid.laws.controller import Controller
@@ -75,9 +75,12 @@ from quad_rbf_ipid.scheduling import apply_scheduling
 from quad_rbf_ipid.sample_guard import DUPLICATE, JUMP, RESYNC_AHEAD, RESYNC_BACK, SampleGuard
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help, summary
+from quad_rbf_ipid.ros_runtime import (
+    LazyPublisher, NodeBase, PeriodStats, Session, build_arg_parser, lockstep_qos, run_executable, spin_until,
+    writer_qos,
+)
 from quad_rbf_ipid.timing_stats import DurationHistogram
 
-EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 #: Samples of plant-applied input kept for the TDE (2^8 ms at 1 kHz: far beyond any tolerable delay).
 APPLIED_RING = 256
 #: A controller joining a running plant waits at most this long [s] for the plant's applied-input report.
@@ -87,117 +90,7 @@ SUMMARY_KEYS = ("variant", "memory", "accel_estimate", "control_period", "trajec
                 "ipid.kd", "ipid.m_bar", "rbf.width", "rbf.gamma", "robust.threshold", "pid.kp", "pid.kd",
                 "publish_internals", "mode")
 
-try:  # rclpy is needed to run the node, not to import this module (--help, docs)
-    from rclpy.node import Node as _NodeBase
-except ImportError:  # pragma: no cover
-    _NodeBase = object  # type: ignore[assignment,misc]
-
-
-def lockstep_qos() -> Any:
-    """RELIABLE + KEEP_ALL, volatile: nothing is silently dropped (interface contract)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
-
-
-#: realtime writers keep this many samples for slow readers (1 s at 1 kHz), then overwrite the oldest
-REALTIME_DEPTH = 1000
-
-
-def writer_qos(mode: str) -> Any:
-    """QoS of the nodes' publishers.
-
-    lockstep: :func:`lockstep_qos` (KEEP_ALL: a slow reader, e.g. the bag
-    recorder, holds the writer back, so nothing is lost).  realtime: RELIABLE
-    KEEP_LAST(:data:`REALTIME_DEPTH`): a reader that falls a second behind, or
-    dies without a goodbye (SIGKILL; DDS notices only after the lease
-    duration), loses its oldest samples instead of blocking the 1 kHz loop
-    (with KEEP_ALL the writer's history fills, publish blocks, then fails).
-    Compatible with the KEEP_ALL subscriptions (history is not matched).
-    """
-    if mode != "realtime":
-        return lockstep_qos()
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=REALTIME_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
-
-
-class LazyPublisher:
-    """A publisher for an optional stream (``controller/*``, ``/clock``): publish only while read.
-
-    With no reader the message is neither built nor published (a publish
-    costs ~10 us; the lockstep loop has ~300 us per step).  The state follows
-    the DDS "publication matched" event, so a reader that appears is served
-    from then on; where that event is unsupported, the subscription count is
-    polled every ``every`` calls.
-    """
-
-    def __init__(self, node: Any, msg_type: Any, topic: str, qos: Any, every: int = 100) -> None:
-        from rclpy.event_handler import PublisherEventCallbacks
-
-        self._on = True
-        self._poll = 0
-        self.every = every
-        try:
-            self.publisher = node.create_publisher(
-                msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(matched=self._matched))
-        except Exception:  # noqa: BLE001 - UnsupportedEventTypeError on RMWs without the event
-            self.publisher = node.create_publisher(msg_type, topic, qos)
-            self._poll = every
-        self.refresh()
-
-    def _matched(self, info: Any) -> None:
-        self._on = info.current_count > 0
-
-    def refresh(self) -> None:
-        """Re-read the subscription count now."""
-        self._on = self.publisher.get_subscription_count() > 0
-
-    def active(self) -> bool:
-        if self._poll:
-            self._poll -= 1
-            if self._poll == 0:
-                self._poll = self.every
-                self.refresh()
-        return self._on
-
-    def publish(self, data: Any) -> None:
-        self.publisher.publish(data)
-
-
-class PeriodStats:
-    """Achieved rate and period jitter |dt - period| of a periodic callback (wall clock).
-
-    Memory is bounded (a fixed 1 µs histogram), so hour-long realtime runs do not grow.
-    """
-
-    def __init__(self, period_s: float) -> None:
-        self.period_ns = int(round(period_s * 1e9))
-        self.last: int | None = None
-        self.first: int | None = None
-        self.count = 0
-        self.jitter = DurationHistogram()
-
-    def tick(self, now_ns: int) -> None:
-        if self.last is None:
-            self.first = now_ns
-        else:
-            self.jitter.add(abs(now_ns - self.last - self.period_ns))
-        self.last = now_ns
-        self.count += 1
-
-    def summary(self) -> dict[str, float | None]:
-        """rate_hz, jitter p50/p99/max [us] (None before two ticks)."""
-        if self.count < 2 or self.first is None or self.last is None:
-            return {"rate_hz": None, "jitter_p50_us": None, "jitter_p99_us": None, "jitter_max_us": None}
-        j = self.jitter.summary()
-        return {"rate_hz": (self.count - 1) / ((self.last - self.first) / 1e9),
-                "jitter_p50_us": j["p50_us"], "jitter_p99_us": j["p99_us"], "jitter_max_us": j["max_us"]}
-
-
-class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
+class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
     """The ``controller`` node (see module docstring)."""
 
     def __init__(self, **node_kwargs: Any) -> None:
@@ -403,7 +296,8 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             ns = decode_stamp(data)
         except Exception:  # noqa: BLE001 - no readable stamp: nothing to answer
             return
-        if self._last_k is not None and abs(step_index(ns, self.h_ns, strict=False) - self._last_k) <= self.guard.max_gap:
+        if (self._last_k is not None
+                and abs(step_index(ns, self.h_ns, strict=False) - self._last_k) <= self.guard.max_gap):
             self._hold(ns)
 
     def _on_odom(self, data: bytes) -> None:
@@ -521,6 +415,40 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
                 f"no step for {idle_ns / 1e9:.3f} s (watchdog_timeout {self.values['watchdog_timeout']:g} s; "
                 f"{why}): publishing the safe output (hover thrust, no torque)")
 
+    def summary(self) -> dict[str, Any]:
+        """Run summary (written to ``summary_path`` at exit): the counts of :meth:`report`.
+
+        ``tde_feedback``: ``applied`` or ``command`` (``auto`` resolved); ``tde_applied_steps`` /
+        ``tde_own_memory_steps``: steps whose u(t-h) was the plant's report / the law's own memory
+        for want of one (both None unless ``tde_feedback`` is ``applied``); ``realtime``: arrival
+        rate [Hz], arrival jitter and step time [us] (None in lockstep).
+        """
+        applied = self.tde_feedback == "applied"
+        realtime = None
+        if self.mode == "realtime":
+            step = self.step_time.summary()
+            realtime = {**self.rt_stats.summary(), "step_p50_us": step["p50_us"], "step_p99_us": step["p99_us"],
+                        "skipped_samples": self.skipped_samples, "safe_outputs": self.safe_outputs}
+        return {
+            "node": "controller", "variant": self.values["variant"], "mode": self.mode, "h": self.h,
+            "steps": self.steps, "param_changes": self.param_changes, "duplicates": self.duplicates,
+            "resets": self.resets, "malformed": self.malformed, "implausible": self.implausible,
+            "publish_errors": self.publish_errors, "joined_at": self.picked_up, "join_waits": self.join_waits,
+            "tde_feedback": self.tde_feedback,
+            "tde_applied_steps": self.applied_used if applied else None,
+            "tde_own_memory_steps": self.applied_missing if applied else None,
+            "applied_malformed": self.applied_malformed if applied else None,
+            "realtime": realtime,
+        }
+
+    def finish(self) -> None:
+        """At exit: the shutdown log line, and the summary file if ``summary_path`` is set."""
+        self.get_logger().info(self.report())
+        path = self.values["summary_path"]
+        if path:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            Path(path).write_text(json.dumps(self.summary(), indent=2) + "\n")
+
     def report(self) -> str:
         """Counts for the shutdown log."""
         s = (f"controller done: {self.steps} steps, {self.param_changes} parameter changes, "
@@ -572,134 +500,23 @@ examples:
 """
 
 
-def build_arg_parser(prog: str, description: str, epilog: str) -> argparse.ArgumentParser:
-    return argparse.ArgumentParser(prog=prog, description=description, epilog=epilog,
-                                   formatter_class=argparse.RawDescriptionHelpFormatter)
-
-
-def spin_until(executor: Any, done: Any = lambda: False, period_s: float = 0.1) -> None:
-    """Spin ``executor`` until ``done()`` or the context shuts down.
-
-    (The EventsExecutor's own ``spin()`` is avoided: with rclpy 7.1.x from
-    the wheels it busy-waits and never dispatches; ``spin_once`` with a
-    timeout works.)
-    """
-    import rclpy
-
-    while rclpy.ok() and not done():
-        spin_once(executor, period_s)
-
-
-#: interrupt bookkeeping shared by init_ros's handler and spin_once
-_SIGNAL_STATE = {"in_spin": False, "pending": False}
-
-
-def spin_once(executor: Any, timeout_sec: float) -> None:
-    """``executor.spin_once``; a SIGINT/SIGTERM that arrives meanwhile is raised after it returns.
-
-    A KeyboardInterrupt raised inside a callback would be caught by the
-    executor and logged as a FATAL "Exception in 'timers' callback" before it
-    propagates; deferring it to here keeps a clean Ctrl-C clean.
-    """
-    st = _SIGNAL_STATE
-    st["in_spin"] = True
-    try:
-        executor.spin_once(timeout_sec=timeout_sec)
-    finally:
-        st["in_spin"] = False
-    if st["pending"]:
-        st["pending"] = False
-        raise KeyboardInterrupt
-
-
-def close_executor(executor: Any, nodes: Sequence[Any]) -> None:
-    """Detach ``nodes`` and shut the executor down *before* the nodes are destroyed.
-
-    The EventsExecutor aborts the process ("Destroying callback manager with
-    callbacks remaining") if it is garbage-collected while entities are
-    still registered, e.g. after an interrupt arrived mid-callback.
-    """
-    if executor is None:
-        return
-    for n in nodes:
-        try:
-            executor.remove_node(n)
-        except Exception:  # noqa: BLE001 - already removed / shutting down
-            pass
-    try:
-        executor.shutdown(timeout_sec=1.0)
-    except Exception:  # noqa: BLE001
-        pass
-
-
-def init_ros(argv: list[str]) -> None:
-    """``rclpy.init`` without rclpy's signal handlers; SIGINT and SIGTERM raise KeyboardInterrupt.
-
-    rclpy's own handlers shut the context down *inside* the signal, so the
-    node could no longer log its shutdown summary or destroy itself cleanly.
-    Here the interrupt surfaces in Python (spin loops wait at most 0.1 s at a
-    time), the node reports, is destroyed, and ``rclpy.try_shutdown`` follows.
-    """
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    def _interrupt(signum: int, frame: Any) -> None:
-        # once only: a second signal during the shutdown must not raise again
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        if _SIGNAL_STATE["in_spin"]:        # maybe inside a callback: raised by spin_once() after it
-            _SIGNAL_STATE["pending"] = True
-            return
-        raise KeyboardInterrupt
-
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
-
-
 def main(argv: list[str] | None = None) -> int:
     """``controller`` executable: ``python -m quad_rbf_ipid.controller_node [--ros-args ...]``."""
-    argv = list(sys.argv if argv is None else [sys.argv[0], *argv])
     parser = build_arg_parser(
         "controller", "RBF-network I-PID quadrotor controller node (Kim & Suh, Drones 2024; SPEC §5-7).",
         HELP_EPILOG.format(params=params_help(CONTROLLER_SCHEMA, 34)))
-    parser.parse_args(non_ros_args(argv)[1:])
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
 
-    init_ros(argv)
-    node = executor = None
-    try:
-        try:
-            node = ControllerNode()
-        except ProfileError as exc:
-            print(f"controller: parameter error: {exc}", file=sys.stderr)
-            return EXIT_USAGE
-        executor = EventsExecutor()
-        executor.add_node(node)
-        spin_until(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.get_logger().info(node.report())
-            close_executor(executor, [node])
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return EXIT_OK
+    def make_nodes(s: Session) -> None:
+        s.nodes.append(ControllerNode())
 
+    def run(s: Session) -> None:
+        spin_until(s.make_executor())
 
-def non_ros_args(argv: list[str]) -> list[str]:
-    """argv without its ROS arguments (``rclpy.utilities.remove_ros_args`` when available)."""
-    try:
-        from rclpy.utilities import remove_ros_args
+    def on_exit(s: Session) -> None:
+        for node in s.nodes:
+            node.finish()
 
-        return remove_ros_args(args=argv)
-    except ImportError:  # pragma: no cover - --help without rclpy
-        if "--ros-args" in argv:
-            return argv[:argv.index("--ros-args")]
-        return argv
+    return run_executable(argv, parser, make_nodes, run, label="controller", on_exit=on_exit)
 
 
 if __name__ == "__main__":

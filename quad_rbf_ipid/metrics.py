@@ -101,7 +101,8 @@ def _fmt(v: Any, width: int = 9) -> str:
 def format_table(m: Mapping[str, Any]) -> str:
     """Plain-text SPEC §8 table of one run."""
     cols = ("rmse", "rmse_after_3s", "max_abs_after_3s", "settling_time", "first_reach")
-    head = f"{m.get('controller', '')} / {m.get('profile', '')}: {m.get('steps', 0)} steps, {m.get('duration_s', 0):g} s"
+    head = (f"{m.get('controller', '')} / {m.get('profile', '')}: {m.get('steps', 0)} steps, "
+            f"{m.get('duration_s', 0):g} s")
     if m.get("diverged"):
         head += f"  DIVERGED: {m.get('divergence', '')}"
     lines = [head, "axis   " + " ".join(c.rjust(16) for c in cols)]

@@ -136,7 +136,8 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
         return value
     if t == DOUBLE:
         if isinstance(value, bool) or not isinstance(value, float):
-            raise bad("wrong type; write 8.0, not 8" if isinstance(value, int) and not isinstance(value, bool) else "wrong type")
+            raise bad("wrong type; write 8.0, not 8" if isinstance(value, int) and not isinstance(value, bool)
+                      else "wrong type")
         if not math.isfinite(value):
             raise bad("not finite")
         if not in_range(value):
@@ -198,9 +199,9 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("accel_estimate", STRING, _D.accel_estimate, "TDE acceleration estimate", choices=ACCEL_ESTIMATES,
        field="accel_estimate"),
     _P("tde_feedback", STRING, _D.tde_feedback, "where Eq. 29's u(t-h) comes from: command (the law's last output, "
-       "SPEC §10) | applied (the input the plant reports on rotor_speeds/applied for [t-h, t]; robust to loop "
-       "delay) | auto (applied in realtime mode, command otherwise)", choices=TDE_FEEDBACKS, read_only=True,
-       field="tde_feedback"),
+       "doc/equations.md §13) | applied (the input the plant reports on rotor_speeds/applied for [t-h, t]; "
+       "robust to loop delay) | auto (applied in realtime mode, command otherwise)", choices=TDE_FEEDBACKS,
+       read_only=True, field="tde_feedback"),
     _P("control_period", DOUBLE, _D.h, "control period h [s]", 1e-5, 0.1, read_only=True, field="h"),
     _P("trajectory.type", STRING, _D.trajectory_type, "reference: spiral (Eq. 41) | hover | step | figure_eight",
        choices=TRAJECTORY_TYPES, field="trajectory_type"),
@@ -279,6 +280,7 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("mode", STRING, "lockstep", "lockstep: the plant waits for every answer (deterministic) | realtime: the "
        "plant runs on the wall clock; both step the law when a sample arrives", choices=("lockstep", "realtime"),
        read_only=True),
+    _P("summary_path", STRING, "", "write a run summary JSON here at exit ('' = none)", read_only=True),
     _P("max_sample_gap", DOUBLE, 1.0, "odometry stamped further ahead of the last sample than this [s] is "
        "implausible: counted and skipped (10 agreeing samples in a row start a new timeline)", 1e-4, 3600.0,
        read_only=True),

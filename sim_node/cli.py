@@ -14,6 +14,7 @@ import importlib
 import os
 import sys
 
+from quad_rbf_ipid.exit_codes import EXIT_INTERRUPTED, EXIT_USAGE
 from quad_rbf_ipid.profile import ProfileError
 
 #: subcommand modules, in --help order
@@ -31,8 +32,6 @@ COMMAND_MODULES = (
     "sim_node.commands.sweep",     # sweep: Monte Carlo robustness
     "sim_node.commands.demo",      # demo: what `make demo` runs
 )
-
-EXIT_USAGE = 2
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -69,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("quadsil: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

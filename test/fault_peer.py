@@ -31,7 +31,7 @@ from nav_msgs.msg import Odometry
 from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import JointState
 
-from quad_rbf_ipid.controller_node import close_executor, lockstep_qos
+from quad_rbf_ipid.ros_runtime import close_executor, lockstep_qos
 from quad_rbf_ipid.messages import (
     JointStateCodec, OdometryCodec, RotorSpeedsCodec, step_index, step_ns,
 )

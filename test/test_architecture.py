@@ -65,8 +65,10 @@ def room(path: Path) -> str:
     return parts[0] if len(parts) > 1 else Path(parts[0]).stem
 
 
-@pytest.mark.parametrize("path", [f for f in files("sim_node") if f.name != "__init__.py" or f.parent.name != "sim_node"],
-                         ids=lambda p: str(p.relative_to(ROOT)))
+ROOM_FILES = [f for f in files("sim_node") if f.parent != ROOT / "sim_node" or f.name != "__init__.py"]
+
+
+@pytest.mark.parametrize("path", ROOM_FILES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_sim_node_rooms_import_only_downwards(path):
     here = room(path)
     rel = str(path.relative_to(ROOT))

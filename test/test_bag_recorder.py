@@ -220,7 +220,8 @@ def test_unusable_output_dir_is_exit_2(tmp_path, case):
         out = tmp_path / "bag"
         params["min_free_mb"] = 10**12
     argv, extra = recorder_process_spec(out, extra_params=params)
-    r = subprocess.run(argv, env={**make_ros_env(DOMAIN_OFFSET + 44), **extra}, capture_output=True, text=True, timeout=60)
+    r = subprocess.run(argv, env={**make_ros_env(DOMAIN_OFFSET + 44), **extra}, capture_output=True, text=True,
+                       timeout=60)
     assert r.returncode == 2, (r.returncode, r.stderr)
     assert str(out) in r.stderr and "recorder: error:" in r.stderr
     if case != "exists":

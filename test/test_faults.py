@@ -278,10 +278,10 @@ def test_controller_killed_and_restarted_mid_run(tmp_path, kill_after_s):
 def test_controller_says_when_the_plant_steps_at_another_period(tmp_path):
     """plant step_size 2 ms, controller control_period 1 ms: the run goes on (lockstep answers every
     sample) but the controller logs, once, that the periods differ."""
-    from sim_node.rig.sil import run_sil
+    from sim_node.rig.sil import SilConfig, run_sil
 
-    r = run_sil("paper", "proposed", 0.1, "lockstep", tmp_path, plant_overrides={"step_size": 0.002},
-                sample_log=False)
+    r = run_sil(SilConfig("paper", "proposed", 0.1, "lockstep", tmp_path, plant_overrides={"step_size": 0.002},
+                          sample_log=False))
     log = r.logs["controller"].read_text()
     assert "is the plant's step_size different from the controller's control_period" in log
     assert log.count("is the plant's step_size different") == 1
@@ -373,7 +373,7 @@ import sys, time, rclpy
 from rclpy.experimental import EventsExecutor
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
-from quad_rbf_ipid.controller_node import lockstep_qos
+from quad_rbf_ipid.ros_runtime import lockstep_qos
 from quad_rbf_ipid.messages import RotorSpeedsCodec, decode_stamp
 rclpy.init()
 n = rclpy.create_node("hostile_commander")
@@ -396,10 +396,11 @@ print("sent", file=sys.stderr)
 def test_realtime_plant_does_not_latch_on_a_future_command(tmp_path):
     """Realtime: one valid rotor_speeds stamped 10 s ahead is refused (stamped after the newest
     published sample); the plant keeps applying the controller's commands and the run stays bounded."""
-    from sim_node.rig.sil import ProcessSpec, run_sil
+    from sim_node.rig.sil import ProcessSpec, SilConfig, run_sil
 
-    r = run_sil("paper", "proposed", 2.0, "realtime", tmp_path / "run", sample_log=False,
-                extra_processes=[ProcessSpec("hostile", [sys.executable, "-c", HOSTILE_COMMAND], odom_subscriber=True)])
+    hostile = ProcessSpec("hostile", [sys.executable, "-c", HOSTILE_COMMAND], odom_subscriber=True)
+    r = run_sil(SilConfig("paper", "proposed", 2.0, "realtime", tmp_path / "run", sample_log=False,
+                          extra_processes=[hostile]))
     s = r.summary
     assert r.exit_codes["plant"] == 0 and not s["diverged"], r.exit_codes
     a = s["answers"]

@@ -215,7 +215,8 @@ def _run_py(code: str, env: dict[str, str]) -> subprocess.CompletedProcess:
 
 def test_forced_fallback_says_so_once():
     """QUADSIL_ENGINE=python: numba is not even imported; headless runs use the reference, said once."""
-    code = ("import sys\nfrom sim_node.experiments import kernel as K\nfrom sim_node.plant.config import load, plant_from_profile\n"
+    code = ("import sys\nfrom sim_node.experiments import kernel as K\n"
+            "from sim_node.plant.config import load, plant_from_profile\n"
             "p = load('paper')\nr = K.simulate(plant_from_profile(p), p.controller(), steps=50, engine_name='kernel')\n"
             "K.simulate(plant_from_profile(p), p.controller(), steps=50)\n"
             "print(K.engine(), 'numba' in sys.modules, r.steps)\n")

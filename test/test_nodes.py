@@ -150,9 +150,10 @@ def test_lockstep_two_processes_matches_headless(ros_env, tmp_path):
 @pytest.mark.timeout(120)
 def test_composed_matches_headless(ros_env, tmp_path):
     """Both nodes in one process on one EventsExecutor: same samples."""
-    from sim_node.rig.sil import run_sil
+    from sim_node.rig.sil import SilConfig, run_sil
 
-    res = run_sil("paper", "pid", 1.0, "lockstep", tmp_path, composed=True, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
+    res = run_sil(SilConfig("paper", "pid", 1.0, "lockstep", tmp_path, composed=True,
+                            domain_id=int(ros_env["ROS_DOMAIN_ID"])))
     assert res.exit_codes == {"composed": 0}, res.exit_codes
     head = headless_states(PAPER, 1.0, "pid")
     diff = float(np.max(np.abs(res.series["state"] - head)))
@@ -163,9 +164,9 @@ def test_composed_matches_headless(ros_env, tmp_path):
 @pytest.mark.timeout(120)
 def test_divergence_exit_code_3(ros_env, tmp_path):
     from sim_node.experiments.runner import run_profile
-    from sim_node.rig.sil import run_sil
+    from sim_node.rig.sil import SilConfig, run_sil
 
-    res = run_sil("paper_literal", None, 2.0, "lockstep", tmp_path, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
+    res = run_sil(SilConfig("paper_literal", None, 2.0, "lockstep", tmp_path, domain_id=int(ros_env["ROS_DOMAIN_ID"])))
     head = run_profile("paper_literal", None, 2.0)
     assert res.exit_codes == {"plant": 3, "controller": 0}
     assert res.diverged and res.exit_code() == 3
@@ -242,7 +243,7 @@ def test_parameter_services_live_change_and_rejections(ros_env, tmp_path):
     from rclpy.parameter import Parameter
 
     from quad_rbf_ipid.profile import CONTROLLER_SCHEMA
-    from sim_node.rig.sil import run_sil
+    from sim_node.rig.sil import SilConfig, run_sil
 
     # a profile that differs from the built-in defaults, to see the YAML loading
     data = yaml.safe_load(Path(PAPER).read_text())
@@ -253,8 +254,8 @@ def test_parameter_services_live_change_and_rejections(ros_env, tmp_path):
     dom = int(ros_env["ROS_DOMAIN_ID"])
     out = tmp_path / "run"
     box: dict = {}
-    th = threading.Thread(target=lambda: box.setdefault("res", run_sil(
-        str(profile), None, 3.0, "lockstep", out, domain_id=dom, real_time_factor=1.0)), daemon=True)
+    th = threading.Thread(target=lambda: box.setdefault("res", run_sil(SilConfig(
+        str(profile), None, 3.0, "lockstep", out, domain_id=dom, real_time_factor=1.0))), daemon=True)
     client = ParamClient(dom)          # first, so the nodes' start-up announcements reach it
     th.start()
     try:
@@ -377,8 +378,8 @@ def test_sil_leaves_no_process_on_interrupt(ros_env, tmp_path):
     old_handler = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         with pytest.raises(KeyboardInterrupt):
-            sil.run_sil("paper", None, 30.0, "lockstep", tmp_path, domain_id=int(ros_env["ROS_DOMAIN_ID"]),
-                        real_time_factor=1.0)
+            sil.run_sil(sil.SilConfig("paper", None, 30.0, "lockstep", tmp_path,
+                                      domain_id=int(ros_env["ROS_DOMAIN_ID"]), real_time_factor=1.0))
     finally:
         sil._Children.start = orig
         signal.signal(signal.SIGINT, old_handler)
@@ -392,9 +393,9 @@ def test_sil_leaves_no_process_on_interrupt(ros_env, tmp_path):
 
 @pytest.mark.timeout(120)
 def test_realtime_mode_runs(ros_env, tmp_path):
-    from sim_node.rig.sil import run_sil
+    from sim_node.rig.sil import SilConfig, run_sil
 
-    res = run_sil("paper", None, 1.0, "realtime", tmp_path, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
+    res = run_sil(SilConfig("paper", None, 1.0, "realtime", tmp_path, domain_id=int(ros_env["ROS_DOMAIN_ID"])))
     assert res.exit_codes == {"plant": 0, "controller": 0}, res.exit_codes
     s = res.summary
     assert s["mode"] == "realtime" and s["steps"] == 1000 and s["integrations"] == 1000

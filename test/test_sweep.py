@@ -10,7 +10,9 @@ from sim_node.experiments.parallel import LocalBackend, SerialBackend, make_back
 from sim_node.plant.config import load, plant_from_profile
 from sim_node.experiments.runner import simulate
 from sim_node.experiments.sweep import SweepConfig, format_summary, run_sweep, summarize, write_sweep
-from sim_node.experiments.variations import FACTORS, NOMINAL, Variation, VariationSpec, draw_variation, simulate_variation
+from sim_node.experiments.variations import (
+    FACTORS, NOMINAL, Variation, VariationSpec, draw_variation, simulate_variation,
+)
 
 pytestmark = pytest.mark.timeout(300)
 

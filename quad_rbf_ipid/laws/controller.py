@@ -126,7 +126,8 @@ class ControllerParams:
         if self.tde_feedback not in TDE_FEEDBACKS:
             raise ValueError(f"unknown tde_feedback {self.tde_feedback!r}; expected one of {', '.join(TDE_FEEDBACKS)}")
         if self.accel_estimate not in ACCEL_ESTIMATES:
-            raise ValueError(f"unknown accel_estimate {self.accel_estimate!r}; expected one of {', '.join(ACCEL_ESTIMATES)}")
+            raise ValueError(f"unknown accel_estimate {self.accel_estimate!r}; "
+                             f"expected one of {', '.join(ACCEL_ESTIMATES)}")
 
 
 class Controller:

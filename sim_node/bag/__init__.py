@@ -79,8 +79,9 @@ CD_RECOVERED = "quadsil.recovered"
 
 
 def msg_class(msgtype: str):
-    """The ROS message class of ``pkg/msg/Type`` (imports the message package on first use)."""
+    """The ROS message class of ``pkg/msg/Type`` (or ``pkg/Type``; imports the package on first use)."""
     import importlib
 
-    pkg, kind, name = msgtype.split("/")
+    parts = msgtype.split("/")
+    pkg, kind, name = parts if len(parts) == 3 else (parts[0], "msg", parts[-1])
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)

@@ -37,6 +37,7 @@ from quad_rbf_ipid.messages import decode_stamp, odom_fields_to_state, state_to_
 from sim_node.bag import (CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RECOVERED, CD_RUN_INFO, PARAMETERS_TOPIC,
                           PROFILE_TOPIC, RUN_INFO_TOPIC)
 from sim_node.bag.integrity import BagError
+from sim_node.experiments.series import STATE_WIDTH
 
 REF_LABELS = _msgs.REFERENCE_LABELS[0:12]
 XD_LABELS = _msgs.REFERENCE_LABELS[12:16]
@@ -167,7 +168,8 @@ class BagRun:
         return int(self.series["t"].shape[0])
 
     def metrics(self) -> dict[str, Any]:
-        """SPEC §8 metrics, computed exactly like the live run (sim_node.experiments.runner.metrics_from_series)."""
+        """doc/equations.md §15 metrics, computed exactly like the live run
+        (:func:`sim_node.experiments.runner.metrics_from_series`)."""
         from sim_node.experiments.runner import metrics_from_series
 
         return metrics_from_series(
@@ -446,7 +448,7 @@ def _read_run(bag: Path, recover: bool) -> BagRun:
     missing = sorted(set(range(ks[-1] + 1)) - set(ks)) if ks else []
     n = len(stamps)
     series: dict[str, np.ndarray] = {"t": np.asarray(ks, dtype=float) * h if missing else np.arange(n, dtype=float) * h}
-    series["state"] = np.asarray([states[s] for s in stamps], dtype=float).reshape(n, 12)
+    series["state"] = np.asarray([states[s] for s in stamps], dtype=float).reshape(n, STATE_WIDTH)
     if refs and ints:
         ri = {k: i for i, k in enumerate(ref_labels or [])}
         ii = {k: i for i, k in enumerate(int_labels or [])}
@@ -454,7 +456,9 @@ def _read_run(bag: Path, recover: bool) -> BagRun:
         I = np.asarray([ints[s] for s in stamps], dtype=float).reshape(n, -1)
 
         def cols(M, index, labels):
-            return M[:, [index[x] for x in labels]] if all(x in index for x in labels) else np.full((n, len(labels)), np.nan)
+            if all(x in index for x in labels):
+                return M[:, [index[x] for x in labels]]
+            return np.full((n, len(labels)), np.nan)
 
         series["ref"] = cols(R, ri, REF_LABELS)
         series["x_d"] = cols(R, ri, XD_LABELS)

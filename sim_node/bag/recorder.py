@@ -56,8 +56,10 @@ import signal
 import sys
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
+from quad_rbf_ipid.exit_codes import EXIT_FAIL, EXIT_OK
+from quad_rbf_ipid.ros_runtime import COUNT, Session, StartupError, build_arg_parser, run_executable
 from sim_node.bag.paths import check_inside
 from sim_node.bag import (
     CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RUN_INFO, DEFAULT_TOPICS, KNOWN_TYPES, PARAMETERS_TOPIC,
@@ -66,11 +68,12 @@ from sim_node.bag import (
 
 AUX_TOPICS = ("parameter_events", "rosout")
 WALL_STAMP_NS = 10**17          # stamps above this (1973-03-03) are wall clock, below: sim time
-EXIT_OK, EXIT_WRITE_ERROR, EXIT_USAGE = 0, 1, 2
+#: a write error during the run (the bag is closed as far as possible)
+EXIT_WRITE_ERROR = EXIT_FAIL
 GATE_SETTLE_S = 0.05
 
 
-class RecorderSetupError(Exception):
+class RecorderSetupError(StartupError):
     """Unusable configuration or output directory (exit code 2)."""
 
 
@@ -554,56 +557,48 @@ class Recorder:
         self.writer.close()
 
 
-def _spin(rec: Recorder, executor, stop: dict) -> None:
-    """Spin until a signal, then drain what was already delivered (see ``drain_*``)."""
+def _spin(rec: Recorder, executor: Any, stops: Callable[[], int]) -> None:
+    """Spin until a signal (``stops()`` > 0), then drain what was already delivered (see ``drain_*``)."""
     last_n, last_change, drain_start = -1, 0.0, None
     spin_once = executor.spin_once
     while True:
         spin_once(timeout_sec=0.05)
-        if stop["n"]:
+        n_stops = stops()
+        if n_stops:
             now = time.monotonic()
             n = rec.writer.message_count
             if drain_start is None:
                 drain_start, last_change, last_n = now, now, n
             elif n != last_n:
                 last_change, last_n = now, n
-            if (stop["n"] > 1 or now - last_change >= rec.drain_idle
+            if (n_stops > 1 or now - last_change >= rec.drain_idle
                     or now - drain_start >= rec.drain_timeout):
                 return
 
 
 def main(argv: list[str] | None = None) -> int:
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    from rclpy.signals import SignalHandlerOptions
+    """``recorder`` executable: ``python -m sim_node.bag.recorder --ros-args -p output_dir:=...``."""
+    recorders: list[Recorder] = []
 
-    args = sys.argv if argv is None else argv
-    stop = {"n": 0}
-
-    def on_signal(signum, frame) -> None:  # noqa: ARG001
-        stop["n"] += 1
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    rec = None
-    code = EXIT_OK
-    try:
+    def make_nodes(s: Session) -> None:
         try:
             rec = Recorder()
-        except RecorderSetupError as exc:
-            print(f"recorder: error: {exc}", file=sys.stderr, flush=True)
-            return EXIT_USAGE
+        except RecorderSetupError:
+            raise
         except Exception as exc:  # noqa: BLE001 - parameter type errors from rclpy etc.
             if type(exc).__name__ in ("InvalidParameterTypeException", "ParameterException",
                                       "InvalidParameterValueException"):
-                print(f"recorder: error: {exc}", file=sys.stderr, flush=True)
-                return EXIT_USAGE
+                raise StartupError(str(exc)) from None
             raise
+        recorders.append(rec)
+        s.nodes.append(rec.node)
+
+    def run(s: Session) -> int:
+        rec = recorders[0]
+        code = EXIT_OK
         print(f"recorder: recording to {rec.path}", file=sys.stderr, flush=True)
-        executor = EventsExecutor()
-        executor.add_node(rec.node)
         try:
-            _spin(rec, executor, stop)
+            _spin(rec, s.make_executor(), lambda: s.stops)
         except OSError as exc:
             print(f"recorder: error: writing {rec.path} failed: {exc}; run `quadsil bag-recover {rec.path}`",
                   file=sys.stderr, flush=True)
@@ -616,23 +611,10 @@ def main(argv: list[str] | None = None) -> int:
             code = EXIT_WRITE_ERROR
         else:
             print(rec.summary(), file=sys.stderr, flush=True)
-        try:
-            executor.shutdown()
-        except Exception:  # noqa: BLE001
-            pass
         return code
-    finally:
-        if rec is not None:
-            try:
-                rec.node.destroy_node()
-            except Exception:  # noqa: BLE001
-                pass
-        try:
-            rclpy.try_shutdown()
-        except Exception:  # noqa: BLE001
-            pass
-        for s, h in old.items():
-            signal.signal(s, h)
+
+    parser = build_arg_parser("recorder", __doc__.split("\n\n")[0])
+    return run_executable(argv, parser, make_nodes, run, label="recorder", interrupts=COUNT)
 
 
 if __name__ == "__main__":

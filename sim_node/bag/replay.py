@@ -28,6 +28,8 @@ import sys
 import time
 from pathlib import Path
 
+from quad_rbf_ipid.exit_codes import EXIT_FAIL, EXIT_OK, EXIT_USAGE
+
 SKIP_BY_DEFAULT = ("/rosout",)
 
 
@@ -41,8 +43,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC", help="replay only these topics")
     p.add_argument("--wait-for", action="append", default=[], metavar="TOPIC",
                    help="wait until TOPIC has a subscriber before starting (repeatable)")
-    p.add_argument("--wait-timeout", type=number(float, 0.0, 3600.0), default=30.0, help="give up waiting after this long [s]")
-    p.add_argument("--delay", type=number(float, 0.0, 3600.0), default=0.2, help="pause after discovery before the first message [s]")
+    p.add_argument("--wait-timeout", type=number(float, 0.0, 3600.0), default=30.0,
+                   help="give up waiting after this long [s]")
+    p.add_argument("--delay", type=number(float, 0.0, 3600.0), default=0.2,
+                   help="pause after discovery before the first message [s]")
     p.add_argument("--no-clock", action="store_true", help="do not synthesize /clock for a bag without one")
     p.add_argument("--remap-prefix", default="", help="prefix for every replayed topic name (e.g. /replay)")
     p.add_argument("--quiet", action="store_true")
@@ -104,18 +108,18 @@ def run(args: argparse.Namespace, *, context=None) -> int:
     bag = Path(args.bag)
     if not bag.is_dir():
         print(f"replay: error: {bag}: no such bag directory", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     if args.rate < 0:
         print("replay: error: --rate must be >= 0", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     try:
         types, msgs, bag_has_clock = load(bag, args.topics)
     except ValueError as exc:
         print(f"replay: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     if not msgs:
         print(f"replay: {bag}: nothing to replay", file=sys.stderr)
-        return 0
+        return EXIT_OK
     from sim_node.bag.reader import recovered_note
 
     note = recovered_note(bag)
@@ -147,11 +151,11 @@ def run(args: argparse.Namespace, *, context=None) -> int:
             pub = pubs.get(t)
             if pub is None:
                 print(f"replay: error: --wait-for {t}: not a replayed topic", file=sys.stderr)
-                return 2
+                return EXIT_USAGE
             while pub.get_subscription_count() < 1 and not stop["n"]:
                 if time.monotonic() > deadline:
                     print(f"replay: error: no subscriber on {t} after {args.wait_timeout:g} s", file=sys.stderr)
-                    return 1
+                    return EXIT_FAIL
                 time.sleep(0.01)
         time.sleep(max(0.0, args.delay))
         t0 = msgs[0][1]
@@ -205,14 +209,13 @@ def _publish(pub, raw: bytes) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from rclpy.utilities import remove_ros_args
+    """``replay`` executable: ``python -m sim_node.bag.replay BAG [options] [--ros-args ...]``."""
+    from quad_rbf_ipid.ros_runtime import COUNT, run_executable
 
-    argv = sys.argv if argv is None else argv
     p = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
     add_arguments(p)
-    args = p.parse_args(remove_ros_args(argv)[1:])
-    args.ros_args = argv
-    return run(args)
+    # the replay makes, spins and destroys its node itself (`quadsil replay` runs it in-process too)
+    return run_executable(argv, p, lambda s: None, lambda s: run(s.args), label="replay", interrupts=COUNT)
 
 
 if __name__ == "__main__":

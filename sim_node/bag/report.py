@@ -31,6 +31,7 @@ import numpy as np
 
 from quad_rbf_ipid import CONTROL_AXES
 from quad_rbf_ipid.metrics import format_comparison, format_table
+from sim_node.experiments.series import ADAPTATION_KEYS
 
 FIGURES = ("trajectory_3d", "position", "attitude", "inputs", "internals", "rbf_weights")
 STYLES = ({"color": "tab:blue", "ls": "-"}, {"color": "tab:red", "ls": "--"})
@@ -253,7 +254,7 @@ def _fig_inputs(plt, runs, names):
 
 
 def _fig_internals(plt, runs, names):
-    keys = ("dH", "eps", "eps_f", "rho")
+    keys = ADAPTATION_KEYS
     if not all(k in runs[0].series for k in keys):
         return None, "internals"
     fig, axes = plt.subplots(4, 4, figsize=(13, 9), sharex=True)

@@ -35,6 +35,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from quad_rbf_ipid.exit_codes import EXIT_FAIL, EXIT_OK
 from sim_node.commands.common import number
 
 TARGETS = {
@@ -134,7 +135,7 @@ def _fmt_target(key: str, value: Any) -> str:
 def main(args: argparse.Namespace) -> int:
     from sim_node.plant.config import load, plant_from_profile
     from sim_node.experiments.runner import simulate
-    from sim_node.rig.sil import pick_domain_id, run_sil
+    from sim_node.rig.sil import SilConfig, pick_domain_id, run_sil
 
     prof = load(args.profile)
     plant = plant_from_profile(prof)
@@ -158,8 +159,8 @@ def main(args: argparse.Namespace) -> int:
         summaries: dict[str, dict[str, Any]] = {}
         for name, kw in runs.items():
             say(f"bench: {name}, {steps} steps")
-            sr = run_sil(args.profile, None, duration, out_dir=Path(tmp) / name, domain_id=dom,
-                         real_time_factor=0.0, **kw)
+            sr = run_sil(SilConfig(args.profile, None, duration, out_dir=Path(tmp) / name, domain_id=dom,
+                         real_time_factor=0.0, **kw))
             if not sr.ok or not sr.summary:
                 failures.append(f"{name}: exit codes {sr.exit_codes}")
                 summaries[name] = {}
@@ -211,4 +212,4 @@ def main(args: argparse.Namespace) -> int:
     print("quadsil bench (" + time.strftime("%Y-%m-%d %H:%M:%S") + ")\n" + "\n".join(lines))
     Path(args.out).write_text(json.dumps(res, indent=2) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)
-    return 1 if failures else 0
+    return EXIT_FAIL if failures else EXIT_OK

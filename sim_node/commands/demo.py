@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 
+from quad_rbf_ipid.exit_codes import EXIT_DIVERGED
 from sim_node.commands.common import MAX_DURATION_S, add_force, duration
 
 
@@ -32,6 +33,6 @@ def main(args: argparse.Namespace) -> int:
         argv += ["--duration", repr(args.duration)] + (["--force"] if args.force else [])
     print(f"quadsil demo: quadsil {' '.join(argv)}", flush=True)
     code = quadsil(argv)
-    if code == 3:
+    if code == EXIT_DIVERGED:
         print("quadsil demo: a run diverged (see above); its bag and report were kept.")
     return code

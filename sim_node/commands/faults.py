@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from quad_rbf_ipid.exit_codes import EXIT_FAIL, EXIT_OK
 from quad_rbf_ipid import METRIC_AXES
 from sim_node.commands.common import MAX_DURATION_S, add_force, duration, number, out_dir
 
@@ -78,7 +79,7 @@ def _tracking(m: dict | None) -> dict[str, Any]:
 def run_scenarios(profile: str, controller: str, duration: float, out: Path, seed: int = 0, say=print,
                   scenarios: dict[str, dict] | None = None) -> list[dict]:
     """Link faults (``scenarios``, default :data:`SCENARIOS`): one realtime run each, a row each."""
-    from sim_node.rig.sil import run_sil
+    from sim_node.rig.sil import SilConfig, run_sil
 
     rows = []
     for name, sc in (SCENARIOS if scenarios is None else scenarios).items():
@@ -86,8 +87,9 @@ def run_scenarios(profile: str, controller: str, duration: float, out: Path, see
         overrides = dict(sc.get("controller") or {})
         d = _scenario_dir(out, name)
         say(f"faults: {name} ...")
-        r = run_sil(profile, controller, duration, "realtime", d, extra_processes=[relay_spec(d, drop, delay, dup, seed, corrupt)],
-                    controller_remaps=["odom:=odom_faulty"], record=False, controller_overrides=overrides)
+        r = run_sil(SilConfig(profile, controller, duration, "realtime", d,
+                              extra_processes=[relay_spec(d, drop, delay, dup, seed, corrupt)],
+                              controller_remaps=["odom:=odom_faulty"], record=False, controller_overrides=overrides))
         relay = json.loads((d / "relay.json").read_text()) if (d / "relay.json").is_file() else {}
         s = r.summary or {}
         rows.append({
@@ -97,23 +99,17 @@ def run_scenarios(profile: str, controller: str, duration: float, out: Path, see
             "odom_duplicated": relay.get("duplicated"), "odom_corrupted": relay.get("corrupted"),
             "late_commands": s.get("late_commands"), "missed_commands": s.get("missed_commands"),
             "rate_hz": (s.get("realtime") or {}).get("rate_hz"), **_tracking(r.metrics),
-            "exit_codes": r.exit_codes, **controller_counts(r.logs.get("controller")),
+            "exit_codes": r.exit_codes, **controller_counts(r.controller_summary),
         })
     return rows
 
 
-_TDE_RE = re.compile(r"TDE u\(t-h\) from rotor_speeds/applied on (\d+) steps, own memory on (\d+)")
-_STEPS_RE = re.compile(r"controller done: (\d+) steps")
-
-
-def controller_counts(log: Path | None) -> dict[str, int | None]:
-    """From the controller's shutdown line: steps, and on how many u(t-h) was the plant's report."""
-    from sim_node.rig.sil import read_log
-
-    text = read_log(log) if log is not None else ""
-    m, n = _TDE_RE.search(text), _STEPS_RE.search(text)
-    return {"controller_steps": int(n.group(1)) if n else None,
-            "tde_applied_steps": int(m.group(1)) if m else None, "tde_own_memory_steps": int(m.group(2)) if m else None}
+def controller_counts(summary: dict[str, Any] | None) -> dict[str, int | None]:
+    """From the controller's run summary (``controller_summary.json``): steps, and on how many
+    u(t-h) was the plant's report."""
+    s = summary or {}
+    return {"controller_steps": s.get("steps"), "tde_applied_steps": s.get("tde_applied_steps"),
+            "tde_own_memory_steps": s.get("tde_own_memory_steps")}
 
 
 def _kill_controller(children) -> None:
@@ -199,7 +195,7 @@ def run_process_scenarios(profile: str, controller: str, duration: float, out: P
                           scenarios: dict[str, tuple] | None = None) -> list[dict]:
     """Process faults (``scenarios``, default :data:`PROCESS_SCENARIOS`): what the plant counted,
     whether the run finished, tracking, and for a recorded run what the bag kept."""
-    from sim_node.rig.sil import run_sil
+    from sim_node.rig.sil import SilConfig, run_sil
 
     rows = []
     for name, (mode, events, record) in (PROCESS_SCENARIOS if scenarios is None else scenarios).items():
@@ -211,8 +207,8 @@ def run_process_scenarios(profile: str, controller: str, duration: float, out: P
             import shutil
 
             shutil.rmtree(d / "bag")
-        r = run_sil(profile, controller, duration, mode, d, events=events, record=record,
-                    real_time_factor=1.0 if mode == "lockstep" else None, plant_overrides=plant_overrides)
+        r = run_sil(SilConfig(profile, controller, duration, mode, d, events=events, record=record,
+                    real_time_factor=1.0 if mode == "lockstep" else None, plant_overrides=plant_overrides))
         s = r.summary or {}
         bag = (killed_bag_check(r.bag, r.logs.get("plant", d / "logs" / "plant.log"), _KILLED_AT.get("recorder"))
                if record and r.bag is not None else None)
@@ -244,8 +240,9 @@ def format_process_faults(rows: list[dict]) -> str:
     for r in rows:
         e, e3 = r.get("rmse") or {}, r["rmse_after_3s"] or {}
         cell = lambda d, ax: "-".rjust(8) if d.get(ax) is None else f"{d[ax]:8.4f}"  # noqa: E731
+        missed = r["missed_commands"] if r["mode"] == "lockstep" and r["missed_commands"] is not None else "-"
         lines.append(f"{r['fault']:<34} {r['mode']:<9} {r['steps']}/{r['steps_planned']:<5} "
-                     f"{r['missed_commands'] if r['mode'] == 'lockstep' and r['missed_commands'] is not None else '-':>7} "
+                     f"{missed:>7} "
                      f"{str(r['bounded']):>8} " + " ".join(cell(e, ax) for ax in axes) + "  |             "
                      + " ".join(cell(e3, ax) for ax in axes))
         note = _bag_note(r.get("bag"))
@@ -288,4 +285,4 @@ def main(args: argparse.Namespace) -> int:
     bags_ok = all(r["bag"] is None or (r["bag"].get("readable") and r["bag"].get("readers_agree")) for r in prows)
     # the "SPEC memory" row is expected to diverge: it shows why tde_feedback exists
     expected = [r for r in rows if r.get("tde_feedback") != "command"]
-    return 0 if all(r["bounded"] for r in expected + prows) and bags_ok else 1
+    return EXIT_OK if all(r["bounded"] for r in expected + prows) and bags_ok else EXIT_FAIL

@@ -21,6 +21,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from quad_rbf_ipid.exit_codes import EXIT_FAIL, EXIT_OK
 from sim_node.commands.common import number, out_dir
 
 
@@ -52,7 +53,7 @@ def main(args: argparse.Namespace) -> int:
         if not args.no_dds:
             say("fuzz: recording a 0.5 s bag with `quadsil run` ...")
             rec = fuzz.quadsil(["run", "--duration", "0.5", "--out", str(work / "good-run"), "--no-report"])
-            if rec.returncode == 0 and (work / "good-run" / "bag").is_dir():
+            if rec.returncode == EXIT_OK and (work / "good-run" / "bag").is_dir():
                 shutil.rmtree(good, ignore_errors=True)
                 shutil.copytree(work / "good-run" / "bag", good)
                 (good / "bag.mcap").rename(good / "good.mcap")
@@ -94,7 +95,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"{row:<4} {_cell(what, 46):<46} {_cell(want, 28):<28} {'yes' if ok else 'NO':<3} {_cell(got, 110)}")
     bad = sum(1 for r in rows if not r[4])
     print(f"\n{len(rows) - bad} of {len(rows)} inputs had their defined outcome" + (f"; {bad} did NOT" if bad else ""))
-    return 0 if bad == 0 else 1
+    return EXIT_OK if bad == 0 else EXIT_FAIL
 
 
 def _live_gravity() -> tuple[str, str, str, str, bool]:

@@ -6,12 +6,14 @@ import argparse
 import sys
 from pathlib import Path
 
+from quad_rbf_ipid.exit_codes import EXIT_FAIL, EXIT_OK, EXIT_USAGE
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "report", help="metrics table and plots from a recorded bag (or two, compared)",
-        description="Read a run's bag (rosbag2, MCAP) and compute the SPEC §8 metrics exactly as the live run "
-        "did; write metrics.json, the paper's figures (PNG) and report.md into --out.  With two bags "
+        description="Read a run's bag (rosbag2, MCAP) and compute the doc/equations.md §15 metrics exactly as the "
+        "live run did; write metrics.json, the paper's figures (PNG) and report.md into --out.  With two bags "
         "(e.g. proposed and pid) print one comparison table and overlay both runs in every figure.  A bag "
         "left by a killed recorder is recovered first (see `quadsil bag-recover`).  A damaged bag (checksums, "
         "metadata.yaml) is refused with one error line and exit 1, no numbers; after `quadsil bag-recover` "
@@ -40,20 +42,20 @@ def main(args: argparse.Namespace) -> int:
     bags = [Path(b) for b in args.bags]
     if len(bags) > 2:
         print("quadsil report: error: give one bag, or two to compare", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     for b in bags:
         if not b.is_dir():
             print(f"quadsil report: error: {b}: no such bag directory", file=sys.stderr)
-            return 2
+            return EXIT_USAGE
     out = Path(args.out) if args.out else default_out(bags)
     try:
         rep = make_report(bags, out, labels=args.labels, plots=not args.no_plots)
     except (RecoverError, ValueError) as exc:     # BagError included: one line, no numbers
         print(f"quadsil report: error: {exc}", file=sys.stderr)
-        return 1
+        return EXIT_FAIL
     for note in rep.notes:
         print(f"quadsil report: note: {note}", file=sys.stderr)
     print(tables(rep.metrics))
     print(f"\nwrote {out}/ (report.md, metrics.json" + (f", {len(rep.figures)} figures" if rep.figures else "")
           + ")", file=sys.stderr)
-    return 0
+    return EXIT_OK

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from quad_rbf_ipid.exit_codes import EXIT_DIVERGED, EXIT_OK, EXIT_USAGE
 from quad_rbf_ipid.metrics import format_table
 from sim_node.commands.common import COMPARE, add_run_options, number, out_dir, print_comparison
 
@@ -39,18 +40,18 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim_node.rig.sil import run_sil
+    from sim_node.rig.sil import SilConfig, run_sil
 
     names = COMPARE if args.compare else (args.controller,)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         print("quadsil run: error: --domain-id must be in 0..232", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     if not args.out:                     # checked here, not as a type: argparse would check the default too
         try:
             out_dir(args.runs_dir)
         except argparse.ArgumentTypeError as exc:
             print(f"quadsil run: error: argument --runs-dir: {exc}", file=sys.stderr)
-            return 2
+            return EXIT_USAGE
     prio = None if args.cpu_priority is None else {"cpu_priority": args.cpu_priority}
     say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr))
     from sim_node.bag.recorder import new_run_dir
@@ -63,9 +64,9 @@ def main(args: argparse.Namespace) -> int:
             out = Path(args.out) / (name or "run") if args.compare else Path(args.out)
         else:
             out = new_run_dir(args.runs_dir, name or _profile_variant(args.profile))
-        r = run_sil(args.profile, name, args.duration, args.mode, out, composed=args.composed,
+        r = run_sil(SilConfig(args.profile, name, args.duration, args.mode, out, composed=args.composed,
                     domain_id=args.domain_id, real_time_factor=args.real_time_factor, log=say, record=record,
-                    controller_overrides=prio, plant_overrides=prio)
+                    controller_overrides=prio, plant_overrides=prio))
         results.append(r)
         if r.bag is not None and r.bag.is_dir() and not args.no_report:
             reports.append(_report([r.bag], r.out_dir / "report", say))
@@ -112,11 +113,11 @@ def main(args: argparse.Namespace) -> int:
         if rep is not None:
             print(f"report: {rep / 'report.md'}", file=sys.stderr)
     codes = [r.exit_code() for r in results]
-    if any(c == 2 for c in codes):
-        return 2
-    if any(c not in (0, 3) for c in codes):
-        return max(c for c in codes if c not in (0, 3))
-    return 3 if any(c == 3 for c in codes) else 0
+    if any(c == EXIT_USAGE for c in codes):
+        return EXIT_USAGE
+    if any(c not in (EXIT_OK, EXIT_DIVERGED) for c in codes):
+        return max(c for c in codes if c not in (EXIT_OK, EXIT_DIVERGED))
+    return EXIT_DIVERGED if any(c == EXIT_DIVERGED for c in codes) else EXIT_OK
 
 
 def _profile_variant(profile: str) -> str:

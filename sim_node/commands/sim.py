@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from quad_rbf_ipid.exit_codes import EXIT_DIVERGED, EXIT_OK
 from quad_rbf_ipid.metrics import format_table
 from sim_node.commands.common import (
     COMPARE, add_run_options, check_duration_steps, print_comparison, simulate_interruptible,
@@ -62,4 +63,4 @@ def main(args: argparse.Namespace) -> int:
         print_comparison(results[0].metrics, results[1].metrics, args.out)
     if interrupted:
         return 130
-    return 3 if any(r.diverged for r in results) else 0
+    return EXIT_DIVERGED if any(r.diverged for r in results) else EXIT_OK

@@ -16,6 +16,7 @@ import threading
 import time
 from pathlib import Path
 
+from quad_rbf_ipid.exit_codes import EXIT_FAIL, EXIT_OK
 from sim_node.commands.common import MAX_DURATION_S, add_force, duration, number, out_dir
 
 
@@ -27,7 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--runs", type=number(int, 1, 10_000), default=20, help="lockstep runs back to back (default 20)")
     p.add_argument("--run-duration", type=duration, default=3.0, help="sim seconds per lockstep run (default 3)")
     p.add_argument("--realtime-duration", type=duration, default=300.0, help="realtime run length [s] (default 300)")
-    p.add_argument("--out", type=out_dir, default=None, help="folder for the runs and soak.json (default: a temp folder)")
+    p.add_argument("--out", type=out_dir, default=None,
+                   help="folder for the runs and soak.json (default: a temp folder)")
     add_force(p, ("run_duration", MAX_DURATION_S), ("realtime_duration", MAX_DURATION_S))
     p.set_defaults(func=main)
 
@@ -88,7 +90,7 @@ def growth(curve: list[tuple[float, float]], skip_s: float = 5.0, tail_s: float 
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim_node.rig.sil import run_sil
+    from sim_node.rig.sil import SilConfig, run_sil
 
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="quadsil-soak-"))
     say = lambda s: print(s, file=sys.stderr)  # noqa: E731
@@ -97,8 +99,8 @@ def main(args: argparse.Namespace) -> int:
     parent = __import__("psutil").Process()
     rss0 = None                 # measured after the first run (imports and caches settle)
     for i in range(args.runs):
-        r = run_sil(args.profile, args.controller, args.run_duration, "lockstep", out / f"lockstep-{i:02d}",
-                    record=True)
+        r = run_sil(SilConfig(args.profile, args.controller, args.run_duration, "lockstep", out / f"lockstep-{i:02d}",
+                    record=True))
         s = r.summary or {}
         left = leftover_processes()
         row = {"run": i, "exit_code": r.exit_code(), "steps": s.get("steps"), "steps_planned": s.get("steps_planned"),
@@ -107,15 +109,16 @@ def main(args: argparse.Namespace) -> int:
         result["lockstep"].append(row)
         if rss0 is None:
             rss0 = parent.memory_info().rss
-        ok &= row["exit_code"] == 0 and row["missed_commands"] == 0 and row["steps"] == row["steps_planned"] and not left
+        ok &= (row["exit_code"] == EXIT_OK and row["missed_commands"] == 0 and row["steps"] == row["steps_planned"]
+               and not left)
         say(f"soak: lockstep {i + 1}/{args.runs}: {row['steps']}/{row['steps_planned']} steps, missed "
             f"{row['missed_commands']}, {row['steps_per_s'] or 0:,.0f} steps/s, leftovers {len(left)}")
     result["quadsil_rss_growth"] = parent.memory_info().rss / rss0 - 1.0 if rss0 else 0.0
     if args.realtime_duration > 0:
         with RssSampler() as rss:
             # no in-memory sample log (it grows by design); the recorder keeps the data on disk
-            r = run_sil(args.profile, args.controller, args.realtime_duration, "realtime", out / "realtime",
-                        record=True, sample_log=False, timeout=args.realtime_duration + 120.0)
+            r = run_sil(SilConfig(args.profile, args.controller, args.realtime_duration, "realtime", out / "realtime",
+                        record=True, sample_log=False, timeout=args.realtime_duration + 120.0))
         s = r.summary or {}
         rt = {"exit_code": r.exit_code(), "realtime": s.get("realtime"), "steps": s.get("steps"),
               "leftover_processes": leftover_processes(),
@@ -139,4 +142,4 @@ def main(args: argparse.Namespace) -> int:
             if g["start_mib"] is not None:
                 print(f"  RSS {n}: {g['start_mib']:.1f} MiB -> {g['end_mib']:.1f} MiB ({g['growth'] * 100:+.1f} %)")
     print(f"soak: {'OK' if ok else 'PROBLEMS'}; details in {out}/soak.json")
-    return 0 if ok else 1
+    return EXIT_OK if ok else EXIT_FAIL

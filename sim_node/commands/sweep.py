@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from quad_rbf_ipid.exit_codes import EXIT_OK, EXIT_USAGE
 from sim_node.commands.common import MAX_DURATION_S, add_force, duration, number, out_dir
 from sim_node.experiments.variations import FACTORS
 
@@ -23,7 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=number(int, 0, 2**63 - 1), default=0, help="sweep seed (default: 0)")
     p.add_argument("--duration", type=duration, default=None, help="scenario length [s] (default: the profile's)")
     p.add_argument("--out", type=out_dir, default=None, help="output folder (default: runs/sweep-PROFILE)")
-    p.add_argument("--workers", type=number(int, 1, 4096), default=None, help="local processes (default: all cores; 1 = in-process)")
+    p.add_argument("--workers", type=number(int, 1, 4096), default=None,
+                   help="local processes (default: all cores; 1 = in-process)")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
                    help="run on a Ray cluster (auto, host:port, ray://..., or 'local' to start one)")
     p.add_argument("--engine", choices=("kernel", "python"), default="kernel",
@@ -35,7 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vary", default=",".join(FACTORS),
                    help=f"factors to vary, comma-separated (default: all of {','.join(FACTORS)})")
     p.add_argument("--mass", type=number(float, 0.0, 0.9), default=0.3, help="mass half-range, relative (default: 0.3)")
-    p.add_argument("--inertia", type=number(float, 0.0, 0.9), default=0.3, help="inertia half-range per axis, relative (default: 0.3)")
+    p.add_argument("--inertia", type=number(float, 0.0, 0.9), default=0.3,
+                   help="inertia half-range per axis, relative (default: 0.3)")
     p.add_argument("--disturbance", type=number(float, 0.0, 100.0), nargs=2, default=(0.0, 2.0), metavar=("LO", "HI"),
                    help="disturbance amplitude scale range (default: 0 2)")
     p.add_argument("--delays", default="0,1,2", help="actuation delays [steps] drawn from (default: 0,1,2)")
@@ -58,10 +61,10 @@ def main(args: argparse.Namespace) -> int:
                              delays=delays, factors=factors)
     except ValueError as exc:
         print(f"quadsil sweep: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     if args.runs < 1:
         print("quadsil sweep: error: --runs must be >= 1", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     cfg = SweepConfig(profile=args.profile, runs=args.runs, controllers=controllers, seed=args.seed,
                       duration=args.duration, spec=spec, chunk=args.chunk,
                       engine={"batch": "kernel", "single": "python"}.get(args.method, args.engine))
@@ -69,7 +72,7 @@ def main(args: argparse.Namespace) -> int:
         backend = make_backend(args.workers, args.ray)
     except RuntimeError as exc:
         print(f"quadsil sweep: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     with backend:
         result = run_sweep(cfg, backend, progress=not args.quiet)
     out = args.out or f"runs/sweep-{result['config']['profile']}"
@@ -78,4 +81,4 @@ def main(args: argparse.Namespace) -> int:
     print(f"\n{args.runs * len(controllers)} runs in {result['wall_s']:.1f} s on {backend.describe()}, "
           f"engine {result['config']['engine']}; wrote {out}/ (sweep.json, summary.txt, runs.csv"
           f"{'' if args.no_plot else ', boxplot.png'})", file=sys.stderr)
-    return 0
+    return EXIT_OK

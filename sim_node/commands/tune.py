@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from quad_rbf_ipid.exit_codes import EXIT_OK, EXIT_USAGE
 from sim_node.commands.common import MAX_DURATION_S, add_force, duration, number
 
 
@@ -22,10 +23,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "for --profile.")
     p.add_argument("--controller", default="proposed,pid",
                    help="comma-separated controllers to tune (keys of the search-space file; default: proposed,pid)")
-    p.add_argument("--trials", type=number(int, 1, 1_000_000), default=100, help="trials per controller in this invocation (default: 100)")
+    p.add_argument("--trials", type=number(int, 1, 1_000_000), default=100,
+                   help="trials per controller in this invocation (default: 100)")
     p.add_argument("--objective", default="rmse_sum", choices=("rmse_sum", "rmse_after_3s_sum", "log_rmse_sum"),
                    help="rmse_sum: sum over the six axes of RMSE / scale (scales in the search-space file)")
-    p.add_argument("--profile", default="paper", help="base profile: scenario, plant and untuned values (default: paper)")
+    p.add_argument("--profile", default="paper",
+                   help="base profile: scenario, plant and untuned values (default: paper)")
     p.add_argument("--space", default=None, help="search-space YAML (default: config/search_spaces.yaml)")
     p.add_argument("--seed", type=number(int, 0, 2**63 - 1), default=0, help="sampler seed (default: 0)")
     p.add_argument("--out", default="runs/tune", help="output folder, holds study.db (default: runs/tune)")
@@ -59,17 +62,17 @@ def main(args: argparse.Namespace) -> int:
 
     if args.trials < 0 or args.robust < 0:
         print("quadsil tune: error: --trials and --robust must be >= 0", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     try:
         backend = make_backend(args.workers, args.ray)
     except RuntimeError as exc:
         print(f"quadsil tune: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     out = Path(args.out)
     with backend:
         if args.heldout_only:
             _write_heldout(out, T.heldout(args.profile, backend, duration=args.duration))
-            return 0
+            return EXIT_OK
         controllers = tuple(x.strip() for x in args.controller.split(",") if x.strip())
         cfg = T.TuneConfig(controllers=controllers, trials=args.trials, objective=args.objective,
                            profile=args.profile, space=args.space, seed=args.seed, out=str(out),
@@ -79,11 +82,13 @@ def main(args: argparse.Namespace) -> int:
         base = T.load(args.profile)
         base_vals = base.values("controller", T.CONTROLLER_SCHEMA)
         notes = Path(args.notes).read_text().splitlines() if args.notes else []
+        scales = ', '.join(f'{a} {s:g}' for a, s in zip(T.METRIC_AXES, settings.scales))
+        constraints = ', '.join(c.get('name', '?') for c in settings.constraints) or 'none'
         header_common = [
             f"Tuned with `quadsil tune` (sim_node/experiments/tuning.py): Optuna TPE, objective {args.objective} "
-            f"(sum over x y z phi theta psi of RMSE / scale; scales {', '.join(f'{a} {s:g}' for a, s in zip(T.METRIC_AXES, settings.scales))}),",
+            f"(sum over x y z phi theta psi of RMSE / scale; scales {scales}),",
             f"base profile {base.name}, scenario {summary['duration_s']:g} s, seed {args.seed}, search spaces "
-            f"config/search_spaces.yaml; stress constraints: {', '.join(c.get('name', '?') for c in settings.constraints) or 'none'}.",
+            f"config/search_spaces.yaml; stress constraints: {constraints}.",
             "Keys marked 'tuned' differ from the base profile; everything else is the base profile's value.",
         ]
         if args.robust:
@@ -101,7 +106,8 @@ def main(args: argparse.Namespace) -> int:
             tuned[cname] = ov
             path = out / f"best_{cname}.yaml"
             T.write_profile(path, base, ov, header=[
-                f"Profile: best {cname} of study {T.study_name(cname, args.objective, args.robust)} in {out / 'study.db'}",
+                f"Profile: best {cname} of study {T.study_name(cname, args.objective, args.robust)} "
+                f"in {out / 'study.db'}",
                 f"(trial #{bt.number} of {s['n_trials']}, score {bt.value:.6g}).", *header_common], notes=notes)
             print(f"wrote {path}", file=sys.stderr)
         # merged profile: needs a study for both (this run or an earlier one on the same storage)
@@ -137,7 +143,7 @@ def main(args: argparse.Namespace) -> int:
                 print("   rmse " + " ".join(f"{a} {v:.5g}" for a, v in zip(T.METRIC_AXES, s["best_rmse"])))
         if args.heldout and merged_path is not None:
             _write_heldout(out, T.heldout(str(merged_path), backend))
-    return 0
+    return EXIT_OK
 
 
 def _write_heldout(out: Path, h: dict) -> None:

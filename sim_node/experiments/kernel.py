@@ -71,6 +71,7 @@ from quad_rbf_ipid.laws.controller import _VARIANT_TERMS, ControllerParams
 from quad_rbf_ipid.metrics import AFTER_S, INPUTS, TOLERANCE, after_window
 from quad_rbf_ipid.profile import Profile
 from quad_rbf_ipid import METRIC_AXES
+from sim_node.experiments import series as series_layout
 from sim_node.plant.config import PlantSetup
 from sim_node.experiments.runner import (
     ATTITUDE_LIMIT, POSITION_LIMIT, RunResult, _jsonable, divergence_reason, metrics_from_series, profile_setup,
@@ -131,13 +132,14 @@ NA = 43
 T_ACTIVE, T_DONE, T_DIV = 0, 1, 2
 NT = 3
 
-# record columns (REC[r, k, :]), in the order of runner.simulate's series
-REC_COLS = (("state", 12), ("ref", 12), ("x_d", 4), ("x_d_dot", 4), ("x_d_dd", 4), ("e", 4), ("e_dot", 4),
-            ("u", 4), ("u_raw", 4), ("rotor_speeds", 4), ("dH", 4), ("eps", 4), ("eps_f", 4), ("rho", 4))
+# record columns (REC[r, k, :]): the run-series layout (sim_node.experiments.series), in its order
+REC_COLS = tuple(series_layout.COLUMNS.items())
 R_STATE, R_REF, R_XD, R_XD1, R_XD2, R_E, R_ED, R_U, R_URAW, R_W, R_DH, R_EPS, R_EPSF, R_RHO = (
     0, 12, 24, 28, 32, 36, 40, 44, 48, 52, 56, 60, 64, 68)
 R_WTS = 72       # then W (4 M), axis-major
 NREC_FIXED = 72
+assert [R_STATE, R_REF, R_XD, R_XD1, R_XD2, R_E, R_ED, R_U, R_URAW, R_W, R_DH, R_EPS, R_EPSF, R_RHO, NREC_FIXED] == \
+    [sum(w for _, w in REC_COLS[:i]) for i in range(len(REC_COLS) + 1)], "REC offsets out of step with REC_COLS"
 
 
 # ---------------------------------------------------------------------------
@@ -868,7 +870,8 @@ class Case:
 
 @dataclass
 class BatchResult:
-    """One run of :func:`simulate_many`: SPEC §8 metrics (the layout of compute_metrics) and how it went."""
+    """One run of :func:`simulate_many`: doc/equations.md §15 metrics (the layout of compute_metrics) and how it
+    went."""
 
     metrics: dict[str, Any]
     diverged: bool
@@ -966,7 +969,8 @@ def _acc_init(R: int) -> np.ndarray:
 
 def _metrics(a: np.ndarray, h: float, *, controller: str, profile: str, duration_s: float, diverged: bool,
              divergence: str | None) -> dict[str, Any]:
-    """SPEC §8 metrics dict of one run's accumulators (the layout of quad_rbf_ipid.metrics.compute_metrics)."""
+    """doc/equations.md §15 metrics dict of one run's accumulators (the layout of
+    quad_rbf_ipid.metrics.compute_metrics)."""
     n = int(a[A_COUNT])
     na = int(a[A_NAFTER])
     axes = {}
@@ -1179,9 +1183,9 @@ def _reference_case(c: Case, n: int, record: bool, monitor: Monitor | None, inde
     """The reference path for one case (what :func:`simulate_many` does without the kernel)."""
     from sim_node.experiments.variations import simulate_variation
 
-    mon = None
+    mon: Callable[[int, dict[str, list]], bool] | None = None
     if monitor is not None:
-        def mon(k: int, cols: dict[str, list]) -> bool:
+        def _mon(k: int, cols: dict[str, list]) -> bool:
             s = np.asarray(cols["state"])
             r = np.asarray(cols["ref"])
             xd = np.asarray(cols["x_d"])
@@ -1189,6 +1193,7 @@ def _reference_case(c: Case, n: int, record: bool, monitor: Monitor | None, inde
                           xd[:, 1] - s[:, 3], xd[:, 2] - s[:, 4], r[:, 9] - s[:, 5]], axis=1)
             after = after_window(np.arange(k, dtype=float) * c.plant.h)
             return bool(monitor(index, k, np.sum(e * e, axis=0), np.sum(e[after] ** 2, axis=0)))
+        mon = _mon
     res = simulate_variation(c.plant, c.cparams, c.variation, steps=n, controller_name=c.name or c.cparams.variant,
                              monitor=mon, check_every=BLOCK)
     m = dict(res.metrics)

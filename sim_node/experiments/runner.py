@@ -36,6 +36,7 @@ from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.controller import Controller, ControllerParams
 from quad_rbf_ipid.metrics import compute_metrics
 from quad_rbf_ipid.profile import Profile
+from sim_node.experiments import series as series_layout
 from sim_node.plant.config import PlantSetup, load, plant_from_profile
 
 ATTITUDE_LIMIT = math.pi / 2      # |phi|, |theta| beyond this: diverged (SPEC §10)
@@ -121,9 +122,7 @@ def simulate(
     pmix = plant.mixer
     forward = mix.forward
     h = plant.h
-    cols: dict[str, list] = {k: [] for k in (
-        "state", "ref", "x_d", "x_d_dot", "x_d_dd", "e", "e_dot", "u", "u_raw", "rotor_speeds",
-        "dH", "eps", "eps_f", "rho", "W")}
+    cols: dict[str, list] = {k: [] for k in series_layout.LOGGED}
     ap = {k: v.append for k, v in cols.items()}
     a_state, a_ref, a_xd, a_xd1, a_xd2 = ap["state"], ap["ref"], ap["x_d"], ap["x_d_dot"], ap["x_d_dd"]
     a_e, a_ed, a_u, a_ur, a_w = ap["e"], ap["e_dot"], ap["u"], ap["u_raw"], ap["rotor_speeds"]
@@ -174,13 +173,11 @@ def simulate(
     m = len(cparams.rbf_centers)
     k_done = len(cols["state"])
     series = {"t": np.arange(k_done, dtype=float) * h}
-    shapes = {"state": 12, "ref": 12, "W": None}
     for key, rows in cols.items():
-        width = shapes.get(key, 4)
-        if key == "W":
+        if key == series_layout.WEIGHTS:
             series[key] = np.asarray(rows, dtype=float).reshape(k_done, 4, m)
         else:
-            series[key] = np.asarray(rows, dtype=float).reshape(k_done, width)
+            series[key] = np.asarray(rows, dtype=float).reshape(k_done, series_layout.COLUMNS[key])
     metrics = metrics_from_series(
         series, h=h, controller=controller_name or cparams.variant, profile=profile_name,
         duration_s=n * h, diverged=diverged, divergence=(f"{reason} at t = {t_div:.3f} s" if diverged else None),

@@ -277,7 +277,8 @@ def evaluate_trial(task: dict[str, Any]) -> dict[str, Any]:
         pl = replace(plant, duration=float(c.get("duration", plant.duration)))
         (r,) = kernel.simulate_many([kernel.Case(pl, cp, Variation(**_variation_kw(c)))], engine_name=eng)
         if r.diverged:
-            out.update(infeasible=c.get("name", "constraint"), divergence=f"{r.divergence} at t = {r.divergence_time:.3f} s")
+            out.update(infeasible=c.get("name", "constraint"),
+                       divergence=f"{r.divergence} at t = {r.divergence_time:.3f} s")
             out["wall_s"] = time.perf_counter() - t0
             return out
     key = _OBJ_METRIC[objective]

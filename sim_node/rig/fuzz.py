@@ -56,7 +56,8 @@ class Outcome:
         return self.code == self.case.expect and not self.traceback
 
 
-def quadsil(argv: list[str], *, timeout: float = 120.0, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+def quadsil(argv: list[str], *, timeout: float = 120.0,
+            env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     """``quadsil ARGV`` as a subprocess of this interpreter, from this source tree."""
     e = dict(os.environ if env is None else env)
     pp = e.get("PYTHONPATH", "")
@@ -120,7 +121,8 @@ def profile_cases() -> list[Case]:
     p = "controller:\n  ros__parameters:\n"
     files = [
         ("alias bomb (1.3 KB)", "bomb.yaml", _alias_bomb()),
-        ("anchor + alias", "anchor.yaml", (p + "    ipid:\n      kp: &k [8.0, 8.0, 8.0, 8.0]\n      kd: *k\n").encode()),
+        ("anchor + alias", "anchor.yaml",
+         (p + "    ipid:\n      kp: &k [8.0, 8.0, 8.0, 8.0]\n      kd: *k\n").encode()),
         ("duplicate key", "dup.yaml", (p + "    gravity: 9.81\n    gravity: 1.0\n").encode()),
         ("nesting 3000 deep", "deep.yaml", (p + "    x: " + "[" * 3000 + "]" * 3000 + "\n").encode()),
         ("latin-1 file", "latin1.yaml", (p + "    variant: caf\xe9\n").encode("latin-1")),

@@ -50,23 +50,24 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from quad_rbf_ipid import mixer as mix
-from quad_rbf_ipid.controller_node import (
-    LazyPublisher, PeriodStats, build_arg_parser, close_executor, init_ros, lockstep_qos,
-    non_ros_args, spin_once, spin_until, writer_qos,
-)
+from quad_rbf_ipid.exit_codes import EXIT_DIVERGED, EXIT_FAIL, EXIT_OK
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, decode_stamp, encode_clock, internals_labels,
     rotor_command_problem, split_internals, split_reference, step_index, step_ns,
 )
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help
+from quad_rbf_ipid.ros_runtime import (
+    LazyPublisher, NodeBase, PeriodStats, Session, build_arg_parser, lockstep_qos,
+    run_executable, spin_once, spin_until, writer_qos,
+)
 from quad_rbf_ipid.scheduling import apply_scheduling
 from quad_rbf_ipid.timing_stats import DurationHistogram
 from sim_node.bag.paths import check_inside
+from sim_node.experiments import series as series_layout
 from sim_node.plant.config import PLANT_SCHEMA, plant_setup, rotor_speed_limit
 from sim_node.experiments.runner import divergence_reason
 
-EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
 #: Labels of ``plant/timing`` (realtime answer accounting, cumulative; times in microseconds).
 TIMING_LABELS = ("published", "in_time", "late", "never", "implausible", "answer_p50_us", "answer_p99_us",
                  "answer_max_us", "tick_jitter_p99_us")
@@ -79,13 +80,7 @@ ANSWER_WINDOW = 500
 #: Plant parameters that may change while running (applied at the next step).
 LIVE_PARAMETERS = frozenset({"real_time_factor", "command_timeout", "missing_command_policy", "ack_timeout"})
 
-try:
-    from rclpy.node import Node as _NodeBase
-except ImportError:  # pragma: no cover
-    _NodeBase = object  # type: ignore[assignment,misc]
-
-
-class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
+class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
     """The ``plant`` node; :meth:`run` drives the whole scenario on a given executor."""
 
     def __init__(self, **node_kwargs: Any) -> None:
@@ -497,7 +492,8 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             "answers": {"in_time": self.in_time, "late": self.late, "never": self.never,
                         "implausible_stamps": self.implausible, "answer_time": self.latency.summary()},
             "rotor_speed_limit": self.speed_limit, "malformed_signals": self.bad_signals,
-            "wall_s": self.wall_s, "end_wait_s": self.end_wait_s, "steps_per_s": self.integrations / self.wall_s if self.wall_s > 0 else None,
+            "wall_s": self.wall_s, "end_wait_s": self.end_wait_s,
+            "steps_per_s": self.integrations / self.wall_s if self.wall_s > 0 else None,
             "realtime": {**st, "ticks": self.rt_stats.count} if self.mode == "realtime" else None,
             "latency": self.latency.summary(),
             "diverged": self.divergence is not None, "divergence": self.divergence,
@@ -513,23 +509,23 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
         n = len(self._rows_state)
         out: dict[str, Any] = {
             "t": np.arange(n, dtype=float) * self.h,
-            "state": np.asarray(self._rows_state, dtype=float).reshape(n, 12),
+            "state": np.asarray(self._rows_state, dtype=float).reshape(n, series_layout.STATE_WIDTH),
             "rotor_speeds": np.asarray(self._rows_w, dtype=float).reshape(n, 4),
             "command_k": np.asarray(self._rows_cmd_k, dtype=np.int64),
         }
         if self._ref_rows:
             rows = [self._ref_rows.get(k, [float("nan")] * len(REFERENCE_LABELS)) for k in range(n)]
             parts = [split_reference(r) for r in rows]
-            for key in ("ref", "x_d", "x_d_dot", "x_d_dd"):
+            for key in series_layout.REFERENCE_KEYS:
                 out[key] = np.asarray([p[key] for p in parts], dtype=float).reshape(n, -1)
         if self._int_rows and self._int_codec is not None:
             m = self._n_centers
             width = len(self._int_codec.names)
             rows = [self._int_rows.get(k, [float("nan")] * width) for k in range(n)]
             parts = [split_internals(r, m) for r in rows]
-            for key in ("u", "u_raw", "e", "e_dot", "dH", "eps", "eps_f", "rho"):
+            for key in series_layout.INTERNAL_KEYS:
                 out[key] = np.asarray([p[key] for p in parts], dtype=float).reshape(n, 4)
-            out["W"] = np.asarray([p["W"] for p in parts], dtype=float).reshape(n, 4, m)
+            out[series_layout.WEIGHTS] = np.asarray([p["W"] for p in parts], dtype=float).reshape(n, 4, m)
         missing = sum(1 for k in range(n) if k not in self._int_rows) if self._int_rows else None
         if missing:
             self.get_logger().warning(f"sample log: controller signals missing for {missing} samples (NaN)")
@@ -595,46 +591,37 @@ exit codes: 0 done (or SIGINT/SIGTERM), 1 no controller / stopped on a missing c
 
 def run_plant_process(argv: list[str] | None, prog: str, description: str, epilog: str, *,
                       label: str = "plant", before: Sequence[Callable[[], Any]] = ()) -> int:
-    """A plant process from argv to exit code: ``--help``, ROS init, the nodes (``before`` factories
-    first, e.g. a composed ControllerNode, then the plant; a ProfileError is exit 2), the scenario
-    on one EventsExecutor, ``finish()`` on SIGINT/SIGTERM (exit 0), the other nodes' reports, and
-    an orderly teardown."""
-    argv = list(sys.argv if argv is None else [sys.argv[0], *argv])
-    build_arg_parser(prog, description, epilog).parse_args(non_ros_args(argv)[1:])
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
+    """A plant process from argv to exit code (:func:`~quad_rbf_ipid.ros_runtime.run_executable`):
+    the nodes (``before`` factories first, e.g. a composed ControllerNode, then the plant; a
+    ProfileError is exit 2), the scenario on one EventsExecutor, ``finish()`` on SIGINT/SIGTERM
+    (exit 0), the other nodes' reports, and an orderly teardown."""
 
-    init_ros(argv)
-    nodes: list[Any] = []
-    plant = executor = None
-    code = EXIT_OK
-    try:
-        try:
-            for make in before:
-                nodes.append(make())
-            plant = PlantNode()
-            nodes.append(plant)
-        except ProfileError as exc:
-            print(f"{label}: parameter error: {exc}", file=sys.stderr)
-            return EXIT_USAGE
-        executor = EventsExecutor()
-        for n in nodes:
-            executor.add_node(n)
-        code = plant.run(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        if plant is not None:
-            plant.interrupted = True
-            code = plant.finish()
-    finally:
-        for n in nodes:
-            if n is not plant:
-                n.get_logger().info(n.report())
-        close_executor(executor, nodes)
-        for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown()
-    return EXIT_OK if plant is not None and plant.interrupted else code
+    def make_nodes(s: Session) -> None:
+        for make in before:
+            s.nodes.append(make())
+        s.nodes.append(PlantNode())
+
+    def plant(s: Session) -> PlantNode | None:
+        node = s.nodes[-1] if s.nodes else None
+        return node if isinstance(node, PlantNode) else None
+
+    def run(s: Session) -> int:
+        return plant(s).run(s.make_executor())
+
+    def on_interrupt(s: Session) -> int:
+        node = plant(s)
+        if node is not None:
+            node.interrupted = True
+            node.finish()
+        return EXIT_OK
+
+    def on_exit(s: Session) -> None:
+        for n in s.nodes:
+            if not isinstance(n, PlantNode):
+                n.finish()                      # a composed controller: its log line and summary
+
+    return run_executable(argv, build_arg_parser(prog, description, epilog), make_nodes, run, label=label,
+                          on_interrupt=on_interrupt, on_exit=on_exit)
 
 
 def main(argv: list[str] | None = None) -> int:

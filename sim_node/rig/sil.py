@@ -21,7 +21,7 @@ before the plant (and before the controller), e.g. the bag recorder::
 
     rec = ProcessSpec("recorder", python_module("sim_node.bag.recorder",
                       "--ros-args", "-p", f"output_dir:={out}/bag"), odom_subscriber=True)
-    run_sil("paper", "proposed", 20.0, "lockstep", out, extra_processes=[rec])
+    run_sil(SilConfig("paper", "proposed", 20.0, "lockstep", out, extra_processes=[rec]))
 
 Every ``odom_subscriber`` adds one to the plant's ``wait_for_subscribers``.
 
@@ -34,7 +34,8 @@ Output folder::
 
     OUT/samples.npz      sample log (runner timeseries layout + rotor_speeds, command_k)
     OUT/summary.json     the plant's run summary (steps, missed commands, rates, latency)
-    OUT/metrics.json     SPEC §8 metrics
+    OUT/controller_summary.json  the controller's (steps, skipped samples, TDE feedback counts)
+    OUT/metrics.json     doc/equations.md §15 metrics
     OUT/sil.json         what ran: profile, variant, mode, domain id, exit codes
     OUT/logs/NAME.log    stdout + stderr of each process
 """
@@ -56,6 +57,7 @@ from typing import Any, Callable, Mapping, MutableMapping, Sequence
 
 import numpy as np
 
+from quad_rbf_ipid.exit_codes import EXIT_DIVERGED, EXIT_FAIL, EXIT_OK, EXIT_USAGE
 from quad_rbf_ipid.laws.controller import VARIANTS
 from quad_rbf_ipid.profile import ProfileError
 from sim_node.plant.config import MODES, PLANT_SCHEMA, load, plant_from_profile
@@ -64,7 +66,6 @@ from sim_node.plant.config import MODES, PLANT_SCHEMA, load, plant_from_profile
 AUTO_DOMAIN_RANGE = (100, 200)
 #: SCHED_FIFO priority of plant and controller in realtime runs (ros2_control's control thread uses 50)
 REALTIME_CPU_PRIORITY = 50
-EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
 
 
 @dataclass
@@ -96,6 +97,7 @@ class SilResult:
     domain_id: int
     exit_codes: dict[str, int | None] = field(default_factory=dict)
     summary: dict[str, Any] | None = None
+    controller_summary: dict[str, Any] | None = None
     series: dict[str, np.ndarray] | None = None
     metrics: dict[str, Any] | None = None
     wall_s: float = 0.0
@@ -115,7 +117,7 @@ class SilResult:
         """Every process exited 0, or the plant reported a divergence (3) and the rest 0."""
         codes = dict(self.exit_codes)
         main = codes.pop("plant", None) if "plant" in codes else codes.pop("composed", None)
-        return main in (EXIT_OK, EXIT_DIVERGED) and all(c == 0 for c in codes.values())
+        return main in (EXIT_OK, EXIT_DIVERGED) and all(c == EXIT_OK for c in codes.values())
 
     def exit_code(self) -> int:
         """quadsil exit code: 3 diverged, 1 any process failed, 2 bad usage (parameters, bag path), 0 ok."""
@@ -287,107 +289,84 @@ def read_log(path: Path) -> str:
         return ""
 
 
-def run_sil(
-    profile: str = "paper",
-    controller: str | None = None,
-    duration: float | None = None,
-    mode: str = "lockstep",
-    out_dir: str | Path | None = None,
-    *,
-    extra_processes: Sequence[ProcessSpec] = (),
-    composed: bool = False,
-    domain_id: int | None = None,
-    real_time_factor: float | None = None,
-    controller_overrides: Mapping[str, Any] | None = None,
-    plant_overrides: Mapping[str, Any] | None = None,
-    timeout: float | None = None,
-    sample_log: bool = True,
-    log: Callable[[str], None] | None = None,
-    record: bool = False,
-    controller_remaps: Sequence[str] = (),
-    events: Sequence[tuple[float, Callable[["_Children"], None]]] = (),
-) -> SilResult:
-    """Run one SIL scenario (see the module docstring) and compute its metrics.
+@dataclass
+class SilConfig:
+    """One SIL scenario for :func:`run_sil`.
 
-    profile: name or YAML path; controller: variant (default: the profile's);
-    duration [s] (default: the profile's); mode: lockstep | realtime;
-    out_dir: output folder (default: a new temporary folder);
+    profile: name or YAML path; controller: variant (None: the profile's);
+    duration [s] (None: the profile's); mode: lockstep | realtime;
+    out_dir: output folder (None: a new temporary folder);
     extra_processes: started before the nodes; composed: both nodes in one
-    process; domain_id: ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or a random
+    process; domain_id: ROS_DOMAIN_ID (None: $ROS_DOMAIN_ID or a random
     one); real_time_factor: lockstep pacing (0 = as fast as possible);
     controller_overrides / plant_overrides: more parameters (name -> value);
-    timeout [s]: wall-clock limit for the plant (default: generous, from the
+    timeout [s]: wall-clock limit for the plant (None: generous, from the
     duration); sample_log: the plant writes samples.npz (needed for the
-    metrics; off for pure speed runs); record: also run the bag recorder into
-    ``OUT/bag`` (started first, stopped right after the plant, before the
-    controller).  ``controller_remaps``: ROS remapping rules for the controller
-    process (``odom:=odom_faulty`` puts a fault relay in front of it; not with
-    ``composed``).  ``events``: ``(seconds, action)`` pairs; ``action(children)``
-    runs that many wall-clock seconds after the plant logged "peers matched"
-    (stepping starts; process start-up time does not count), e.g. a SIGKILL.
+    metrics; off for pure speed runs); log: progress lines (None: quiet);
+    record: also run the bag recorder into ``OUT/bag`` (started first, stopped
+    right after the plant, before the controller).  ``controller_remaps``: ROS
+    remapping rules for the controller process (``odom:=odom_faulty`` puts a
+    fault relay in front of it; not with ``composed``).  ``events``:
+    ``(seconds, action)`` pairs; ``action(children)`` runs that many wall-clock
+    seconds after the plant logged "peers matched" (stepping starts; process
+    start-up time does not count), e.g. a SIGKILL.
+    """
+
+    profile: str = "paper"
+    controller: str | None = None
+    duration: float | None = None
+    mode: str = "lockstep"
+    out_dir: str | Path | None = None
+    extra_processes: Sequence[ProcessSpec] = ()
+    composed: bool = False
+    domain_id: int | None = None
+    real_time_factor: float | None = None
+    controller_overrides: Mapping[str, Any] | None = None
+    plant_overrides: Mapping[str, Any] | None = None
+    timeout: float | None = None
+    sample_log: bool = True
+    log: Callable[[str], None] | None = None
+    record: bool = False
+    controller_remaps: Sequence[str] = ()
+    events: Sequence[tuple[float, Callable[["_Children"], None]]] = ()
+
+
+@dataclass
+class _Plan:
+    """What :func:`_build` decided: the processes, their parameters and the output paths."""
+
+    profile_name: str
+    params_file: str
+    variant: str
+    h: float
+    duration_s: float
+    n_steps: int
+    out: Path
+    samples: Path
+    summary_path: Path
+    controller_summary_path: Path
+    domain_id: int
+    extra_processes: list[ProcessSpec]
+    plant_params: dict[str, Any]
+    ctl_params: dict[str, Any]
+    timeout: float
+    bag: Path | None
+
+
+def run_sil(config: SilConfig) -> SilResult:
+    """Run one SIL scenario (see the module docstring and :class:`SilConfig`) and compute its metrics.
+
+    Four steps: build (check the options, decide processes, parameters and paths), start (the
+    extra processes, the recorder's bag open, then controller and plant), events (timed actions
+    while the plant runs, then stop everything in order) and collect (repair a killed recorder's
+    bag, read the summaries and the sample log, write metrics.json and sil.json).
     Raises ProfileError for a bad profile or option.
     """
-    say = log or (lambda s: None)
-    if composed and controller_remaps:
-        raise ProfileError("controller remaps need two processes; drop --composed")
-    if mode not in MODES:
-        raise ProfileError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
-    if controller is not None and controller not in VARIANTS:
-        raise ProfileError(f"unknown controller {controller!r}; expected one of {', '.join(VARIANTS)}")
-    prof = load(profile)
-    variant = controller or prof.controller().variant
-    plant = plant_from_profile(prof)
-    dur = float(plant.duration if duration is None else duration)
-    n_steps = replace(plant, duration=dur).steps
-    if not (math.isfinite(dur) and n_steps >= 1):
-        raise ProfileError(f"duration {dur:g} s: expected at least one step of {plant.h:g} s")
-    out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="quadsil-"))
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "logs").mkdir(exist_ok=True)
-    samples, summary_path = out / "samples.npz", out / "summary.json"
-    for stale in (samples, summary_path, out / "metrics.json"):
-        stale.unlink(missing_ok=True)
-    dom = pick_domain_id(domain_id)
-
-    if record:
-        bag = out / "bag"
-        if bag.exists():
-            raise ProfileError(f"{bag}: exists already (the recorder creates a new bag; use a new --out)")
-        extra_processes = [recorder_spec(bag, prof.path, {
-            "controller": variant, "profile": prof.name, "duration_s": n_steps * plant.h,
-            "mode": mode, "composed": composed}, run_dir=str(out)), *extra_processes]
-    plant_params: dict[str, Any] = {
-        "mode": mode, "duration": dur, "summary_path": str(summary_path), "log_path": str(samples) if sample_log else "",
-        "run_dir": str(out),         # output paths may not leave the run folder
-        "wait_for_subscribers": 1 + sum(1 for p in extra_processes if p.odom_subscriber),
-    }
-    if real_time_factor is not None:
-        plant_params["real_time_factor"] = float(real_time_factor)
-    ctl_params: dict[str, Any] = {"variant": variant, "mode": mode, "publish_internals": True}
-    # Scheduling (README: "Realtime loop"): idle cores poll instead of halting (each hop between the nodes
-    # waits for a wake-up), plant and controller on cores of their own; in realtime the 1 kHz loop also
-    # pre-empts the recorder and other work.  (Lockstep stays at normal priority: it runs flat out.)
-    plant_params["cpu_latency_us"] = ctl_params["cpu_latency_us"] = 0
-    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-    if len(cores) >= 2 and not composed:
-        plant_params["cpu_core"], ctl_params["cpu_core"] = cores[0], cores[1]
-    if mode == "realtime":
-        plant_params["cpu_priority"] = ctl_params["cpu_priority"] = REALTIME_CPU_PRIORITY
-    plant_params.update(plant_overrides or {})
-    ctl_params.update(controller_overrides or {})
-    for name in plant_params:
-        if name not in PLANT_SCHEMA:
-            raise ProfileError(f"unknown plant parameter {name!r}")
-    params_file = str(prof.path)
-
-    res = SilResult(out_dir=out, profile=prof.name, controller=variant, mode=mode, composed=composed, domain_id=dom)
-    if record:
-        res.bag = out / "bag"
-    env = child_env(dom)
+    say = config.log or (lambda s: None)
+    plan = _build(config)
+    res = SilResult(out_dir=plan.out, profile=plan.profile_name, controller=plan.variant, mode=config.mode,
+                    composed=config.composed, domain_id=plan.domain_id, bag=plan.bag)
     children = _Children()
-    if timeout is None:
-        rtf = float(plant_params.get("real_time_factor", 0.0) or 0.0)
-        timeout = 120.0 + dur * (10.0 if mode == "lockstep" and rtf == 0.0 else 3.0 / max(rtf, 1e-3) + 2.0)
     old_term = None
     try:
         old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -395,75 +374,174 @@ def run_sil(
         old_term = None
     t0 = time.monotonic()
     try:
-        for spec in extra_processes:
-            res.logs[spec.name] = out / "logs" / f"{spec.name}.log"
-            children.start(spec.name, spec.argv, {**env, **(spec.env or {})}, res.logs[spec.name], spec.stop_timeout)
-        if res.bag is not None:
-            from sim_node.bag.recorder import wait_recorder_started
-
-            code = wait_recorder_started(children.procs["recorder"], res.bag)
-            if code is not None:                 # e.g. 2: output directory unusable (message in its log)
-                res.exit_codes["recorder"] = code
-                say(f"sil: the recorder exited with {code} before the run; see {res.logs['recorder']}")
-                return res
-        ros = ["--ros-args", "--params-file", params_file]
-        if composed:
-            overrides = out / "overrides.yaml"
-            _write_overrides(overrides, {"plant": plant_params, "controller": ctl_params})
-            main_name = "composed"
-            argv = python_module("sim_node.rig.sil", *ros, "--params-file", str(overrides))
-        else:
-            main_name = "plant"
-            res.logs["controller"] = out / "logs" / "controller.log"
-            remaps = [a for r in controller_remaps for a in ("-r", r)]
-            children.start("controller", python_module("quad_rbf_ipid.controller_node", *ros, *param_args(ctl_params),
-                                                       *remaps),
-                           env, res.logs["controller"], 10.0)
-            argv = python_module("sim_node.rig.plant_node", *ros, *param_args(plant_params))
-        res.logs[main_name] = out / "logs" / f"{main_name}.log"
-        say(f"sil: {prof.name}/{variant}, {mode}{' (composed)' if composed else ''}, {dur:g} s, "
-            f"ROS_DOMAIN_ID={dom}, output {out}")
-        children.start(main_name, argv, env, res.logs[main_name], 10.0)
-        t_main = time.monotonic()
-        pending = sorted(events, key=lambda e: e[0])
-        t_run: float | None = None               # when the plant logged "peers matched" (stepping starts)
-        try:
-            while pending:
-                if children.procs[main_name].poll() is not None:
-                    break
-                if t_run is None:
-                    if STARTED_LINE in read_log(res.logs[main_name]):
-                        t_run = time.monotonic()
-                    else:
-                        try:
-                            children.procs[main_name].wait(0.02)
-                        except subprocess.TimeoutExpired:
-                            pass
-                        continue
-                at, action = pending[0]
-                delay = t_run + at - time.monotonic()
-                if delay > 0:
-                    try:
-                        children.procs[main_name].wait(min(delay, 0.05))
-                    except subprocess.TimeoutExpired:
-                        pass
-                    continue
-                pending.pop(0)
-                action(children)
-            children.procs[main_name].wait(max(1.0, timeout - (time.monotonic() - t_main)))
-        except subprocess.TimeoutExpired:
-            say(f"sil: {main_name} did not finish within {timeout:.0f} s; stopping everything")
-        # the main process first, then the others in start order: the recorder (an extra process)
-        # before the controller, whose reliable writers must live until the recorder has drained
-        res.exit_codes[main_name] = children.stop(main_name)
-        for name in children.procs:
-            if name != main_name:
-                res.exit_codes[name] = children.stop(name)
+        main_name = _start(plan, config, res, children, say)
+        if main_name is None:
+            return res
+        _run_events(plan, config, res, children, main_name, say)
     finally:
         children.stop_all()
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
     res.wall_s = time.monotonic() - t0
+    _collect(plan, config, res, say)
+    return res
+
+
+def _build(config: SilConfig) -> _Plan:
+    """Check the options; decide the processes, their parameters and the output paths."""
+    c = config
+    if c.composed and c.controller_remaps:
+        raise ProfileError("controller remaps need two processes; drop --composed")
+    if c.mode not in MODES:
+        raise ProfileError(f"unknown mode {c.mode!r}; expected one of {', '.join(MODES)}")
+    if c.controller is not None and c.controller not in VARIANTS:
+        raise ProfileError(f"unknown controller {c.controller!r}; expected one of {', '.join(VARIANTS)}")
+    prof = load(c.profile)
+    variant = c.controller or prof.controller().variant
+    plant = plant_from_profile(prof)
+    dur = float(plant.duration if c.duration is None else c.duration)
+    n_steps = replace(plant, duration=dur).steps
+    if not (math.isfinite(dur) and n_steps >= 1):
+        raise ProfileError(f"duration {dur:g} s: expected at least one step of {plant.h:g} s")
+    out = Path(c.out_dir) if c.out_dir is not None else Path(tempfile.mkdtemp(prefix="quadsil-"))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "logs").mkdir(exist_ok=True)
+    samples, summary_path = out / "samples.npz", out / "summary.json"
+    controller_summary_path = out / "controller_summary.json"
+    for stale in (samples, summary_path, controller_summary_path, out / "metrics.json"):
+        stale.unlink(missing_ok=True)
+    dom = pick_domain_id(c.domain_id)
+
+    extra_processes = list(c.extra_processes)
+    bag = None
+    if c.record:
+        bag = out / "bag"
+        if bag.exists():
+            raise ProfileError(f"{bag}: exists already (the recorder creates a new bag; use a new --out)")
+        extra_processes = [recorder_spec(bag, prof.path, {
+            "controller": variant, "profile": prof.name, "duration_s": n_steps * plant.h,
+            "mode": c.mode, "composed": c.composed}, run_dir=str(out)), *extra_processes]
+    plant_params: dict[str, Any] = {
+        "mode": c.mode, "duration": dur, "summary_path": str(summary_path),
+        "log_path": str(samples) if c.sample_log else "",
+        "run_dir": str(out),         # output paths may not leave the run folder
+        "wait_for_subscribers": 1 + sum(1 for p in extra_processes if p.odom_subscriber),
+    }
+    if c.real_time_factor is not None:
+        plant_params["real_time_factor"] = float(c.real_time_factor)
+    ctl_params: dict[str, Any] = {"variant": variant, "mode": c.mode, "publish_internals": True,
+                                  "summary_path": str(controller_summary_path)}
+    # Scheduling (README: "Realtime loop"): idle cores poll instead of halting (each hop between the nodes
+    # waits for a wake-up), plant and controller on cores of their own; in realtime the 1 kHz loop also
+    # pre-empts the recorder and other work.  (Lockstep stays at normal priority: it runs flat out.)
+    plant_params["cpu_latency_us"] = ctl_params["cpu_latency_us"] = 0
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    if len(cores) >= 2 and not c.composed:
+        plant_params["cpu_core"], ctl_params["cpu_core"] = cores[0], cores[1]
+    if c.mode == "realtime":
+        plant_params["cpu_priority"] = ctl_params["cpu_priority"] = REALTIME_CPU_PRIORITY
+    plant_params.update(c.plant_overrides or {})
+    ctl_params.update(c.controller_overrides or {})
+    for name in plant_params:
+        if name not in PLANT_SCHEMA:
+            raise ProfileError(f"unknown plant parameter {name!r}")
+    timeout = c.timeout
+    if timeout is None:
+        rtf = float(plant_params.get("real_time_factor", 0.0) or 0.0)
+        timeout = 120.0 + dur * (10.0 if c.mode == "lockstep" and rtf == 0.0 else 3.0 / max(rtf, 1e-3) + 2.0)
+    return _Plan(profile_name=prof.name, params_file=str(prof.path), variant=variant, h=plant.h, duration_s=dur,
+                 n_steps=n_steps, out=out, samples=samples, summary_path=summary_path,
+                 controller_summary_path=controller_summary_path, domain_id=dom, extra_processes=extra_processes,
+                 plant_params=plant_params, ctl_params=ctl_params, timeout=timeout, bag=bag)
+
+
+def _start(plan: _Plan, config: SilConfig, res: SilResult, children: "_Children",
+           say: Callable[[str], None]) -> str | None:
+    """Start the extra processes, wait for the recorder's bag, then controller and plant.
+
+    Returns the name of the main process (``plant`` or ``composed``), or None when the recorder
+    exited before the run (its code is in ``res.exit_codes``).
+    """
+    out, env = plan.out, child_env(plan.domain_id)
+    for spec in plan.extra_processes:
+        res.logs[spec.name] = out / "logs" / f"{spec.name}.log"
+        children.start(spec.name, spec.argv, {**env, **(spec.env or {})}, res.logs[spec.name], spec.stop_timeout)
+    if res.bag is not None:
+        from sim_node.bag.recorder import wait_recorder_started
+
+        code = wait_recorder_started(children.procs["recorder"], res.bag)
+        if code is not None:                 # e.g. 2: output directory unusable (message in its log)
+            res.exit_codes["recorder"] = code
+            say(f"sil: the recorder exited with {code} before the run; see {res.logs['recorder']}")
+            return None
+    ros = ["--ros-args", "--params-file", plan.params_file]
+    if config.composed:
+        overrides = out / "overrides.yaml"
+        _write_overrides(overrides, {"plant": plan.plant_params, "controller": plan.ctl_params})
+        main_name = "composed"
+        argv = python_module("sim_node.rig.sil", *ros, "--params-file", str(overrides))
+    else:
+        main_name = "plant"
+        res.logs["controller"] = out / "logs" / "controller.log"
+        remaps = [a for r in config.controller_remaps for a in ("-r", r)]
+        children.start("controller", python_module("quad_rbf_ipid.controller_node", *ros,
+                                                   *param_args(plan.ctl_params), *remaps),
+                       env, res.logs["controller"], 10.0)
+        argv = python_module("sim_node.rig.plant_node", *ros, *param_args(plan.plant_params))
+    res.logs[main_name] = out / "logs" / f"{main_name}.log"
+    say(f"sil: {plan.profile_name}/{plan.variant}, {config.mode}{' (composed)' if config.composed else ''}, "
+        f"{plan.duration_s:g} s, ROS_DOMAIN_ID={plan.domain_id}, output {out}")
+    children.start(main_name, argv, env, res.logs[main_name], 10.0)
+    return main_name
+
+
+def _run_events(plan: _Plan, config: SilConfig, res: SilResult, children: "_Children", main_name: str,
+                say: Callable[[str], None]) -> None:
+    """Run the timed events while the main process runs, wait for it (at most the timeout), then
+    stop every process and record the exit codes."""
+    timeout = plan.timeout
+    main = children.procs[main_name]
+    t_main = time.monotonic()
+    pending = sorted(config.events, key=lambda e: e[0])
+    t_run: float | None = None               # when the plant logged "peers matched" (stepping starts)
+    try:
+        while pending:
+            if main.poll() is not None:
+                break
+            if t_run is None:
+                if STARTED_LINE in read_log(res.logs[main_name]):
+                    t_run = time.monotonic()
+                else:
+                    try:
+                        main.wait(0.02)
+                    except subprocess.TimeoutExpired:
+                        pass
+                    continue
+            at, action = pending[0]
+            delay = t_run + at - time.monotonic()
+            if delay > 0:
+                try:
+                    main.wait(min(delay, 0.05))
+                except subprocess.TimeoutExpired:
+                    pass
+                continue
+            pending.pop(0)
+            action(children)
+        main.wait(max(1.0, timeout - (time.monotonic() - t_main)))
+    except subprocess.TimeoutExpired:
+        say(f"sil: {main_name} did not finish within {timeout:.0f} s; stopping everything")
+    # the main process first, then the others in start order: the recorder (an extra process)
+    # before the controller, whose reliable writers must live until the recorder has drained
+    res.exit_codes[main_name] = children.stop(main_name)
+    for name in children.procs:
+        if name != main_name:
+            res.exit_codes[name] = children.stop(name)
+
+
+def _collect(plan: _Plan, config: SilConfig, res: SilResult, say: Callable[[str], None]) -> None:
+    """Repair a killed recorder's bag; read the summaries and the sample log; write metrics.json
+    and sil.json."""
+    out = plan.out
     if res.bag is not None and res.bag.is_dir():
         from sim_node.bag.recover import RecoverError, ensure_readable
 
@@ -471,21 +549,23 @@ def run_sil(
             ensure_readable(res.bag)
         except RecoverError as exc:
             say(f"sil: bag {res.bag} not recoverable: {exc}")
-    if summary_path.is_file():
-        res.summary = json.loads(summary_path.read_text())
-    if samples.is_file():
-        with np.load(samples) as z:
+    if plan.summary_path.is_file():
+        res.summary = json.loads(plan.summary_path.read_text())
+    if plan.controller_summary_path.is_file():
+        res.controller_summary = json.loads(plan.controller_summary_path.read_text())
+    if plan.samples.is_file():
+        with np.load(plan.samples) as z:
             res.series = {k: z[k] for k in z.files}
-        res.metrics = metrics_of(res.series, plant.h, variant, prof.name, res.summary, n_steps)
+        res.metrics = metrics_of(res.series, plan.h, plan.variant, plan.profile_name, res.summary, plan.n_steps)
         if res.metrics is not None:
             (out / "metrics.json").write_text(json.dumps(res.metrics, indent=2) + "\n")
     (out / "sil.json").write_text(json.dumps({
-        "profile": prof.name, "profile_path": params_file, "controller": variant, "mode": mode, "composed": composed,
-        "duration_s": dur, "domain_id": dom, "exit_codes": res.exit_codes, "wall_s": res.wall_s,
-        "plant_parameters": plant_params, "controller_parameters": ctl_params,
-        "extra_processes": [{"name": p.name, "argv": p.argv} for p in extra_processes],
+        "profile": plan.profile_name, "profile_path": plan.params_file, "controller": plan.variant,
+        "mode": config.mode, "composed": config.composed, "duration_s": plan.duration_s,
+        "domain_id": plan.domain_id, "exit_codes": res.exit_codes, "wall_s": res.wall_s,
+        "plant_parameters": plan.plant_params, "controller_parameters": plan.ctl_params,
+        "extra_processes": [{"name": p.name, "argv": p.argv} for p in plan.extra_processes],
     }, indent=2) + "\n")
-    return res
 
 
 def metrics_of(series: Mapping[str, np.ndarray], h: float, variant: str, profile: str,
@@ -493,7 +573,9 @@ def metrics_of(series: Mapping[str, np.ndarray], h: float, variant: str, profile
     """SPEC §8 metrics from a plant sample log (None without the controller signals)."""
     from sim_node.experiments.runner import metrics_from_series
 
-    if not all(k in series for k in ("state", "ref", "x_d", "u")) or series["state"].shape[0] == 0:
+    from sim_node.experiments.series import METRIC_KEYS
+
+    if not all(k in series for k in METRIC_KEYS) or series["state"].shape[0] == 0:
         return None
     diverged = bool(summary and summary.get("diverged"))
     div = None

@@ -1,0 +1,14 @@
+"""Exit codes of every executable (``controller``, ``plant``, ``recorder``, ``replay``, the fault
+relay) and of every ``quadsil`` subcommand: defined once, used by name."""
+
+#: done (a node stopped by SIGINT/SIGTERM is done too)
+EXIT_OK = 0
+#: a process failed: no controller, a stop by the missing-command policy, a bag write error,
+#: a check that did not pass
+EXIT_FAIL = 1
+#: bad usage: a parameter or option error, an unusable output path (argparse's own code too)
+EXIT_USAGE = 2
+#: the plant's state diverged (the run ended at the divergence limits)
+EXIT_DIVERGED = 3
+#: ``quadsil`` stopped by Ctrl-C (128 + SIGINT, the shell's convention)
+EXIT_INTERRUPTED = 130

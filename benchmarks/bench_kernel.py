@@ -1,11 +1,11 @@
-"""Compiled kernel figures (issue 10): loop, whole process, batch, writing, optional sweep/tune wall times.
+"""Compiled kernel figures: loop, whole process, batch, writing, optional sweep/tune wall times.
 
     PYTHONPATH=. python benchmarks/bench_kernel.py [--runs 512] [--duration 2] \
         [--rotorpy-python /path/to/venv-with-rotorpy/bin/python] [--sweep-runs 10000] [--tune-trials 400]
 
 Prints each figure beside its goal and a ratio (to the reference loop, to
 RotorPy 3.0.0 run in the same benchmark, ...).  Nothing is asserted: the
-machine may be shared, timings are noisy; the goals of issue 10 are
+machine may be shared, timings are noisy; the kernel's goals are
 
 * one headless run in the loop >= 500 000 steps/s on one core;
 * whole process ``quadsil sim`` (20 s paper run, warm cache) <= 0.5 s and

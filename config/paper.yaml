@@ -1,11 +1,11 @@
-# Profile `paper`: Kim & Suh, Drones 2024, 8(5), 179, as resolved by SPEC.md.
+# Profile `paper`: Kim & Suh, Drones 2024, 8(5), 179, as resolved in doc/equations.md.
 # A ROS 2 parameter file: load with `--ros-args --params-file config/paper.yaml`;
 # the headless runner (`quadsil sim --profile paper`) reads the same file.
 # Per-axis arrays are ordered (z, phi, theta, psi).  Doubles are written 8.0, not 8.
 controller:
   ros__parameters:
     variant: proposed               # proposed | pid | ipid | ipid_rbf | robust_unfiltered
-    memory: total                   # u(t-h) holds the applied input (SPEC §6)
+    memory: total                   # u(t-h) holds the applied input (doc/equations.md §8)
     tde_feedback: auto              # u(t-h) source: auto (realtime: the plant's rotor_speeds/applied) | command | applied
     accel_estimate: velocity_difference
     control_period: 0.001           # h [s]
@@ -17,7 +17,7 @@ controller:
       climb_rate: 0.1
       psi: 1.0
       center: [0.0, 0.0, 0.0]
-    position_loop:                  # Eqs. 43-44; not given in the paper (SPEC §5: wn = 3 rad/s, zeta = 1)
+    position_loop:                  # Eqs. 43-44; not given in the paper (doc/equations.md §7: wn = 3 rad/s, zeta = 1)
       kp: 9.0
       kd: 6.0
       min_thrust_ratio: 0.2
@@ -26,7 +26,7 @@ controller:
       kp: [8.0, 8.0, 8.0, 8.0]
       ki: [0.002, 0.002, 0.002, 0.002]
       kd: [1.6, 1.6, 1.6, 1.6]
-      # SPEC §6: Table 2's single 0.02 is unstable on attitude (needs 0 < M_bar/M < 2);
+      # doc/equations.md §8: Table 2's single 0.02 is unstable on attitude (needs 0 < M_bar/M < 2);
       # ~0.8 x nominal (m = 0.5 kg, I = 0.0023/0.0023/0.0051 kg m^2) per axis.
       m_bar: [0.4, 0.002, 0.002, 0.004]
     rbf:                            # Eqs. 11-12, 27
@@ -46,17 +46,17 @@ controller:
     lyapunov:                       # P = [[28.5, 0.5], [0.5, 28.5]]
       p12: 0.5
       p22: 28.5
-    pid:                            # SPEC §7 baseline: Table-2 gains used as force/torque gains
+    pid:                            # doc/equations.md §12 baseline: Table-2 gains used as force/torque gains
       kp: [8.0, 8.0, 8.0, 8.0]
       ki: [0.002, 0.002, 0.002, 0.002]
       kd: [1.6, 1.6, 1.6, 1.6]
     model:
       mass: 0.5                     # PID hover feed-forward only
-    mixer:                          # Eq. 40, Table 1; d = 0.024 b (SPEC §1)
+    mixer:                          # Eq. 40, Table 1; d = 0.024 b (doc/equations.md §2)
       b: 0.00018
       l: 0.17
       d: 0.00000432
-    saturation:                     # "threshold 10" (SPEC §2)
+    saturation:                     # "threshold 10" (doc/equations.md §5)
       u_z_min: 0.0
       u_z_max: 10.0
       torque_max: [10.0, 10.0, 10.0]
@@ -75,7 +75,7 @@ plant:
       l: 0.17
       d: 0.00000432
     initial_state: [0.3, 0.2, 0.0, 0.05, 0.035, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    disturbance:                    # Eq. 42, as accelerations (SPEC §3)
+    disturbance:                    # Eq. 42, as accelerations (doc/equations.md §4)
       scale: 1.0
       k_drag: 0.9
       amplitude: [2.0, 4.0, 3.0, 3.0, 3.0, 3.0]

@@ -1,6 +1,6 @@
 # Search spaces for `quadsil tune` (sim_node/experiments/tuning.py), one per controller.
 #
-# Fairness rules (issue 6):
+# Fairness rules:
 #  * every controller gets the same budget (--trials), the same sampler (Optuna TPE, seeded per round
 #    from --seed and the trial count), the same objective and the same stress constraints below;
 #  * trial 0 of each study is the controller's own values in the base profile (paper), so neither
@@ -11,7 +11,7 @@
 #    The PID baseline uses the nominal mass anyway (hover feed-forward);
 #  * phi and theta share one value per parameter (Ix = Iy: a symmetric airframe), z and psi have their
 #    own; values are written per axis (z, phi, theta, psi) into the profile;
-#  * the outer position loop (position_loop.kp/kd = 9/6, SPEC §5) is shared by both controllers and
+#  * the outer position loop (position_loop.kp/kd = 9/6, doc/equations.md §7) is shared by both controllers and
 #    is NOT tuned: it stays equal for both, so the comparison is about the attitude/altitude laws;
 #  * M_bar stays a model-free choice: one value per axis group searched from 0.1x to 1.2x the nominal
 #    inertia (an order-of-magnitude guess of the vehicle); the stress constraints reject values that
@@ -30,7 +30,7 @@ objective:
   # e^2 only grow) exceeds the best finished score of the previous rounds: it cannot be the best
   prune: true
 
-# Stress cases every trial must survive (no divergence, SPEC §10), for every controller alike: the
+# Stress cases every trial must survive (no divergence, doc/equations.md §14), for every controller alike: the
 # extremes of the robustness sweep's mass/inertia range combined with its largest actuation delay.
 # Short runs (3 s) on the paper scenario; they only accept or reject, they do not score.
 constraints:

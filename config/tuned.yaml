@@ -8,7 +8,7 @@
 # base profile paper, scenario 20 s, seed 0, search spaces config/search_spaces.yaml; stress constraints: light_delay2, heavy_delay2.
 # Keys marked 'tuned' differ from the base profile; everything else is the base profile's value.
 #
-# What differs from the paper and why (see SPEC §9; numbers from 400 trials per controller):
+# What differs from the paper and why (see doc/equations.md §17; numbers from 400 trials per controller):
 # * I-PID gains: far stiffer than Table 2 (attitude sqrt(kp) ~ 300 rad/s, psi ~ 93 rad/s, instead of
 #   sqrt(8) = 2.8 rad/s). Whole-run RMSE on phi/theta/psi is decided in the first 0.1 s (the initial
 #   attitude offset and the 1 rad yaw step): only the step-response speed counts there.
@@ -23,7 +23,7 @@
 #   N = 0.1 filtered it out on almost every step); elsewhere it stays small.
 # M_bar relative to the true mass/inertia of the plant (m, Ix, Iy, Iz): z 0.132, phi 0.306, theta 0.306, psi 0.239 (paper: 0.8, 0.87, 0.87, 0.784)
 # RBF centres per axis: +-z 0.0115, phi 0.00303, theta 0.00303, psi 0.00427 (paper: +-1 on every axis)
-# RBF width b_w / centre half-span per axis: z 6.58, phi 1.17e+04, theta 1.17e+04, psi 7.77e+03 (paper: 15; >> 1 means every Gaussian ~ 1, so the network integrates E^T P B, SPEC §9)
+# RBF width b_w / centre half-span per axis: z 6.58, phi 1.17e+04, theta 1.17e+04, psi 7.77e+03 (paper: 15; >> 1 means every Gaussian ~ 1, so the network integrates E^T P B, doc/equations.md §17)
 # RBF gamma (adaptation) / sigma (leakage): z 9.55/0.0576, phi 0.00764/4.64, theta 0.00764/4.64, psi 0.173/95.4 (paper: 0.7/0.2)
 # robust term kappa / threshold N: z 0.0289/0.0973, phi 0.00606/0.0305, theta 0.00606/0.0305, psi 1.29/0.00119 (paper: 0.01/0.1)
 controller:

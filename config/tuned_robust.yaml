@@ -1,4 +1,4 @@
-# Profile `tuned_robust` (issue 10): the proposed controller and the PID baseline, each tuned on
+# Profile `tuned_robust`: the proposed controller and the PID baseline, each tuned on
 # robustness instead of on the nominal run. `quadsil sim --compare --profile tuned_robust` runs one
 # against the other; ipid.*/rbf.*/robust.* come from the best `proposed` trial (I-PID family only),
 # pid.* from the best `pid` trial (variant pid only); everything else is the paper profile's.
@@ -31,7 +31,7 @@
 #
 # M_bar relative to the true mass/inertia of the plant (m, Ix, Iy, Iz): z 0.994, phi 0.125, theta 0.125, psi 0.784 (paper: 0.8, 0.87, 0.87, 0.784)
 # RBF centres per axis: +-z 1.79, phi 0.584, theta 0.584, psi 0.00261 (paper: +-1 on every axis)
-# RBF width b_w / centre half-span per axis: z 12.6, phi 0.0242, theta 0.0242, psi 3.05 (paper: 15; >> 1 means every Gaussian ~ 1, so the network integrates E^T P B, SPEC §9)
+# RBF width b_w / centre half-span per axis: z 12.6, phi 0.0242, theta 0.0242, psi 3.05 (paper: 15; >> 1 means every Gaussian ~ 1, so the network integrates E^T P B, doc/equations.md §17)
 # RBF gamma (adaptation) / sigma (leakage): z 0.267/1.43, phi 0.389/0.559, theta 0.389/0.559, psi 8.77/0.00576 (paper: 0.7/0.2)
 # robust term kappa / threshold N: z 0.000183/0.0393, phi 0.000188/0.00174, theta 0.000188/0.00174, psi 0.000113/0.000227 (paper: 0.01/0.1)
 controller:

@@ -1,10 +1,10 @@
 """ROS 2 node ``controller``: odometry in, :class:`Controller` step, rotor speeds out.
 
 A thin adapter around :class:`quad_rbf_ipid.laws.controller.Controller`
-(SPEC §5–7, §10 steps 2–6):
+(doc/equations.md §7–§12, §13 steps 2–6):
 
 * subscribes ``odom`` (nav_msgs/Odometry; REP-105 body twist, converted back
-  to the SPEC §1 state by :mod:`quad_rbf_ipid.messages`);
+  to the doc/equations.md §2 state by :mod:`quad_rbf_ipid.messages`);
 * publishes ``rotor_speeds`` (sensor_msgs/JointState rotor_1..rotor_4,
   velocity [rad/s]) stamped with the odometry stamp it answers;
 * with ``publish_internals``: ``controller/reference`` and
@@ -35,9 +35,9 @@ its u(t-h) is the input the plant reports holding on ``rotor_speeds/applied``
 (subscribed from the start, in lockstep too) until the plant reports
 applying this controller's own commands (the plant may hold the old command
 for a while: discovery of a new writer is not instantaneous); then the
-law's own memory (SPEC §10) takes over and the subscription is dropped.
+law's own memory (doc/equations.md §13) takes over and the subscription is dropped.
 
-TDE feedback (``tde_feedback``, SPEC §6): Eq. 29 pairs a_est, measured over
+TDE feedback (``tde_feedback``, doc/equations.md §8): Eq. 29 pairs a_est, measured over
 [t-h, t], with u(t-h).  In lockstep the law's own last output is exactly the
 input the plant held over that interval.  In realtime it is not: odometry
 and commands travel with a delay, and with ~0.8 x nominal M_bar a 2-sample
@@ -120,7 +120,7 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         self.ref_pub = LazyPublisher(self, JointState, "controller/reference", wqos)
         self.int_pub = LazyPublisher(self, JointState, "controller/internals", wqos)
         self.odom_sub = self.create_subscription(Odometry, "odom", self._on_odom, qos, raw=True)
-        # TDE feedback (SPEC §6 u(t-h)): the input the plant applied, by sample index.  With
+        # TDE feedback (doc/equations.md §8 u(t-h)): the input the plant applied, by sample index.  With
         # tde_feedback = command the subscription lives until the first step only (bumpless pick-up).
         fb = v["tde_feedback"]
         self.tde_feedback = ("applied" if self.mode == "realtime" else "command") if fb == "auto" else fb
@@ -247,7 +247,7 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
                 self._joining = False
                 self.get_logger().info(f"the plant applies this controller's commands from k = {self._joined_at}"
                                        + ("" if self.tde_feedback == "applied" else "; u(t-h) is the law's own "
-                                          "output from here (SPEC §10)"))
+                                          "output from here (doc/equations.md §13)"))
         if not self._joining and self.tde_feedback != "applied" and self.applied_sub is not None:
             self.destroy_subscription(self.applied_sub)   # the law's own memory from here
             self.applied_sub = None
@@ -503,7 +503,7 @@ examples:
 def main(argv: list[str] | None = None) -> int:
     """``controller`` executable: ``python -m quad_rbf_ipid.controller_node [--ros-args ...]``."""
     parser = build_arg_parser(
-        "controller", "RBF-network I-PID quadrotor controller node (Kim & Suh, Drones 2024; SPEC §5-7).",
+        "controller", "RBF-network I-PID quadrotor controller node (Kim & Suh, Drones 2024; doc/equations.md §7–§12).",
         HELP_EPILOG.format(params=params_help(CONTROLLER_SCHEMA, 34)))
 
     def make_nodes(s: Session) -> None:

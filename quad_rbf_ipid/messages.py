@@ -25,16 +25,16 @@ the ZYX kinematic matrix::
     q =           cos(phi) theta_dot + sin(phi) cos(theta) psi_dot
     r =         - sin(phi) theta_dot + cos(phi) cos(theta) psi_dot
 
-and back (singular at |theta| = pi/2, which SPEC §10 already calls diverged)::
+and back (singular at |theta| = pi/2, which doc/equations.md §14 already calls diverged)::
 
     phi_dot   = p + (q sin(phi) + r cos(phi)) tan(theta)
     theta_dot =      q cos(phi) - r sin(phi)
     psi_dot   =     (q sin(phi) + r cos(phi)) / cos(theta)
 
-The state itself is the 12-vector of SPEC §1 (Euler rates, not body rates).
+The state itself is the 12-vector of doc/equations.md §2 (Euler rates, not body rates).
 A round trip state -> message -> state is exact to ~1e-16 per entry.
 
-Time (SPEC §10): sample ``k`` is stamped ``t_k = k h`` as an *integer*
+Time (doc/equations.md §13): sample ``k`` is stamped ``t_k = k h`` as an *integer*
 ``k * h_ns`` nanoseconds (:func:`step_ns`, :func:`stamp_ns`), so the receiver
 recovers ``k`` exactly (:func:`step_index`) and computes ``t = k * h`` with
 the same float expression as the headless runner.
@@ -191,7 +191,7 @@ class OdomFields:
 
 
 def state_to_odom_fields(s: Sequence[float]) -> OdomFields:
-    """SPEC §1 12-vector -> position, quaternion, body-frame linear and angular velocity."""
+    """doc/equations.md §2 12-vector -> position, quaternion, body-frame linear and angular velocity."""
     x, y, z, ph, th, ps, xd, yd, zd, phd, thd, psd = s
     r = rotation_matrix(ph, th, ps)
     # R^T v_world (columns of R)
@@ -206,11 +206,11 @@ def state_to_odom_fields(s: Sequence[float]) -> OdomFields:
 
 def odom_fields_to_state(position: Sequence[float], orientation: Sequence[float], linear: Sequence[float],
                          angular: Sequence[float], psi_near: float | None = None) -> tuple[float, ...]:
-    """Odometry numbers -> SPEC §1 12-vector (world velocity, Euler rates).
+    """Odometry numbers -> doc/equations.md §2 12-vector (world velocity, Euler rates).
 
     ``psi_near``: yaw of the previous sample; the decoded yaw is unwrapped to
     the branch closest to it (a quaternion only knows yaw modulo 2 pi, while
-    the controller's errors are not wrapped, SPEC §10).
+    the controller's errors are not wrapped, doc/equations.md §13).
     """
     ph, th, ps = quaternion_to_euler(*orientation)
     if psi_near is not None:
@@ -254,7 +254,7 @@ def fill_odometry(msg: Any, state: Sequence[float], ns: int, frame_id: str = WOR
 
 
 def odometry_to_state(msg: Any, psi_near: float | None = None) -> tuple[int, tuple[float, ...]]:
-    """``nav_msgs.msg.Odometry`` -> (stamp [ns], SPEC §1 state)."""
+    """``nav_msgs.msg.Odometry`` -> (stamp [ns], doc/equations.md §2 state)."""
     p, o = msg.pose.pose.position, msg.pose.pose.orientation
     lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
     s = odom_fields_to_state((p.x, p.y, p.z), (o.x, o.y, o.z, o.w), (lin.x, lin.y, lin.z),
@@ -479,7 +479,7 @@ def rotor_command_problem(w: Sequence[float], limit: float) -> str | None:
 
 
 class OdometryCodec:
-    """``nav_msgs/msg/Odometry`` <-> (stamp [ns], SPEC §1 state) as CDR bytes.
+    """``nav_msgs/msg/Odometry`` <-> (stamp [ns], doc/equations.md §2 state) as CDR bytes.
 
     Covariances are written as zeros (the simulated state is exact).
     """
@@ -526,7 +526,7 @@ class OdometryCodec:
                 OdomFields(pose[0:3], pose[3:7], twist[0:3], twist[3:6]))
 
     def decode(self, buf: bytes | memoryview, psi_near: float | None = None) -> tuple[int, tuple[float, ...]]:
-        """Serialized Odometry -> (stamp [ns], SPEC §1 state).
+        """Serialized Odometry -> (stamp [ns], doc/equations.md §2 state).
 
         Raises :class:`MalformedMessage` for undecodable bytes, a bad stamp
         (:func:`stamp_problem`), non-finite or implausible numbers or a non-unit

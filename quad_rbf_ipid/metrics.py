@@ -1,4 +1,4 @@
-"""Tracking metrics (SPEC §8, exact definitions in §10), from recorded arrays.
+"""Tracking metrics (doc/equations.md §15, with the exact definitions), from recorded arrays.
 
 The same function serves a live run, a headless run and a bag read back, so
 a replayed bag reproduces the table.  Errors are reference minus actual
@@ -58,7 +58,7 @@ def compute_metrics(
     diverged: bool = False,
     divergence: str | None = None,
 ) -> dict[str, Any]:
-    """SPEC §8 ``metrics.json`` dict from time, actual and reference series per axis, and U (N×4)."""
+    """doc/equations.md §15 ``metrics.json`` dict from time, actual and reference series per axis, and U (N×4)."""
     t = np.asarray(t, dtype=float)
     if h is None:
         h = float(t[1] - t[0]) if t.size > 1 else 0.001
@@ -99,7 +99,7 @@ def _fmt(v: Any, width: int = 9) -> str:
 
 
 def format_table(m: Mapping[str, Any]) -> str:
-    """Plain-text SPEC §8 table of one run."""
+    """Plain-text doc/equations.md §15 table of one run."""
     cols = ("rmse", "rmse_after_3s", "max_abs_after_3s", "settling_time", "first_reach")
     head = (f"{m.get('controller', '')} / {m.get('profile', '')}: {m.get('steps', 0)} steps, "
             f"{m.get('duration_s', 0):g} s")

@@ -1,4 +1,4 @@
-"""Rotor mixer, inverse mixer and input saturation (Eq. 40, SPEC §2).
+"""Rotor mixer, inverse mixer and input saturation (Eq. 40, doc/equations.md §5).
 
 Rotor 1 sits at +y, 2 at +x, 3 at -y, 4 at -x; rotors 1 and 3 spin opposite
 to 2 and 4::
@@ -39,7 +39,7 @@ class MixerParams:
 
 @dataclass(frozen=True)
 class Saturation:
-    """Input box applied before the inverse mixer (SPEC §2, "threshold 10").
+    """Input box applied before the inverse mixer (doc/equations.md §5, "threshold 10").
 
     u_z_min/u_z_max: thrust bounds [N]; torque_max: |U_phi|, |U_theta|,
     |U_psi| bounds [N·m].

@@ -1,4 +1,4 @@
-"""Outer position loop (Eqs. 43–44, SPEC §5).
+"""Outer position loop (Eqs. 43–44, doc/equations.md §7).
 
 Turns the position reference into desired roll and pitch::
 
@@ -66,7 +66,7 @@ class PositionLoop:
         g1 = self._gap                      # periods between the two previous samples
         if n == 0:
             phid = phidd = thd = thdd = 0.0
-        elif samples == 1 and g1 == 1:      # uniform samples: SPEC §5's backward differences
+        elif samples == 1 and g1 == 1:      # uniform samples: doc/equations.md §7's backward differences
             phid = (phi - self._phi1) / h
             thd = (theta - self._theta1) / h
             if n == 1:

@@ -1,4 +1,4 @@
-"""Profiles: ROS parameter YAML → validated, typed parameters (SPEC §6 "(param)").
+"""Profiles: ROS parameter YAML → validated, typed parameters (doc/equations.md §8 "(param)").
 
 A profile is a ROS 2 parameter file with one section per node::
 
@@ -190,7 +190,7 @@ SCHEDULING_SPECS: tuple[ParamSpec, ...] = (
        "the node says so", -1, 100000, read_only=True),
 )
 
-#: Every controller parameter (ROS name → spec), with the ``paper`` defaults (SPEC §5–7).
+#: Every controller parameter (ROS name → spec), with the ``paper`` defaults (doc/equations.md §7–§12).
 CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("variant", STRING, _D.variant, "control law: proposed | pid | ipid | ipid_rbf | robust_unfiltered",
        choices=VARIANTS, field="variant"),

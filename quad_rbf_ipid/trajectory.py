@@ -4,7 +4,7 @@ Every reference returns, for a time t [s], the 12-tuple::
 
     (x, y, z, x_dot, y_dot, z_dot, x_dd, y_dd, z_dd, psi, psi_dot, psi_dd)
 
-in m, m/s, m/s², rad, rad/s, rad/s², with analytic derivatives (SPEC §4).
+in m, m/s, m/s², rad, rad/s, rad/s², with analytic derivatives (doc/equations.md §6).
 """
 
 from __future__ import annotations

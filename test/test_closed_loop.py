@@ -1,4 +1,4 @@
-"""Closed loop on the headless runner: SPEC §9 facts, boundedness, divergence, determinism."""
+"""Closed loop on the headless runner: doc/equations.md §17 facts, boundedness, divergence, determinism."""
 
 from dataclasses import replace
 
@@ -42,14 +42,14 @@ def test_every_variant_stays_bounded_on_paper(paper_runs, variant):
 
 
 def test_paper_spiral_tracking_figures(paper_runs):
-    """The numbers a user relies on (SPEC §9): z is tight for the TDE family,
+    """The numbers a user relies on (doc/equations.md §17): z is tight for the TDE family,
     PID wins the attitude axes, the literal RBF design slows psi."""
     prop, pid, ipid = (paper_runs[v].metrics["axes"] for v in ("proposed", "pid", "ipid"))
     assert prop["z"]["rmse_after_3s"] < 0.01
     assert ipid["z"]["rmse_after_3s"] < 0.01
     assert pid["z"]["rmse_after_3s"] > 0.05                  # PID without TDE keeps a z offset
     assert ipid["psi"]["rmse_after_3s"] < 0.05
-    assert prop["psi"]["rmse_after_3s"] > 0.3                # RBF memory of the initial error (§9)
+    assert prop["psi"]["rmse_after_3s"] > 0.3                # RBF memory of the initial error (doc/equations.md §17.7)
     assert pid["phi"]["rmse_after_3s"] < prop["phi"]["rmse_after_3s"]
 
 

@@ -1,4 +1,4 @@
-"""Issue 13: seeded, time-bounded random fuzzing of bag bytes and parameter values, and the
+"""Seeded, time-bounded random fuzzing of bag bytes and parameter values, and the
 `quadsil fuzz` table.  A finding is an input whose outcome is not a defined one."""
 
 from __future__ import annotations

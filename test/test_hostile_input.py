@@ -1,4 +1,4 @@
-"""Hostile input over the paths a user takes (issue 13, rows 3, 6, 7, 9, 10): profile files,
+"""Hostile input over the paths a user takes: profile files,
 ``quadsil`` command lines and damaged bags.  Each input gets its defined outcome: one clear line on
 stderr and a stated exit code, never a traceback, never a number from damaged data."""
 

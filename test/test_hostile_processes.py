@@ -1,4 +1,4 @@
-"""Issue 13, row 8: children of `quadsil run` end when it dies, even by SIGKILL, and the bag stays
+"""Children of `quadsil run` end when it dies, even by SIGKILL, and the bag stays
 readable.  A real `quadsil run` (plant, controller, recorder over Fast DDS) is killed mid-run."""
 
 from __future__ import annotations

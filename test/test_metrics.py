@@ -1,4 +1,4 @@
-"""SPEC §8/§10 metric definitions on hand-made series."""
+"""doc/equations.md §15 metric definitions on hand-made series."""
 
 import json
 

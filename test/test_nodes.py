@@ -39,7 +39,7 @@ TOL = 1e-9
 
 def headless_states(profile: str, duration: float, variant: str | None = None,
                     change_at: int | None = None, change: dict | None = None) -> np.ndarray:
-    """The runner's loop (SPEC §10), optionally with Controller.set_params(change) before step change_at."""
+    """The runner's loop (doc/equations.md §13), optionally with Controller.set_params(change) before step change_at."""
     from quad_rbf_ipid import mixer as mix
     from quad_rbf_ipid.laws.controller import Controller
     from sim_node.plant.config import load, plant_from_profile

@@ -1,4 +1,4 @@
-"""TDE under loop delay (SPEC §6 u(t-h), ``tde_feedback``), headless.
+"""TDE under loop delay (doc/equations.md §8 u(t-h), ``tde_feedback``), headless.
 
 Eq. 29 pairs a_est, measured over [t-h, t], with u(t-h).  With the paper's
 M_bar ~0.8 x nominal a loop delay of two samples makes the SPEC memory (the
@@ -48,7 +48,7 @@ def test_applied_feedback_is_the_spec_memory_when_nothing_is_delayed(paper, nomi
 
 
 def test_two_samples_of_delay_break_the_spec_memory_not_the_applied_feedback(paper, nominal):
-    assert _run(paper, "command", 2).diverged          # SPEC §6: no margin for a 2-sample delay
+    assert _run(paper, "command", 2).diverged          # doc/equations.md §8: no margin for a 2-sample delay
     for delay in (2, 5):
         r = _run(paper, "applied", delay)
         assert not r.diverged, delay

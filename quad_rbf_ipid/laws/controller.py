@@ -1,12 +1,12 @@
-"""The composed attitude-level controller and its variants (SPEC §5–7, §10).
+"""The composed attitude-level controller and its variants (doc/equations.md §7–§12, §13).
 
-One :class:`Controller` per vehicle.  Each step (SPEC §10, steps 2–6):
+One :class:`Controller` per vehicle.  Each step (doc/equations.md §13, steps 2–6):
 
 1. reference (Eq. 41 or another) and the position loop (Eqs. 43–44) give
    ``X_d = (z_r, phi_d, theta_d, psi_r)`` and its first two derivatives;
 2. per axis ``e = X_d - X``, ``e_dot``; the selected law gives an
    unsaturated input (N on z, N·m on attitude);
-3. saturation (§2) gives the applied U; the TDE memory u(t-h) becomes the
+3. saturation (doc/equations.md §5) gives the applied U; the TDE memory u(t-h) becomes the
    applied U (``memory = total``) or the applied U minus M_bar (dH + eps_f)
    (``ipid_only``);
 4. the RBF weights (Eq. 27) and rho (Eq. 28) adapt on this step's errors
@@ -17,9 +17,9 @@ Under a loop delay (realtime over a network) the law's own last output is no
 longer the input that produced the measured acceleration; ``step(...,
 u_prev=...)`` then takes the input the plant really applied over
 [t - h, t] (plant time of the measurement), so Eq. 29 pairs a_est with the
-u(t-h) that caused it (``tde_feedback``, SPEC §6 note in the README).
+u(t-h) that caused it (``tde_feedback``, doc/equations.md §8 note in the README).
 
-Variants: ``pid`` (baseline, §7), ``ipid`` (Eq. 29 alone), ``ipid_rbf``
+Variants: ``pid`` (baseline, doc/equations.md §12), ``ipid`` (Eq. 29 alone), ``ipid_rbf``
 (+ RBF), ``robust_unfiltered`` (+ RBF + eps, no filter), ``proposed``
 (+ RBF + reverse-saturated eps).  Every internal signal is a plain attribute
 so nodes, the headless runner and tests log the same values.
@@ -42,7 +42,7 @@ from quad_rbf_ipid.trajectory import make_reference
 VARIANTS = ("proposed", "pid", "ipid", "ipid_rbf", "robust_unfiltered")
 MEMORIES = ("total", "ipid_only")
 #: Where Eq. 29's u(t-h) comes from: ``command`` = the law's own last applied
-#: output (SPEC §10, exact when the loop has no extra delay); ``applied`` = the
+#: output (doc/equations.md §13, exact when the loop has no extra delay); ``applied`` = the
 #: input the plant reports it applied over [t-h, t] (falls back to ``command``
 #: when that report is missing); ``auto`` = ``applied`` in realtime, else ``command``.
 TDE_FEEDBACKS = ("auto", "command", "applied")
@@ -66,7 +66,7 @@ class ControllerParams:
     accel_estimate: str = "velocity_difference"
     tde_feedback: str = "auto"
     h: float = 0.001                                   # control period [s]
-    # reference (SPEC §4)
+    # reference (doc/equations.md §6)
     trajectory_type: str = "spiral"
     trajectory_radius: float = 1.0
     trajectory_omega: float = 1.0
@@ -76,12 +76,12 @@ class ControllerParams:
     trajectory_center: tuple[float, float, float] = (0.0, 0.0, 0.0)
     trajectory_step_time: float = 1.0
     trajectory_step_size: Vec4 = (0.5, 0.5, 0.5, 0.5)
-    # position loop (SPEC §5)
+    # position loop (doc/equations.md §7)
     pos_kp: float = 9.0
     pos_kd: float = 6.0
     pos_min_thrust_ratio: float = 0.2
     gravity: float = 9.81
-    # I-PID (Table 2, SPEC §6)
+    # I-PID (Table 2, doc/equations.md §8)
     ipid_kp: Vec4 = (8.0, 8.0, 8.0, 8.0)
     ipid_ki: Vec4 = (0.002, 0.002, 0.002, 0.002)
     ipid_kd: Vec4 = (1.6, 1.6, 1.6, 1.6)
@@ -103,12 +103,12 @@ class ControllerParams:
     # Lyapunov matrix entries used in E^T P B (P = [[P11, P12], [P12, P22]])
     p12: float = 0.5
     p22: float = 28.5
-    # PID baseline (SPEC §7)
+    # PID baseline (doc/equations.md §12)
     pid_kp: Vec4 = (8.0, 8.0, 8.0, 8.0)
     pid_ki: Vec4 = (0.002, 0.002, 0.002, 0.002)
     pid_kd: Vec4 = (1.6, 1.6, 1.6, 1.6)
     mass: float = 0.5                                  # kg, PID hover feed-forward only
-    # actuators (SPEC §2)
+    # actuators (doc/equations.md §5)
     mixer_b: float = 1.8e-4
     mixer_l: float = 0.17
     mixer_d: float = 0.024 * 1.8e-4
@@ -210,7 +210,7 @@ class Controller:
         ``u_prev``: the input (U_z [N], U_phi, U_theta, U_psi [N·m]) the plant
         applied over [t - h, t], when known; it replaces the TDE memory u(t-h)
         for this step (``ipid_only``: minus M_bar (dH + eps_f) of the previous
-        step).  ``None``: the law's own memory (SPEC §10).  ``samples``:
+        step).  ``None``: the law's own memory (doc/equations.md §13).  ``samples``:
         periods h since the previous stepped sample (> 1 when samples were
         missed), used by the finite differences.
         """

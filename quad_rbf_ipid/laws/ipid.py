@@ -1,4 +1,4 @@
-"""Intelligent PID with time-delay estimation (Eqs. 8, 29, SPEC §6).
+"""Intelligent PID with time-delay estimation (Eqs. 8, 29, doc/equations.md §8).
 
 Per axis::
 
@@ -23,7 +23,7 @@ ACCEL_ESTIMATES = ("velocity_difference", "position_second_difference")
 
 
 class AccelerationEstimator:
-    """Acceleration produced by u(t-h), from measured samples (SPEC §6, §10).
+    """Acceleration produced by u(t-h), from measured samples (doc/equations.md §8, §13).
 
     ``velocity_difference``: (X_dot(t) - X_dot(t-h)) / h, 0 at k = 0.
     ``position_second_difference``: (X(t) - 2 X(t-h) + X(t-2h)) / h², 0 at k = 0, 1.

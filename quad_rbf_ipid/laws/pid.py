@@ -1,4 +1,4 @@
-"""PID baseline (SPEC §7; not specified in the paper).
+"""PID baseline (doc/equations.md §12; not specified in the paper).
 
 Per axis::
 

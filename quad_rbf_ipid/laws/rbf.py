@@ -77,7 +77,7 @@ class RBFNetworks:
         """One sample on every axis: Eqs. 11–12 with the current weights, then Eq. 27.
 
         Returns dH per axis, computed from the weights *before* this step's
-        update (SPEC §6); ``epb`` is E^T P B per axis.  Activations are kept
+        update (doc/equations.md §8); ``epb`` is E^T P B per axis.  Activations are kept
         in ``H``, outputs in ``dH``, weights in ``W``.
         """
         exp = math.exp

@@ -59,7 +59,7 @@ class AdaptiveRobustTerms:
         """One sample on every axis: s, eps, eps_f with the current rho, then Eq. 28.
 
         Returns eps_f per axis (eps itself when unfiltered), computed from rho
-        *before* this step's update (SPEC §6); ``epb`` is E^T P B per axis.
+        *before* this step's update (doc/equations.md §8); ``epb`` is E^T P B per axis.
         """
         h = self.h
         n_ = self.n

@@ -12,7 +12,7 @@
   writer was killed readable again (like ``ros2 bag reindex``, plus repairing
   the MCAP file itself).
 * :mod:`sim_node.bag.reader` -- bag -> runner-layout series, run configuration.
-* :mod:`sim_node.bag.report` -- ``quadsil report``: SPEC §8 metrics + plots.
+* :mod:`sim_node.bag.report` -- ``quadsil report``: doc/equations.md §15 metrics + plots.
 * :mod:`sim_node.bag.replay` -- the ``replay`` executable / ``quadsil replay``.
 
 Bag layout (rosbag2 version 9, storage ``mcap``)::

@@ -1,4 +1,4 @@
-"""``quadsil report``: SPEC §8 metrics and the paper's figures, from bags only.
+"""``quadsil report``: doc/equations.md §15 metrics and the paper's figures, from bags only.
 
 :func:`make_report` reads one bag (or two, to compare, e.g. proposed vs PID)
 with :func:`sim_node.bag.reader.read_run`, computes the metrics with the same
@@ -116,7 +116,7 @@ def _markdown(runs, names, metrics, figures: Sequence[Path]) -> str:
                       "|---:|---|---|---|"]
             lines += [f"| {c['t']:.3f} | `{c['node']}` | `{c['name']}` | `{c['value']}` |" for c in changes]
             lines.append("")
-    lines += ["## Metrics (SPEC §8)", "", "```", tables(metrics), "```", ""]
+    lines += ["## Metrics (doc/equations.md §15)", "", "```", tables(metrics), "```", ""]
     if figures:
         lines += ["## Figures", ""]
         captions = {

@@ -91,7 +91,7 @@ def controller_step_us(profile: str, steps: int) -> dict[str, float]:
 
 
 def kernel_figures(profile: str, steps: int) -> dict[str, float]:
-    """Compiled kernel (sim_node.experiments.kernel) against the reference loop, per variant (issue 10).
+    """Compiled kernel (sim_node.experiments.kernel) against the reference loop, per variant.
 
     ``kernel_steps_per_s.<variant>``: one run's loop (law + Eq. 5 plant, no
     series kept), best of 3; ``kernel_ratio_to_reference.<variant>``: that

@@ -3,7 +3,7 @@
 The paper's spiral scenario (profile ``paper``) over ROS 2: plant and
 controller as separate processes on Fast DDS, lockstep, recorded to rosbag2
 MCAP bags by the recorder, for the proposed controller and the PID baseline;
-prints both SPEC §8 metric tables and their per-axis ratios, writes a
+prints both doc/equations.md §15 metric tables and their per-axis ratios, writes a
 comparison report with the paper's plots, and says where everything is.
 """
 

@@ -1,4 +1,4 @@
-"""``quadsil fuzz``: hostile inputs (issue 13) tried over the user's paths, and a table of outcomes.
+"""``quadsil fuzz``: hostile inputs tried over the user's paths, and a table of outcomes.
 
 Fixed cases, each a ``quadsil`` subprocess: hostile profile files (alias bomb,
 anchors, duplicate keys, deep nesting, 50 MB, latin-1, binary, gravity 0),

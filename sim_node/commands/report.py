@@ -1,4 +1,4 @@
-"""``quadsil report BAG [BAG_B] [--out DIR]``: SPEC §8 metrics and the paper's figures from bags."""
+"""``quadsil report BAG [BAG_B] [--out DIR]``: doc/equations.md §15 metrics and the paper's figures from bags."""
 
 from __future__ import annotations
 

@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "run", help="SIL run over ROS 2 (plant and controller nodes, Fast DDS)",
         description="Start the plant and controller nodes (separate processes, or one process with "
         "--composed) on an isolated ROS_DOMAIN_ID, run the scenario, stop everything and print the "
-        "SPEC §8 metrics table.  Every run is recorded (rosbag2, MCAP) and reported: the run folder "
+        "doc/equations.md §15 metrics table.  Every run is recorded (rosbag2, MCAP) and reported: the run folder "
         "(--out, default runs/<timestamp>-<controller>/) gets bag/, report/ (report.md, metrics.json, "
         "plots, from the bag alone), samples.npz, summary.json, metrics.json and logs/.")
     add_run_options(p)

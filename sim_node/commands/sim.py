@@ -15,8 +15,8 @@ from sim_node.commands.common import (
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sim", help="headless run at 1 kHz (no ROS middleware)",
-                       description="Run the plant and a controller in one loop (SPEC §10); write the time "
-                       "series and metrics.json to --out and print the SPEC §8 metrics table.")
+                       description="Run the plant and a controller in one loop (doc/equations.md §13); write the time "
+                       "series and metrics.json to --out and print the doc/equations.md §15 metrics table.")
     add_run_options(p)
     p.add_argument("--compare", action="store_true", help="run proposed and pid side by side, print both and ratios")
     p.add_argument("--engine", choices=("kernel", "python"), default=None,

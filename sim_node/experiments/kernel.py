@@ -1,4 +1,4 @@
-"""One compiled kernel for every headless run (issue 10): the SPEC §10 loop in numba.
+"""One compiled kernel for every headless run: the doc/equations.md §13 loop in numba.
 
 The project keeps exactly two implementations of the closed loop:
 
@@ -9,14 +9,14 @@ The project keeps exactly two implementations of the closed loop:
   order (a test holds it to the reference at 1e-9 on state and applied U at
   every step, for every variant, profile, trajectory and variation).
 
-What one kernel step does (SPEC §10, one run ``r``, sample ``k``, ``t_k = k h``):
+What one kernel step does (doc/equations.md §13, one run ``r``, sample ``k``, ``t_k = k h``):
 
 1. the true state at ``t_k``; the controller sees it plus odometry noise
    (:class:`sim_node.experiments.variations.NoiseStream`, the same random streams);
-2. reference (Eq. 41 spiral, hover, step, figure-eight; SPEC §4) and the
-   position loop (Eqs. 43–44, SPEC §5) → ``X_d``, ``X_d_dot``, ``X_d_dd``;
+2. reference (Eq. 41 spiral, hover, step, figure-eight; doc/equations.md §6) and the
+   position loop (Eqs. 43–44, doc/equations.md §7) → ``X_d``, ``X_d_dot``, ``X_d_dd``;
 3. per axis ``e``, ``e_dot``, ``∫e``, the acceleration estimate (velocity
-   difference or position second difference, SPEC §6), then the law: PID
+   difference or position second difference, doc/equations.md §8), then the law: PID
    (§7) or I-PID/TDE (Eq. 29) with the RBF term (Eqs. 11–12) and the
    adaptive robust term (Eqs. 18–19) with or without the reverse-saturation
    filter (Eq. 26);
@@ -26,7 +26,7 @@ What one kernel step does (SPEC §10, one run ``r``, sample ``k``, ``t_k = k h``
    ``delay_steps`` samples, rotors at rest before the first command);
    ``tde_feedback: applied`` feeds the delayed input back as u(t-h);
 7. forward mixer with the plant's coefficients, RK4 of Eq. 5 with the Eq. 42
-   disturbances in every stage; divergence check (SPEC §10) of the new state.
+   disturbances in every stage; divergence check (doc/equations.md §14) of the new state.
 
 Every numeric parameter (plant, controller, variation) and every structural
 switch (variant, memory, estimate, trajectory type, delay, noise) is per run,
@@ -39,7 +39,7 @@ with numpy's own Generator and a caller may stop runs between blocks
 (pruning).  What depends on time only is computed once per call for all the
 runs that share it, with the reference's own expressions (so bit for bit):
 the Eq. 42 sines per forcing group (:func:`fill_sines`) and the reference
-trajectory per trajectory group (:func:`fill_refs`).  Metrics (SPEC §8/§10)
+trajectory per trajectory group (:func:`fill_refs`).  Metrics (doc/equations.md §15)
 are accumulated on the fly; the full series is recorded only when asked
 (``record=True``: ``quadsil sim``, tests).  A sweep therefore holds only
 ``O(runs in a chunk)`` numbers (:func:`state_bytes`).
@@ -244,7 +244,7 @@ def set_threads(n: int) -> None:
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _diverged(s):
-    """SPEC §10: non-finite state, |phi| or |theta| > pi/2, or |position| > 100 m."""
+    """doc/equations.md §13: non-finite state, |phi| or |theta| > pi/2, or |position| > 100 m."""
     for i in range(12):
         if not math.isfinite(s[i]):
             return True
@@ -255,7 +255,7 @@ def _diverged(s):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _reference(traj, tp, t, ref):
-    """The 12-value reference at ``t`` [s] (quad_rbf_ipid.trajectory, SPEC §4), same operations.
+    """The 12-value reference at ``t`` [s] (quad_rbf_ipid.trajectory, doc/equations.md §6), same operations.
 
     ``traj``: 0 spiral (Eq. 41), 1 hover, 2 step, 3 figure-eight; ``tp`` = radius [m],
     omega [rad/s], decay [1/s], climb rate [m/s], psi [rad], centre (3) [m], step time [s],
@@ -328,7 +328,7 @@ def fill_refs(REFT, TRAJ, TP, h, k0):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record):  # noqa: C901 - one loop on purpose
-    """Advance run ``r`` over samples ``k0 <= k < min(k1, n)`` (SPEC §10); see the module docstring.
+    """Advance run ``r`` over samples ``k0 <= k < min(k1, n)`` (doc/equations.md §13); see the module docstring.
 
     ``SIN[g, k - k0]``: the 18 sines of Eq. 42 (six axes at t, t + h/2, t + h) of the runs of
     forcing group ``g`` (same frequencies, phases and h), computed once per call for all of them.
@@ -474,7 +474,7 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
         xd2[1] = phidd
         xd2[2] = thdd
         xd2[3] = ref[11]
-        # 3. errors, acceleration estimate (SPEC §6), the law
+        # 3. errors, acceleration estimate (doc/equations.md §8), the law
         for i in range(4):
             x[i] = sm[2 + i]
             v[i] = sm[8 + i]
@@ -542,7 +542,7 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
                 z[ZIG + i] += e[i] * h                            # Eq. 29
                 ur[i] = z[ZUP + i] + p[MB + i] * (
                     xd2[i] - ae[i] + p[KP + i] * e[i] + p[KI + i] * z[ZIG + i] + p[KDD + i] * ed[i] + extra[i])
-        # 4. saturation (SPEC §2) and the TDE memory
+        # 4. saturation (doc/equations.md §5) and the TDE memory
         lo = p[UZLO]
         hi = p[UZHI]
         uz = ur[0]
@@ -798,7 +798,7 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
         z[9] = phd + h6 * (ka3 + 2.0 * (kb3 + kc3) + kq3)
         z[10] = thd_ + h6 * (ka4 + 2.0 * (kb4 + kc4) + kq4)
         z[11] = psd + h6 * (ka5 + 2.0 * (kb5 + kc5) + kq5)
-        # divergence (SPEC §10) of the state at t_{k+1}, checked there by the reference loop
+        # divergence (doc/equations.md §14) of the state at t_{k+1}, checked there by the reference loop
         if k + 1 < n and _diverged(z):
             T[r, T_ACTIVE] = 0
             T[r, T_DIV] = 1
@@ -1034,7 +1034,7 @@ def simulate_many(
     parallel: bool | None = None,
     engine_name: str | None = None,
 ) -> list[BatchResult]:
-    """Run every case (SPEC §10 each); results in input order.
+    """Run every case (doc/equations.md §13 each); results in input order.
 
     ``steps``: samples per run (default: the first plant's duration / h; all
     runs of one call share it).  ``record``: also return each run's full

@@ -1,6 +1,6 @@
 """Headless closed loop: the same plant and the same law as the ROS nodes, no middleware.
 
-One Python loop at 1 kHz following SPEC §10 exactly.  Output folder layout
+One Python loop at 1 kHz following doc/equations.md §13 exactly.  Output folder layout
 (written by :func:`write_run`)::
 
     DIR/timeseries.npz   one array per signal, N rows (sample k at t_k = k h):
@@ -16,7 +16,7 @@ One Python loop at 1 kHz following SPEC §10 exactly.  Output folder layout
         rotor_speeds (N×4)      w1..w4 [rad/s], held over [t_k, t_k+1)
         dH, eps, eps_f, rho (N×4)   RBF output, robust term, filtered term, rho
         W (N×4×M)               RBF weights after the step's update
-    DIR/metrics.json     SPEC §8 metrics
+    DIR/metrics.json     doc/equations.md §15 metrics
     DIR/run.json         profile, variant, parameters, divergence, timing
 """
 
@@ -39,12 +39,12 @@ from quad_rbf_ipid.profile import Profile
 from sim_node.experiments import series as series_layout
 from sim_node.plant.config import PlantSetup, load, plant_from_profile
 
-ATTITUDE_LIMIT = math.pi / 2      # |phi|, |theta| beyond this: diverged (SPEC §10)
+ATTITUDE_LIMIT = math.pi / 2      # |phi|, |theta| beyond this: diverged (doc/equations.md §14)
 POSITION_LIMIT = 100.0            # |position| [m] beyond this: diverged
 
 
 def divergence_reason(s: tuple[float, ...]) -> str | None:
-    """Why a state counts as diverged (SPEC §10), or None."""
+    """Why a state counts as diverged (doc/equations.md §14), or None."""
     for v in s:
         if not math.isfinite(v):
             return "non-finite state"
@@ -84,7 +84,7 @@ class RunResult:
 
 
 def metrics_from_series(series: dict[str, np.ndarray], **kw: Any) -> dict[str, Any]:
-    """SPEC §8 metrics of a series dict (as written by :func:`write_run`)."""
+    """doc/equations.md §15 metrics of a series dict (as written by :func:`write_run`)."""
     s, r, xd = series["state"], series["ref"], series["x_d"]
     actual = {"x": s[:, 0], "y": s[:, 1], "z": s[:, 2], "phi": s[:, 3], "theta": s[:, 4], "psi": s[:, 5]}
     ref = {"x": r[:, 0], "y": r[:, 1], "z": r[:, 2], "phi": xd[:, 1], "theta": xd[:, 2], "psi": r[:, 9]}
@@ -103,7 +103,7 @@ def simulate(
     monitor: Callable[[int, dict[str, list]], bool] | None = None,
     check_every: int = 1000,
 ) -> RunResult:
-    """Run plant + controller for ``steps`` samples (default duration/h), SPEC §10.
+    """Run plant + controller for ``steps`` samples (default duration/h), doc/equations.md §13.
 
     Hooks for robustness studies (:mod:`sim_node.experiments.variations`), all off by
     default: ``noise()`` gives 12 offsets added to the state the controller

@@ -1,4 +1,4 @@
-"""Monte Carlo robustness sweeps (issue 6): many varied runs per controller, summarised.
+"""Monte Carlo robustness sweeps: many varied runs per controller, summarised.
 
 Run i of a sweep uses the variation :func:`sim_node.experiments.variations.draw_variation`
 ``(spec, seed, i)`` for *every* controller (paired comparison): plant mass
@@ -22,7 +22,7 @@ run — 100 000 runs fit well inside 1 GB.
 
 Per controller the summary gives, per axis (x y z phi theta psi), the median
 and 95th percentile of the whole-run RMSE over the runs that did **not**
-diverge, and the failure rate (runs that diverged per SPEC §10) beside it.
+diverge, and the failure rate (runs that diverged per doc/equations.md §14) beside it.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Fair controller tuning with Optuna on the headless paper scenario (issue 6).
+"""Fair controller tuning with Optuna on the headless paper scenario.
 
 One Optuna study per controller, in one storage (sqlite under the output
 folder, so a run can be resumed and inspected with Optuna's own tools).  The
@@ -615,7 +615,7 @@ def design_notes(values: Mapping[str, Any], base: Mapping[str, Any], plant: Plan
     notes.append("RBF width b_w / centre half-span per axis: "
                  + ", ".join(f"{a} {w / (cmax * s):.3g}" for a, w, s in zip(CONTROL_AXES, width, cs))
                  + f" ({base_name}: {base['rbf.width'][0] / cmax:g}; >> 1 means every Gaussian ~ 1, "
-                 "so the network integrates E^T P B, SPEC §9)")
+                 "so the network integrates E^T P B, doc/equations.md §17)")
     g, sg = values.get("rbf.gamma", base["rbf.gamma"]), values.get("rbf.sigma", base["rbf.sigma"])
     notes.append("RBF gamma (adaptation) / sigma (leakage): "
                  + ", ".join(f"{a} {x:.3g}/{y:.3g}" for a, x, y in zip(CONTROL_AXES, g, sg))

@@ -1,4 +1,4 @@
-"""Plant and sensing variations for robustness runs (issue 6), and their run loop.
+"""Plant and sensing variations for robustness runs, and their run loop.
 
 A :class:`Variation` describes one Monte Carlo case:
 
@@ -16,7 +16,7 @@ A :class:`Variation` describes one Monte Carlo case:
 * ``initial_offset`` (12): added to the profile's initial state.
 
 :func:`simulate_variation` is the loop of :func:`sim_node.experiments.runner.simulate`
-(SPEC §10) with the noise and delay hooks; with :data:`NOMINAL` it produces
+(doc/equations.md §13) with the noise and delay hooks; with :data:`NOMINAL` it produces
 the same series bit for bit (a test holds it to that).  Noise comes from a
 ``numpy`` Generator seeded with ``noise_seed``, drawn in blocks of
 :data:`NOISE_BLOCK` samples, so the compiled kernel (:mod:`sim_node.experiments.kernel`,

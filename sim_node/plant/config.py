@@ -1,4 +1,4 @@
-"""Plant parameters: the ``plant:`` section of a profile (SPEC §1–4).
+"""Plant parameters: the ``plant:`` section of a profile (doc/equations.md §2–§6).
 
 The same table declares the plant node's ROS parameters and validates
 profile files for headless runs (see :mod:`quad_rbf_ipid.profile`).
@@ -26,7 +26,7 @@ MISSING_COMMAND_POLICIES = ("hold", "stop")
 _P = ParamSpec
 _PP, _DP, _MP = PlantParams(), DisturbanceParams(), MixerParams()
 
-#: Paper initial state (SPEC §4): x = 0.3, y = 0.2, phi = 0.05, theta = 0.035.
+#: Paper initial state (doc/equations.md §6): x = 0.3, y = 0.2, phi = 0.05, theta = 0.035.
 PAPER_INITIAL_STATE = (0.3, 0.2, 0.0, 0.05, 0.035, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 PLANT_SCHEMA: dict[str, ParamSpec] = make_schema([
@@ -88,7 +88,7 @@ class PlantSetup:
 
     @property
     def steps(self) -> int:
-        """Samples k = 0 … N-1 with N = duration / h (SPEC §10)."""
+        """Samples k = 0 … N-1 with N = duration / h (doc/equations.md §13)."""
         return int(round(self.duration / self.h))
 
     def make_dynamics(self) -> QuadrotorDynamics:

@@ -1,4 +1,4 @@
-"""External disturbances of the paper's scenario (Eq. 42, SPEC §3).
+"""External disturbances of the paper's scenario (Eq. 42, doc/equations.md §4).
 
 Each of the six axes gets::
 

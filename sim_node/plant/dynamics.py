@@ -1,4 +1,4 @@
-"""Quadrotor rigid-body model (Eq. 5, Table 1, SPEC §1).
+"""Quadrotor rigid-body model (Eq. 5, Table 1, doc/equations.md §2).
 
 State (12-vector, SI units)::
 
@@ -76,7 +76,7 @@ def derivative(
 
 @dataclass
 class QuadrotorDynamics:
-    """Eq. 5 plant integrated with classic RK4 (zero-order-hold inputs, SPEC §1).
+    """Eq. 5 plant integrated with classic RK4 (zero-order-hold inputs, doc/equations.md §2).
 
     ``step(u, om)`` advances ``state`` from ``t`` to ``t + h`` with the inputs
     held; the disturbance is evaluated inside every RK4 stage at that stage's

@@ -1,4 +1,4 @@
-"""Generic classic Runge–Kutta 4 step (SPEC §1: RK4 at h = 1 ms, ZOH inputs).
+"""Generic classic Runge–Kutta 4 step (doc/equations.md §2: RK4 at h = 1 ms, ZOH inputs).
 
 The plant's hot loop uses a fused copy of this scheme
 (:meth:`sim_node.plant.dynamics.QuadrotorDynamics.step`); this plain version is the

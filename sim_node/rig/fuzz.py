@@ -1,4 +1,4 @@
-"""Hostile inputs (issue 13) and what the rig does with them: the engine behind ``quadsil fuzz``.
+"""Hostile inputs and what the rig does with them: the engine behind ``quadsil fuzz``.
 
 Two kinds of probe, both over the paths a user takes:
 

@@ -1,6 +1,6 @@
-"""ROS 2 node ``plant``: the Eq. 5 quadrotor (RK4, SPEC §1) as the clock authority.
+"""ROS 2 node ``plant``: the Eq. 5 quadrotor (RK4, doc/equations.md §2) as the clock authority.
 
-Per sample k (SPEC §10): check divergence; publish ``odom`` (nav_msgs/Odometry,
+Per sample k (doc/equations.md §14): check divergence; publish ``odom`` (nav_msgs/Odometry,
 REP-105, stamp t_k = k h as integer nanoseconds) and ``/clock`` = t_k; take the
 ``rotor_speeds`` command stamped k; recover U and Om with the forward mixer
 (Eq. 40) using the *plant's* mixer parameters; integrate one RK4 step to
@@ -627,7 +627,7 @@ def run_plant_process(argv: list[str] | None, prog: str, description: str, epilo
 def main(argv: list[str] | None = None) -> int:
     """``plant`` executable: ``python -m sim_node.rig.plant_node [--ros-args ...]``."""
     return run_plant_process(
-        argv, "plant", "Quadrotor plant node: Eq. 5 with RK4, clock authority (SPEC §1-3, §10).",
+        argv, "plant", "Quadrotor plant node: Eq. 5 with RK4, clock authority (doc/equations.md §2–§5, §13).",
         HELP_EPILOG.format(params=params_help(PLANT_SCHEMA, 30)))
 
 

@@ -25,7 +25,7 @@ before the plant (and before the controller), e.g. the bag recorder::
 
 Every ``odom_subscriber`` adds one to the plant's ``wait_for_subscribers``.
 
-Metrics (SPEC §8): the plant writes its own sample log (``log_path`` =
+Metrics (doc/equations.md §15): the plant writes its own sample log (``log_path`` =
 ``OUT/samples.npz``: state, applied commands and the controller signals it
 receives on ``controller/reference`` and ``controller/internals``), from
 which :func:`sim_node.experiments.runner.metrics_from_series` computes ``metrics.json``.
@@ -570,7 +570,7 @@ def _collect(plan: _Plan, config: SilConfig, res: SilResult, say: Callable[[str]
 
 def metrics_of(series: Mapping[str, np.ndarray], h: float, variant: str, profile: str,
                summary: Mapping[str, Any] | None, steps_planned: int) -> dict[str, Any] | None:
-    """SPEC §8 metrics from a plant sample log (None without the controller signals)."""
+    """doc/equations.md §15 metrics from a plant sample log (None without the controller signals)."""
     from sim_node.experiments.runner import metrics_from_series
 
     from sim_node.experiments.series import METRIC_KEYS

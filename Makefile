@@ -3,6 +3,7 @@
 #
 #   make venv          create .venv, install requirements and this package
 #   make test          run the test suite (fails if no test is collected)
+#   make test-fast     the pure tier (pytest -m "not dds and not slow": no DDS, no processes; seconds)
 #   make demo          run `quadsil demo`
 #   make colcon-check  colcon build into a temporary dir (outside the repo)
 #   make clean         remove .venv and build products
@@ -58,7 +59,7 @@ PKG_DIRS := quad_rbf_ipid sim_node config launch resource
 PKG_SOURCES := setup.py setup.cfg package.xml \
 	$(shell find $(PKG_DIRS) -name __pycache__ -prune -o \( -type d -o -name '*.py' -o -name '*.yaml' -o -name '*.xml' -o -path 'resource/*' \) -print 2>/dev/null)
 
-.PHONY: venv test demo colcon-check clean
+.PHONY: venv test test-fast demo colcon-check clean
 
 venv: $(VENV)/.installed
 
@@ -92,6 +93,11 @@ $(VENV)/.installed: $(VENV)/.deps $(PKG_SOURCES)
 # collected), so a run that collects nothing fails instead of passing.
 test: venv
 	$(ROS_ENV) $(VENV_PY) -m pytest test -q
+
+# the pure tier: tests that start no DDS participant and no process (conftest.py enforces it)
+# and are not marked slow (seconds each)
+test-fast: venv
+	$(ROS_ENV) $(VENV_PY) -m pytest test -q -m "not dds and not slow"
 
 demo: venv
 	$(ROS_ENV) $(VENV)/bin/quadsil demo

@@ -11,6 +11,14 @@ family:
   with :func:`make_ros_env`); keep the ranges disjoint.  ``run_sil`` without a
   domain id uses 100–199.
 
+Tiers: a test that starts DDS participants (an rclpy context) or any other process is marked
+``dds`` (explicitly, or here for every test using a fixture decorated with :func:`starts_dds`, such as
+``ros_env``); ``pytest -m "not dds"`` runs the rest, without middleware.  Headless tests that
+take seconds each are marked ``slow``; ``pytest -m "not dds and not slow"`` (``make test-fast``)
+is the pure tier, in seconds.  An unmarked test that starts a
+process or an rclpy context (itself, or through a fixture it uses) fails at once, saying to mark
+it (:func:`_pure_tier_guard`).
+
 Helpers: :func:`run_module` (run ``python -m MODULE`` to completion) and
 :func:`start_module` (start it in the background, output to a log file), both
 with the environment of the ``ros_env`` fixture; :func:`make_ros_env` (that
@@ -58,6 +66,84 @@ def _same_dds_profile_as_the_nodes() -> None:
 
 _same_dds_profile_as_the_nodes()
 
+def starts_dds(fixture_function):  # noqa: ANN001, ANN201
+    """Decorator (under ``@pytest.fixture``) for a fixture that starts DDS participants or processes:
+    every test using it is in the ``dds`` tier."""
+    fixture_function.starts_dds = True
+    return fixture_function
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers", "dds: starts DDS participants (an rclpy context) or other processes; "
+        "deselect with -m 'not dds' for the tier without middleware")
+    config.addinivalue_line(
+        "markers", "slow: headless work of seconds per test (20 s closed loops, tuning, bag fuzzing, plots); "
+        "make test-fast runs -m 'not dds and not slow'")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        defs = info.name2fixturedefs if info is not None else {}
+        if any(getattr(d[-1].func, "starts_dds", False) for d in defs.values() if d):
+            item.add_marker(pytest.mark.dds)
+
+
+#: the test being set up, run or torn down (a module fixture's processes count for the first user)
+_CURRENT: dict[str, pytest.Item | None] = {"item": None}
+
+
+def _refuse_outside_the_dds_tier(what: str) -> None:
+    item = _CURRENT["item"]
+    if item is not None and item.get_closest_marker("dds") is None:
+        raise AssertionError(f"{item.nodeid} (or a fixture it uses) starts {what}: mark it @pytest.mark.dds")
+
+
+def _pure_tier_guard() -> None:
+    """Outside the ``dds`` tier no test (nor a fixture it uses) may start a process or an rclpy
+    context: it fails, naming the marker to add, so ``-m "not dds"`` stays middleware-free."""
+    popen = subprocess.Popen
+
+    class _GuardedPopen(popen):  # type: ignore[misc,valid-type]
+        def __init__(self, *args, **kwargs) -> None:  # noqa: ANN002, ANN003
+            _refuse_outside_the_dds_tier("a process")
+            super().__init__(*args, **kwargs)
+
+    subprocess.Popen = _GuardedPopen  # type: ignore[misc]
+    import multiprocessing.process
+
+    start = multiprocessing.process.BaseProcess.start
+
+    def _guarded_start(self):  # noqa: ANN001, ANN202 - worker pools (LocalBackend) start processes too
+        _refuse_outside_the_dds_tier("a process")
+        return start(self)
+
+    multiprocessing.process.BaseProcess.start = _guarded_start
+    try:
+        import rclpy.context
+    except ImportError:  # pragma: no cover - no ROS: nothing to guard
+        return
+    init = rclpy.context.Context.init
+
+    def _guarded_init(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+        _refuse_outside_the_dds_tier("an rclpy context")
+        return init(self, *args, **kwargs)
+
+    rclpy.context.Context.init = _guarded_init
+
+
+_pure_tier_guard()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):  # noqa: ANN201
+    _CURRENT["item"] = item
+    try:
+        yield
+    finally:
+        _CURRENT["item"] = None
+
 
 def make_ros_env(domain_id: int) -> dict[str, str]:
     """Environment for child processes: :func:`sim_node.rig.sil.child_env` (isolated domain, localhost
@@ -70,6 +156,7 @@ def make_ros_env(domain_id: int) -> dict[str, str]:
 
 
 @pytest.fixture
+@starts_dds
 def ros_env(monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
     """A unique ROS_DOMAIN_ID (10–39) for this test, set in os.environ and returned as a child env."""
     env = make_ros_env(next_domain_id())

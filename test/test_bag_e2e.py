@@ -20,7 +20,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from conftest import DOMAIN_OFFSET, make_ros_env  # noqa: E402
+from conftest import DOMAIN_OFFSET, make_ros_env, starts_dds  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PROFILE = ROOT / "config" / "paper.yaml"
@@ -76,6 +76,7 @@ def run_sil(d: Path, domain: int, duration: float, *plant_params: str, during=No
 
 
 @pytest.fixture(scope="module")
+@starts_dds
 def sil(tmp_path_factory):
     """2 s of sim time at full lockstep speed; a live controller parameter change once /clock passes 0.5 s."""
     d = tmp_path_factory.mktemp("sil")
@@ -190,6 +191,7 @@ def test_report_of_a_sil_bag(sil, tmp_path):
     assert rep.metrics[0]["axes"]["z"]["rmse"] is not None
 
 
+@pytest.mark.dds
 @pytest.mark.timeout(120)
 def test_diverged_run_is_diverged_in_the_bag_too(tmp_path):
     """The plant stops before publishing a diverged sample: the bag knows from the plant's /rosout line."""

@@ -14,7 +14,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from conftest import DOMAIN_OFFSET, make_ros_env  # noqa: E402
+from conftest import DOMAIN_OFFSET, make_ros_env, starts_dds  # noqa: E402
 from test_bag_storage import assert_readable_by_both, assert_same_in_both_readers  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -85,6 +85,7 @@ def odom_stamps(bag: Path) -> list[int]:
 
 
 @pytest.fixture(scope="module")
+@starts_dds
 def recorded(tmp_path_factory):
     """One lockstep-paced run of 1500 steps at full speed, a parameter change at step 700."""
     d = tmp_path_factory.mktemp("rec")
@@ -144,6 +145,7 @@ def test_profile_parameters_and_changes_are_in_the_bag(recorded):
     assert "/fake_plant" in json.loads(meta["custom_data"]["quadsil.parameters"])
 
 
+@pytest.mark.dds
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("sig,domain", [(signal.SIGINT, 41), (signal.SIGTERM, 42)], ids=["SIGINT", "SIGTERM"])
 def test_signal_mid_run_leaves_a_readable_bag(tmp_path, sig, domain):
@@ -173,6 +175,7 @@ def test_signal_mid_run_leaves_a_readable_bag(tmp_path, sig, domain):
     assert abs(ch[0]["stamp_ns"] - 500_000_000) <= 50_000_000, ch
 
 
+@pytest.mark.dds
 @pytest.mark.timeout(120)
 def test_sigkill_loses_at_most_the_last_flush(tmp_path):
     from sim_node.bag.recover import needs_recovery
@@ -203,6 +206,7 @@ def test_sigkill_loses_at_most_the_last_flush(tmp_path):
     print(f"SIGKILL at step {kill_step}: kept {len(stamps)} steps, lost {lost_s * 1000:.0f} ms")
 
 
+@pytest.mark.dds
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("case", ["parent_is_a_file", "exists", "no_space"])
 def test_unusable_output_dir_is_exit_2(tmp_path, case):

@@ -18,6 +18,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bag_fake_publisher import headless_series, write_series_bag  # noqa: E402
 from conftest import DOMAIN_OFFSET, make_ros_env  # noqa: E402
 
+#: every test here starts DDS participants or processes (conftest.py: the tiers)
+pytestmark = pytest.mark.dds
+
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = 1000
 

@@ -72,6 +72,7 @@ def test_metrics_from_bag_equal_the_runs(bags):
         assert m["duration_s"] == res.metrics["duration_s"]
 
 
+@pytest.mark.slow
 def test_report_one_bag(bags, tmp_path, capsys):
     from sim_node.commands import report as cmd
     from sim_node.bag.report import FIGURES
@@ -94,6 +95,7 @@ def test_report_one_bag(bags, tmp_path, capsys):
         assert f"]({f}.png)" in md
 
 
+@pytest.mark.slow
 def test_report_compares_two_bags(bags, tmp_path):
     from sim_node.bag.report import make_report, tables
 

@@ -198,6 +198,7 @@ def test_unclosed_writer_loses_only_the_open_chunk(tmp_path, run):
     assert "quadsil.recovered" in meta and "quadsil.run_info" in meta
 
 
+@pytest.mark.slow
 def test_recover_at_any_cut(tmp_path, run):
     """Cut the file at many byte offsets: recovery keeps every complete chunk, both readers open it."""
     from sim_node.bag.recover import recover, scan_mcap

@@ -29,6 +29,7 @@ def paper_runs():
     return {v: run_profile("paper", v) for v in VARIANTS}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_every_variant_stays_bounded_on_paper(paper_runs, variant):
     r = paper_runs[variant]
@@ -41,6 +42,7 @@ def test_every_variant_stays_bounded_on_paper(paper_runs, variant):
     assert np.max(np.abs(s[:, 2] - r.series["ref"][:, 2])) < 0.5
 
 
+@pytest.mark.slow
 def test_paper_spiral_tracking_figures(paper_runs):
     """The numbers a user relies on (doc/equations.md §17): z is tight for the TDE family,
     PID wins the attitude axes, the literal RBF design slows psi."""
@@ -53,6 +55,7 @@ def test_paper_spiral_tracking_figures(paper_runs):
     assert pid["phi"]["rmse_after_3s"] < prop["phi"]["rmse_after_3s"]
 
 
+@pytest.mark.slow
 def test_robust_term_is_mostly_filtered_out(paper_runs):
     r = paper_runs["proposed"].series
     assert np.mean(r["eps_f"] == 0.0) > 0.95

@@ -24,7 +24,8 @@ PEER = str(REPO / "test" / "fault_peer.py")
 N = 300
 BAD_ODOM = {50: 1, 120: 2, 200: 3}          # NaN position, zero quaternion, truncated bytes
 BAD_CMD = {40: 1, 90: 2, 150: 3}            # NaN speed, beyond the limit, wrong names
-pytestmark = pytest.mark.timeout(180)
+#: every test here starts DDS participants or processes (conftest.py: the tiers)
+pytestmark = [pytest.mark.dds, pytest.mark.timeout(180)]
 
 
 @pytest.fixture(scope="module")

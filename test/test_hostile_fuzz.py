@@ -27,6 +27,7 @@ def bags(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("comp", ["none", "zstd"])
 def test_random_bag_damage_never_passes_for_data(bags, tmp_path, comp):
     """Random flips / truncations (seeded): the reader returns the original data or raises BagError;
@@ -37,6 +38,7 @@ def test_random_bag_damage_never_passes_for_data(bags, tmp_path, comp):
     assert st.outcomes.get("read: refused (BagError)", 0) > 0
 
 
+@pytest.mark.slow
 def test_random_parameter_values_are_accepted_in_range_or_rejected_with_a_reason():
     st = fuzz.fuzz_parameters(n=5_000, seed=7, budget_s=20.0)
     assert not st.findings, st.findings[:5]
@@ -44,6 +46,7 @@ def test_random_parameter_values_are_accepted_in_range_or_rejected_with_a_reason
     assert st.outcomes.get("check_value: rejected with a reason", 0) > 0
 
 
+@pytest.mark.slow
 def test_reader_of_a_truncated_bag_returns_an_exact_prefix(bags, tmp_path):
     """A bag cut anywhere (a killed writer, a full disk): what the reader returns after recovery is
     the original's first messages, bit for bit."""
@@ -78,6 +81,7 @@ def test_reader_of_a_truncated_bag_returns_an_exact_prefix(bags, tmp_path):
             assert mine == by_topic[topic][:len(mine)]
 
 
+@pytest.mark.dds
 def test_quadsil_fuzz_table_without_dds():
     """`quadsil fuzz --no-dds`: every fixed case (profiles, options) has its defined outcome."""
     p = fuzz.quadsil(["fuzz", "--no-dds", "--budget", "2"], timeout=600)

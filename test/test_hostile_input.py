@@ -76,6 +76,7 @@ PROFILE_CASES = {
 }
 
 
+@pytest.mark.dds
 @pytest.mark.parametrize("case", list(PROFILE_CASES))
 def test_bad_profile_file_is_exit_2_naming_the_file(tmp_path, case):
     """`quadsil sim --profile FILE`: one line naming the file and the problem, exit 2, quickly
@@ -89,6 +90,7 @@ def test_bad_profile_file_is_exit_2_naming_the_file(tmp_path, case):
     assert time.monotonic() - t0 < 30
 
 
+@pytest.mark.dds
 def test_huge_profile_refused_before_reading(tmp_path):
     """A 50 MB list: refused by its size, no parse (it took minutes and gigabytes)."""
     f = tmp_path / "big.yaml"
@@ -103,6 +105,7 @@ def test_huge_profile_refused_before_reading(tmp_path):
     assert_one_line_error(p, 2, str(f), "larger than")
 
 
+@pytest.mark.dds
 def test_anchor_profile_refused_before_any_node_starts(tmp_path):
     """`quadsil run` with an anchor: exit 2 from the validator, no node process, no run folder."""
     f = tmp_path / "anchor.yaml"
@@ -161,6 +164,7 @@ def test_open_lower_bound_is_enforced_and_described():
         plant_setup({"duration": 1e-4})           # cross rule: shorter than one step of 1 ms
 
 
+@pytest.mark.dds
 def test_quadsil_sim_gravity_zero_is_exit_2_not_a_traceback(tmp_path):
     f = tmp_path / "g0.yaml"
     f.write_text("controller:\n  ros__parameters:\n    gravity: 0.0\n")
@@ -178,6 +182,7 @@ def test_rejection_does_not_echo_a_huge_value():
 
 
 # --------------------------------------------------------------------------- row 10: CLI numbers
+@pytest.mark.dds
 @pytest.mark.parametrize("argv, fragment", [
     (["sim", "--duration", "nan"], "not finite"),
     (["sim", "--duration", "inf"], "not finite"),
@@ -202,11 +207,13 @@ def test_cli_number_refused_with_exit_2(argv, fragment):
     assert_one_line_error(p, 2, fragment)
 
 
+@pytest.mark.dds
 def test_cli_duration_shorter_than_a_step_refused(tmp_path):
     p = quadsil("sim", "--duration", "1e-6")
     assert_one_line_error(p, 2, "shorter than one step")
 
 
+@pytest.mark.dds
 def test_out_existing_file_or_unwritable_refused(tmp_path):
     f = tmp_path / "a_file"
     f.write_text("keep me")
@@ -234,6 +241,7 @@ def test_force_allows_a_long_duration():
     assert "--force" in check_caps(args)
 
 
+@pytest.mark.dds
 def test_ctrl_c_in_sim_keeps_what_was_simulated(tmp_path):
     """SIGINT during `quadsil sim --out` on the reference engine (the kernel runs 600 s in well under a
     second): exit 130, the run folder holds the samples up to then."""
@@ -340,6 +348,7 @@ def test_mcap_library_detects_a_flipped_bit_in_a_chunk(tmp_path):
             pass
 
 
+@pytest.mark.dds
 def test_flipped_bit_report_refuses_recover_keeps_the_rest(good_bag, tmp_path):
     """Row 6: one flipped bit inside a chunk.  report: exit 1, one line, no metrics printed;
     bag-recover: drops that chunk only and says so; report of the repaired bag: the numbers of the
@@ -402,6 +411,7 @@ def _bag_cases(good: Path, root: Path) -> dict[str, Path]:
     return out
 
 
+@pytest.mark.dds
 def test_every_bag_failure_is_one_line_and_non_zero(good_bag, tmp_path):
     """Row 7: report and replay on each damaged bag: one error line, non-zero exit, no traceback,
     no metrics on stdout; bag-recover either repairs it (exit 0, then report works) or says why not

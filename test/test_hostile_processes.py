@@ -11,6 +11,9 @@ import pytest
 
 from conftest import REPO, make_ros_env, next_domain_id, wait_for_text
 
+#: every test here starts DDS participants or processes (conftest.py: the tiers)
+pytestmark = pytest.mark.dds
+
 psutil = pytest.importorskip("psutil")
 
 

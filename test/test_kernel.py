@@ -144,6 +144,7 @@ def sweep_cases(profiles):
     return cases
 
 
+@pytest.mark.slow
 def test_batch_equals_reference_on_sweep_draws(sweep_cases):
     """simulate_many (prange over runs) against simulate_variation run by run, series and metrics."""
     steps = 3100                 # past t = 3 s: the "after 3 s" metrics are exercised too
@@ -213,6 +214,7 @@ def _run_py(code: str, env: dict[str, str]) -> subprocess.CompletedProcess:
                           env={**os.environ, **env})
 
 
+@pytest.mark.dds
 def test_forced_fallback_says_so_once():
     """QUADSIL_ENGINE=python: numba is not even imported; headless runs use the reference, said once."""
     code = ("import sys\nfrom sim_node.experiments import kernel as K\n"
@@ -334,6 +336,7 @@ def test_noise_drawn_in_the_kernel_is_the_reference_stream():
         assert np.array_equal(a.next_block(), out)
 
 
+@pytest.mark.dds
 def test_quadsil_sim_without_numba_prints_the_same_numbers_and_says_so_once(tmp_path):
     """`quadsil sim --compare`: kernel and the fallback (numba unimportable) print the same tables."""
     code = ("import sys\n{block}from sim_node.cli import main\n"

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import starts_dds
+
 pytestmark = pytest.mark.timeout(300)
 
 REPO = Path(__file__).resolve().parents[1]
@@ -64,6 +66,7 @@ def test_package_xml_build_type_and_depends(manifest):
     assert 'python3-pytest' in test_depends
 
 
+@pytest.mark.dds
 def test_setup_py_matches_package_xml(manifest):
     out = subprocess.run(
         [sys.executable, 'setup.py', '--name', '--version'],
@@ -100,6 +103,7 @@ def _colcon_source_env(install_base, command):
 
 
 @pytest.fixture(scope='module')
+@starts_dds
 def colcon_install(tmp_path_factory):
     if importlib.util.find_spec('colcon_core') is None:
         pytest.skip(f'colcon is not importable from {sys.executable} '
@@ -176,6 +180,7 @@ def test_colcon_build_skips_pip_launchers(colcon_install):
         assert 'writing launcher' not in log.read_text(errors='replace'), log
 
 
+@pytest.mark.dds
 def test_colcon_quadsil_help_runs(colcon_install):
     install = colcon_install['install']
     exe = install / PKG / 'lib' / PKG / 'quadsil'
@@ -185,6 +190,7 @@ def test_colcon_quadsil_help_runs(colcon_install):
     assert proc.returncode == 0, f'{exe} --help:\n{proc.stdout}\n{proc.stderr}'
 
 
+@pytest.mark.dds
 def test_colcon_install_found_through_ament_index(colcon_install):
     install = colcon_install['install']
     script = ('from ament_index_python.packages import get_package_prefix; '
@@ -238,6 +244,7 @@ def test_ros2_run_executable_exists(ament_prefix, exe):
     assert path.read_bytes().startswith(b'#!'), f'{path} has no shebang'
 
 
+@pytest.mark.dds
 def test_ros2_run_quadsil_help(ament_prefix):
     # what `ros2 run quad_rbf_ipid quadsil --help` executes; run from the
     # filesystem root so a checkout in the cwd cannot be imported instead

@@ -25,6 +25,7 @@ def test_check_inside(tmp_path):
         check_inside(run / "link" / "x", run)
 
 
+@pytest.mark.dds
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("module, args", [
     ("sim_node.rig.plant_node", ["-p", "summary_path:={out}/../escape.json"]),

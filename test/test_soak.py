@@ -11,6 +11,9 @@ import pytest
 
 from conftest import REPO, make_ros_env, next_domain_id
 
+#: every test here starts DDS participants or processes (conftest.py: the tiers)
+pytestmark = pytest.mark.dds
+
 
 @pytest.mark.timeout(240)
 def test_soak_smoke(tmp_path):

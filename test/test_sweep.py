@@ -97,6 +97,7 @@ def test_draw_depends_only_on_seed_and_index():
     assert set(FACTORS) == {"mass", "inertia", "disturbance", "noise", "delay", "initial"}
 
 
+@pytest.mark.dds
 def test_sweep_reproducible_one_vs_two_workers(tmp_path, serial_sweep):
     r1 = serial_sweep
     with LocalBackend(2) as be:
@@ -143,6 +144,7 @@ def test_sweep_cli(tmp_path, capsys):
     assert main(["sweep", "--runs", "2", "--controllers", "nope", "--out", str(out)]) == 2
 
 
+@pytest.mark.dds
 @pytest.mark.timeout(180)
 def test_sweep_on_local_ray_matches_local(request):
     ray = pytest.importorskip("ray", reason="ray is an optional extra (requirements-ray.txt)")

@@ -62,6 +62,7 @@ def test_yaml_floats_are_doubles_for_pyyaml():
     assert T.round_sig(0.123456789) == 0.123457
 
 
+@pytest.mark.slow
 def test_tune_writes_loadable_profiles_and_resumes(tmp_path, quick_space, capsys):
     from sim_node.cli import main
 
@@ -97,6 +98,7 @@ def test_tune_writes_loadable_profiles_and_resumes(tmp_path, quick_space, capsys
     capsys.readouterr()
 
 
+@pytest.mark.dds
 def test_tuning_is_reproducible_across_workers(tmp_path, quick_space):
     def run(out, backend):
         cfg = T.TuneConfig(controllers=("pid",), trials=4, duration=0.2, batch=2, space=quick_space,
@@ -142,6 +144,7 @@ def test_committed_tuned_profile_loads():
     assert (cp.pos_kp, cp.pos_kd) == (paper.pos_kp, paper.pos_kd)
 
 
+@pytest.mark.slow
 def test_robust_trials_score_on_the_same_draws_for_every_controller(tmp_path, quick_space):
     """--robust N: trial t of each controller sees the draws of robust_seed(seed, t); mean score + penalty."""
     import optuna

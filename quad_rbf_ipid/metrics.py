@@ -23,7 +23,7 @@ def after_window(t: np.ndarray) -> np.ndarray:
     return t >= AFTER_S - 1e-9 * max(1.0, AFTER_S)
 
 
-def axis_metrics(t: np.ndarray, e: np.ndarray, h: float, tol: float = TOLERANCE) -> dict[str, float | None]:
+def axis_metrics(t: np.ndarray, e: np.ndarray, tol: float = TOLERANCE) -> dict[str, float | None]:
     """RMSE, RMSE and max |e| after 3 s, settling time and first reach of one axis."""
     a = np.abs(e)
     after = after_window(t)
@@ -65,7 +65,7 @@ def compute_metrics(
     axes = {}
     for ax in METRIC_AXES:
         e = np.asarray(reference[ax], dtype=float) - np.asarray(actual[ax], dtype=float)
-        axes[ax] = axis_metrics(t, e, h)
+        axes[ax] = axis_metrics(t, e)
     psi = np.asarray(actual["psi"], dtype=float)
     psi_r = float(np.asarray(reference["psi"], dtype=float)[-1]) if t.size else 1.0
     scale = abs(psi_r) if psi_r != 0.0 else 1.0

@@ -36,6 +36,8 @@ from quad_rbf_ipid.messages import DEFAULT_ODOMETRY_LIMITS
 from quad_rbf_ipid.trajectory import TRAJECTORY_TYPES
 
 DOUBLE, DOUBLE_ARRAY, STRING, BOOL, INTEGER = "double", "double_array", "string", "bool", "integer"
+#: a list of strings (node-only parameters, e.g. the recorder's topics)
+STRING_ARRAY = "string_array"
 
 
 class ProfileError(ValueError):
@@ -68,6 +70,8 @@ class ParamSpec:
         if self.type == DOUBLE_ARRAY:
             n = f"{self.length} " if self.length else ""
             s = f"a list of {n}floats"
+        elif self.type == STRING_ARRAY:
+            s = "a list of strings"
         elif self.type == DOUBLE:
             s = "a float"
         elif self.type == INTEGER:
@@ -128,6 +132,13 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
         if spec.choices and value not in spec.choices:
             raise bad("unknown value")
         return value
+    if t == STRING_ARRAY:
+        if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+            raise bad("wrong type")
+        vals = list(value)
+        if not all(isinstance(v, str) for v in vals):
+            raise bad("wrong element type")
+        return tuple(vals)
     if t == INTEGER:
         if isinstance(value, bool) or not isinstance(value, int):
             raise bad("wrong type")

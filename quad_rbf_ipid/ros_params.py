@@ -21,7 +21,7 @@ import sys
 from typing import TYPE_CHECKING, Any, Callable, Mapping
 
 from quad_rbf_ipid.profile import (
-    BOOL, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ParamSpec, ProfileError, Schema, check_value,
+    BOOL, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, STRING_ARRAY, ParamSpec, ProfileError, Schema, check_value,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -60,6 +60,7 @@ def descriptor(spec: ParamSpec) -> "ParameterDescriptor":
         DOUBLE: ParameterType.PARAMETER_DOUBLE,
         DOUBLE_ARRAY: ParameterType.PARAMETER_DOUBLE_ARRAY,
         STRING: ParameterType.PARAMETER_STRING,
+        STRING_ARRAY: ParameterType.PARAMETER_STRING_ARRAY,
         BOOL: ParameterType.PARAMETER_BOOL,
         INTEGER: ParameterType.PARAMETER_INTEGER,
     }
@@ -80,7 +81,7 @@ def descriptor(spec: ParamSpec) -> "ParameterDescriptor":
 
 def ros_value(spec: ParamSpec, value: Any) -> Any:
     """A validated value in the form rclpy expects for the declared type (lists for arrays)."""
-    return list(value) if spec.type == DOUBLE_ARRAY else value
+    return list(value) if spec.type in (DOUBLE_ARRAY, STRING_ARRAY) else value
 
 
 def python_value(value: Any) -> Any:
@@ -214,3 +215,49 @@ def _fmt(v: Any) -> str:
 def format_value(v: Any) -> str:
     """Short text of a parameter value (used in logs)."""
     return _fmt(v)
+
+
+def float_text(x: float) -> str:
+    """A float as text that PyYAML (YAML 1.1) and rcl both read back as this double: the shortest
+    round-trip digits, always with a '.' in the mantissa (``1e-07`` would be a string to PyYAML)."""
+    s = repr(float(x))
+    if "e" in s or "E" in s:
+        mant, exp = s.lower().split("e")
+        if "." not in mant:
+            mant += ".0"
+        sign = "-" if exp.startswith("-") else "+"
+        s = f"{mant}e{sign}{exp.lstrip('+-').zfill(2)}"
+    elif "." not in s and "inf" not in s and "nan" not in s:
+        s += ".0"
+    return s
+
+
+def param_text(v: Any) -> str:
+    """A parameter value as ROS parameter text, read back with its type by rcl and PyYAML alike:
+    ``-p name:=TEXT`` on a command line, and the values of a parameter YAML file.
+
+    bool -> ``true``/``false``; int -> digits; float -> :func:`float_text`; a string stays bare
+    only if it is a plain word that YAML reads as itself (so ``"123"``, ``"true"`` or a JSON text
+    stay strings), else it is double-quoted; lists and tuples -> ``[a, b, ...]``.
+    """
+    import numbers
+    import os
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, numbers.Integral):
+        return str(int(v))
+    if isinstance(v, numbers.Real):
+        return float_text(float(v))
+    if isinstance(v, os.PathLike):
+        v = os.fspath(v)
+    if isinstance(v, str):
+        import json
+
+        import yaml
+
+        bare = bool(v) and all(c.isalnum() or c in "_-./" for c in v) and yaml.safe_load(v) == v
+        return v if bare else json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(param_text(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as a ROS parameter value")

@@ -27,12 +27,40 @@ PROFILE = ROOT / "config" / "paper.yaml"
 TOPICS = ("/odom", "/rotor_speeds", "/controller/reference", "/controller/internals", "/clock")
 
 
+def stop_recorder(proc: subprocess.Popen, bag: Path | None = None, timeout: float = 30.0) -> int:
+    """SIGINT the recorder, wait for it to close the bag; escalate (SIGTERM, SIGKILL + recovery) if it hangs.
+
+    Returns the recorder's exit code (-9 if it had to be killed; the bag is then recovered).
+    """
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    code = proc.returncode
+    if bag is not None and code != 0:
+        from sim_node.bag.recover import RecoverError, needs_recovery, recover
+
+        if Path(bag).is_dir() and needs_recovery(bag):
+            try:
+                print(f"recorder: {recover(bag).describe()}", file=sys.stderr)
+            except RecoverError as exc:
+                print(f"recorder: bag not recoverable: {exc}", file=sys.stderr)
+    return code
+
+
 def run_sil(d: Path, domain: int, duration: float, *plant_params: str, during=None) -> dict:
     """plant + controller + recorder; returns paths, exit codes and logs.
 
     ``during(ready)`` runs in a thread started before the plant, which waits (<= 60 s) until
     it sets ``ready``."""
-    from sim_node.bag.recorder import recorder_process_spec, stop_recorder, wait_recorder_started
+    from sim_node.bag.recorder import recorder_process_spec, wait_recorder_started
 
     bag = d / "bag"
     argv, extra = recorder_process_spec(bag, PROFILE, run_info={"controller": "proposed", "profile": "paper",

@@ -15,7 +15,7 @@ T = np.arange(5000) * H          # 5 s
 
 def test_rmse_windows_include_t0_and_t3():
     e = np.where(T >= 3.0, 2.0, 1.0)
-    m = axis_metrics(T, e, H)
+    m = axis_metrics(T, e)
     assert m["rmse"] == pytest.approx(np.sqrt((3000 * 1 + 2000 * 4) / 5000))
     assert m["rmse_after_3s"] == pytest.approx(2.0)       # t = 3.000 s belongs to the window
     assert m["max_abs_after_3s"] == pytest.approx(2.0)
@@ -25,18 +25,18 @@ def test_settling_and_first_reach():
     e = np.full(T.shape, 0.2)
     e[1000:] = 0.01
     e[2500] = -0.06                                   # one excursion
-    m = axis_metrics(T, e, H)
+    m = axis_metrics(T, e)
     assert m["first_reach"] == pytest.approx(1.0)
     assert m["settling_time"] == pytest.approx(2.501)  # first sample after the last |e| >= 0.05
 
 
 def test_settling_edge_cases():
-    assert axis_metrics(T, np.full(T.shape, 0.01), H)["settling_time"] == 0.0
-    never = axis_metrics(T, np.full(T.shape, 0.5), H)
+    assert axis_metrics(T, np.full(T.shape, 0.01))["settling_time"] == 0.0
+    never = axis_metrics(T, np.full(T.shape, 0.5))
     assert never["settling_time"] is None and never["first_reach"] is None
     last_fails = np.zeros(T.shape)
     last_fails[-1] = 0.05
-    assert axis_metrics(T, last_fails, H)["settling_time"] is None
+    assert axis_metrics(T, last_fails)["settling_time"] is None
 
 
 def test_overshoot_effort_chattering():

@@ -5,6 +5,7 @@ import math
 import pytest
 import yaml
 
+from quad_rbf_ipid.ros_params import float_text, param_text
 from sim_node.experiments import tuning as T
 from sim_node.experiments.parallel import LocalBackend, SerialBackend
 from sim_node.plant.config import load
@@ -55,10 +56,10 @@ def test_score_normalisation():
 
 def test_yaml_floats_are_doubles_for_pyyaml():
     for x in (1e-05, 1e20, 8.0, 0.1, 123456.789, 4.32e-06, 2.5e-300):
-        s = T.yaml_float(x)
+        s = float_text(x)
         v = yaml.safe_load(f"a: {s}")["a"]
         assert isinstance(v, float) and v == x, s
-    assert T.yaml_value([1.0, 2e-7]) == "[1.0, 2.0e-07]"
+    assert param_text([1.0, 2e-7]) == "[1.0, 2.0e-07]"
     assert T.round_sig(0.123456789) == 0.123457
 
 

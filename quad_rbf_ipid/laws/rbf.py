@@ -23,7 +23,7 @@ from quad_rbf_ipid.laws.axes import per_axis
 
 
 class RBFNetworks:
-    """Independent RBF networks, one per axis; ``output()`` reads, ``update()`` adapts."""
+    """Independent RBF networks, one per axis; :meth:`step` gives dH (Eqs. 11-12) and adapts W (Eq. 27)."""
 
     def __init__(
         self,

@@ -21,7 +21,8 @@ from quad_rbf_ipid.laws.reverse_saturation import reverse_saturation
 
 
 class AdaptiveRobustTerms:
-    """One adaptive robust term per axis; ``output()`` reads, ``update()`` adapts rho."""
+    """One adaptive robust term per axis; :meth:`step` gives the term (Eqs. 18, 28) and adapts rho
+    (Eqs. 19-20)."""
 
     def __init__(
         self,

@@ -52,13 +52,14 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
 import sys
 import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from quad_rbf_ipid.exit_codes import EXIT_FAIL, EXIT_OK
+from quad_rbf_ipid.profile import DOUBLE, INTEGER, STRING, STRING_ARRAY, ParamSpec, make_schema
+from quad_rbf_ipid.ros_params import declare_schema, param_text
 from quad_rbf_ipid.ros_runtime import COUNT, Session, StartupError, build_arg_parser, run_executable
 from sim_node.bag.paths import check_inside
 from sim_node.bag import (
@@ -71,6 +72,28 @@ WALL_STAMP_NS = 10**17          # stamps above this (1973-03-03) are wall clock,
 #: a write error during the run (the bag is closed as far as possible)
 EXIT_WRITE_ERROR = EXIT_FAIL
 GATE_SETTLE_S = 0.05
+
+#: The recorder's parameters (all read-only), declared like the nodes' (ros_params.declare_schema).
+RECORDER_SCHEMA = make_schema([
+    ParamSpec("output_dir", STRING, "", "bag directory to create (must not exist)", read_only=True),
+    ParamSpec("topics", STRING_ARRAY, tuple(DEFAULT_TOPICS), "topics to record: NAME or NAME:pkg/msg/Type",
+              read_only=True),
+    ParamSpec("profile_path", STRING, "", "profile YAML stored in the bag", read_only=True),
+    ParamSpec("param_nodes", STRING_ARRAY, ("controller", "plant"), "nodes whose parameters are stored",
+              read_only=True),
+    ParamSpec("run_info", STRING, "", "JSON object stored as custom_data quadsil.run_info", read_only=True),
+    ParamSpec("compression", STRING, "zstd", "MCAP chunk compression", choices=("zstd", "none"), read_only=True),
+    ParamSpec("chunk_bytes", INTEGER, 256 * 1024, "close a chunk at this size [bytes]", read_only=True),
+    ParamSpec("chunk_span", DOUBLE, 0.25, "close a chunk spanning this much recorded time [s]", read_only=True),
+    ParamSpec("flush_period", DOUBLE, 0.25, "close a chunk open this long [s wall]", read_only=True),
+    ParamSpec("min_free_mb", INTEGER, 64, "free space required at start [MiB]", read_only=True),
+    ParamSpec("gate_topic", STRING, "odom", "subscribed last, when the other data topics are matched", read_only=True),
+    ParamSpec("gate_timeout", DOUBLE, 10.0, "subscribe the gate topic after this long anyway [s]", read_only=True),
+    ParamSpec("drain_idle", DOUBLE, 0.2, "drain: stop after this long without messages [s]", read_only=True),
+    ParamSpec("drain_timeout", DOUBLE, 2.0, "drain: at most this long [s]", read_only=True),
+    ParamSpec("run_dir", STRING, "", "if set, output_dir must lie inside this folder ('' = anywhere)",
+              read_only=True),
+])
 
 
 class RecorderSetupError(StartupError):
@@ -105,7 +128,7 @@ def recorder_process_spec(
     if namespace:
         argv += ["-r", f"__ns:={namespace}"]
     for k, v in params.items():
-        argv += ["-p", f"{k}:={_ros_arg_value(v)}"]
+        argv += ["-p", f"{k}:={param_text(v)}"]
     return argv, {"PYTHONUNBUFFERED": "1"}
 
 
@@ -144,47 +167,6 @@ def wait_recorder_started(proc, bag: str | os.PathLike, timeout: float = 20.0) -
             return None
         time.sleep(0.02)
     raise TimeoutError(f"recorder did not start within {timeout:g} s")
-
-
-def stop_recorder(proc, bag: str | os.PathLike | None = None, timeout: float = 30.0) -> int:
-    """SIGINT the recorder, wait for it to close the bag; escalate (SIGTERM, SIGKILL + recovery) if it hangs.
-
-    Returns the recorder's exit code (-9 if it had to be killed; the bag is then recovered).
-    """
-    import subprocess
-
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-    code = proc.returncode
-    if bag is not None and code != 0:
-        from sim_node.bag.recover import RecoverError, needs_recovery, recover
-
-        if Path(bag).is_dir() and needs_recovery(bag):
-            try:
-                print(f"recorder: {recover(bag).describe()}", file=sys.stderr)
-            except RecoverError as exc:
-                print(f"recorder: bag not recoverable: {exc}", file=sys.stderr)
-    return code
-
-
-def _ros_arg_value(v: Any) -> str:
-    """A ``-p name:=value`` value that rcl's YAML parser reads back with the right type."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_ros_arg_value(x) for x in v) + "]"
-    return json.dumps(str(v))         # a double-quoted YAML string (paths like "123" stay strings)
 
 
 # --------------------------------------------------------------------------- output checks
@@ -261,37 +243,20 @@ class Recorder:
 
     def __init__(self, context=None) -> None:
         import rclpy
-        from rcl_interfaces.msg import ParameterDescriptor
         from rclpy.clock import Clock, ClockType
 
         self.node = rclpy.create_node("recorder", context=context)
         node = self.node
-        decl = lambda n, v, d="": node.declare_parameter(n, v, ParameterDescriptor(read_only=True, description=d))
-        p_out = decl("output_dir", "", "bag directory to create (must not exist)")
-        p_topics = decl("topics", list(DEFAULT_TOPICS), "topics to record: NAME or NAME:pkg/msg/Type")
-        p_prof = decl("profile_path", "", "profile YAML stored in the bag")
-        p_pnodes = decl("param_nodes", ["controller", "plant"], "nodes whose parameters are stored")
-        p_info = decl("run_info", "", "JSON object stored as custom_data quadsil.run_info")
-        p_comp = decl("compression", "zstd", "MCAP chunk compression: zstd | none")
-        p_cb = decl("chunk_bytes", 256 * 1024, "close a chunk at this size [bytes]")
-        p_cs = decl("chunk_span", 0.25, "close a chunk spanning this much recorded time [s]")
-        p_fp = decl("flush_period", 0.25, "close a chunk open this long [s wall]")
-        p_free = decl("min_free_mb", 64, "free space required at start [MiB]")
-        p_gate = decl("gate_topic", "odom", "subscribed last, when the other data topics are matched")
-        p_gt = decl("gate_timeout", 10.0, "subscribe the gate topic after this long anyway [s]")
-        self.drain_idle = float(decl("drain_idle", 0.2, "drain: stop after this long without messages [s]").value)
-        self.drain_timeout = float(decl("drain_timeout", 2.0, "drain: at most this long [s]").value)
-
-        compression = p_comp.value
-        if compression not in ("zstd", "none"):
-            raise RecorderSetupError(f"compression must be 'zstd' or 'none', not {compression!r}")
-        p_run = decl("run_dir", "", "if set, output_dir must lie inside this folder ('' = anywhere)")
+        v = declare_schema(node, RECORDER_SCHEMA)
+        self.drain_idle = float(v["drain_idle"])
+        self.drain_timeout = float(v["drain_timeout"])
+        compression = v["compression"]
         try:
-            check_inside(p_out.value, p_run.value, "output_dir")
+            check_inside(v["output_dir"], v["run_dir"], "output_dir")
         except ValueError as exc:
             raise RecorderSetupError(str(exc)) from None
-        self.path = prepare_output(p_out.value, p_free.value)
-        self.profile_path = p_prof.value
+        self.path = prepare_output(v["output_dir"], v["min_free_mb"])
+        self.profile_path = v["profile_path"]
         profile_text = None
         if self.profile_path:
             from quad_rbf_ipid.safe_yaml import MAX_BYTES, YamlLimitError, decode_text
@@ -307,9 +272,9 @@ class Recorder:
             except YamlLimitError as exc:
                 raise RecorderSetupError(f"profile_path {self.profile_path}: {exc}") from None
         run_info: dict[str, Any] = {}
-        if p_info.value:
+        if v["run_info"]:
             try:
-                run_info = dict(json.loads(p_info.value))
+                run_info = dict(json.loads(v["run_info"]))
             except (ValueError, TypeError) as exc:
                 raise RecorderSetupError(f"run_info must be a JSON object: {exc}") from None
 
@@ -317,8 +282,8 @@ class Recorder:
 
         self._serialize_string = serialize_string
         self._first_field_is_stamp = first_field_is_stamp
-        self.writer = BagWriter(self.path, compression=compression, chunk_bytes=p_cb.value,
-                                chunk_span_s=p_cs.value, flush_period_s=p_fp.value)
+        self.writer = BagWriter(self.path, compression=compression, chunk_bytes=v["chunk_bytes"],
+                                chunk_span_s=v["chunk_span"], flush_period_s=v["flush_period"])
         try:
             self.writer.open()
         except Exception as exc:  # noqa: BLE001 - any failure to create the bag is a setup error
@@ -329,8 +294,8 @@ class Recorder:
         self._now = 0                 # latest sim stamp received [ns]
         self._string_conns: dict[str, Any] = {}
         self.topics: list[_Topic] = []
-        gate = p_gate.value.lstrip("/")
-        for spec in p_topics.value:
+        gate = v["gate_topic"].lstrip("/")
+        for spec in v["topics"]:
             name, _, typ = spec.partition(":")
             name = name.strip()
             if not name:
@@ -338,7 +303,7 @@ class Recorder:
             typ = typ.strip() or _known_type(name)
             short = name.lstrip("/")
             self.topics.append(_Topic(name, typ, aux=short in AUX_TOPICS, gate=(short == gate)))
-        self._gate_deadline = time.monotonic() + float(p_gt.value)
+        self._gate_deadline = time.monotonic() + float(v["gate_timeout"])
         self._gate_open = not any(t.gate for t in self.topics)
         self._matched_since: float | None = None
         self._started = time.monotonic()
@@ -346,8 +311,9 @@ class Recorder:
         # run info, profile: written first, flushed at once (they survive a kill)
         info = {
             "recorder": "sim_node.bag.recorder", "started_wall_ns": time.time_ns(), "host_pid": os.getpid(),
-            "topics": list(p_topics.value), "compression": compression,
-            "chunk_bytes": int(p_cb.value), "chunk_span_s": float(p_cs.value), "flush_period_s": float(p_fp.value),
+            "topics": list(v["topics"]), "compression": compression,
+            "chunk_bytes": int(v["chunk_bytes"]), "chunk_span_s": float(v["chunk_span"]),
+            "flush_period_s": float(v["flush_period"]),
             "namespace": node.get_namespace(), **run_info,
         }
         self.writer.set_custom_data(CD_RUN_INFO, json.dumps(info, sort_keys=True))
@@ -363,7 +329,7 @@ class Recorder:
 
         self._params: dict[str, dict[str, Any]] = {}
         self._param_clients = {}
-        for pn in p_pnodes.value:
+        for pn in v["param_nodes"]:
             if not pn:
                 continue
             self._param_clients[pn] = {

@@ -74,7 +74,7 @@ from quad_rbf_ipid import METRIC_AXES
 from sim_node.experiments import series as series_layout
 from sim_node.plant.config import PlantSetup
 from sim_node.experiments.runner import (
-    ATTITUDE_LIMIT, POSITION_LIMIT, RunResult, _jsonable, divergence_reason, metrics_from_series, profile_setup,
+    ATTITUDE_LIMIT, POSITION_LIMIT, RunResult, jsonable, divergence_reason, metrics_from_series, profile_setup,
 )
 from sim_node.experiments.variations import NOISE_BLOCK, NOMINAL, NoiseStream, Variation
 
@@ -1239,7 +1239,7 @@ def simulate(
     var = variation or NOMINAL
     if variation is not None:
         metrics["variation"] = var.to_dict()
-    params = {"controller": _jsonable(asdict(cparams)), "plant": _jsonable(asdict(plant)), "engine": "kernel"}
+    params = {"controller": jsonable(asdict(cparams)), "plant": jsonable(asdict(plant)), "engine": "kernel"}
     if variation is not None:
         params["variation"] = var.to_dict()
     return RunResult(

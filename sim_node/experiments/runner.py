@@ -188,7 +188,7 @@ def simulate(
         controller=controller_name or cparams.variant, profile=profile_name, h=h, steps_planned=n,
         series=series, metrics=metrics, diverged=diverged,
         divergence=reason, divergence_time=t_div, wall_s=wall,
-        params={"controller": _jsonable(asdict(cparams)), "plant": _jsonable(asdict(plant))},
+        params={"controller": jsonable(asdict(cparams)), "plant": jsonable(asdict(plant))},
     )
 
 
@@ -219,11 +219,12 @@ def run_profile(
     return simulate(plant, cparams, controller_name=cparams.variant, profile_name=prof.name)
 
 
-def _jsonable(x: Any) -> Any:
+def jsonable(x: Any) -> Any:
+    """``x`` with every tuple turned into a list, recursively (dataclass fields -> JSON)."""
     if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
+        return {k: jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     return x
 
 

@@ -263,11 +263,6 @@ def boxplot(result: dict[str, Any], path: str | Path, key: str = "rmse") -> Path
     return Path(path)
 
 
-def records_equal(a: dict[str, Any], b: dict[str, Any]) -> bool:
-    """Two sweep results have identical per-run numbers."""
-    return a["runs"] == b["runs"]
-
-
 def parse_controllers(text: str | Sequence[str]) -> tuple[str, ...]:
     from quad_rbf_ipid.laws.controller import VARIANTS
 

@@ -60,8 +60,10 @@ import numpy as np
 
 from quad_rbf_ipid import CONTROL_AXES, METRIC_AXES
 from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, Profile, ProfileError, check_value, config_dirs, controller_params
+from quad_rbf_ipid.ros_params import param_text
 from sim_node.experiments.parallel import Backend, SerialBackend
 from sim_node.plant.config import PLANT_SCHEMA, PlantSetup, load, plant_from_profile
+from sim_node.experiments.runner import jsonable
 from sim_node.experiments.variations import Variation, VariationSpec, draw_variation, rmse_vector
 
 OBJECTIVES = ("rmse_sum", "rmse_after_3s_sum", "log_rmse_sum")
@@ -481,7 +483,7 @@ def study_summary(study, space: SearchSpace, base: Mapping[str, Any]) -> dict[st
     return {
         "n_trials": len(study.trials), "states": states,
         "best_trial": bt.number, "best_value": bt.value, "best_params": bt.params,
-        "best_rmse": bt.user_attrs.get("rmse"), "best_overrides": _jsonable(space.overrides(bt.params, base)),
+        "best_rmse": bt.user_attrs.get("rmse"), "best_overrides": jsonable(space.overrides(bt.params, base)),
         "base_value": (first.value if first is not None and first.state == optuna.trial.TrialState.COMPLETE else None),
         "base_rmse": (first.user_attrs.get("rmse") if first is not None else None),
     }
@@ -498,10 +500,6 @@ def best_overrides(storage: str, controller: str, objective: str, space: SearchS
     return space.overrides(bt.params, base), bt
 
 
-def _jsonable(d: Mapping[str, Any]) -> dict[str, Any]:
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
-
-
 # ---------------------------------------------------------------------------
 # profiles out
 # ---------------------------------------------------------------------------
@@ -511,34 +509,6 @@ def round_sig(x: float, sig: int = 6) -> float:
     if x == 0 or not math.isfinite(x):
         return float(x)
     return float(f"{x:.{sig}g}")
-
-
-def yaml_float(x: float) -> str:
-    """A float as YAML 1.1 (PyYAML) and rcl both read as a double: always a '.' in the mantissa."""
-    s = repr(float(x))
-    if "e" in s or "E" in s:
-        mant, exp = s.lower().split("e")
-        if "." not in mant:
-            mant += ".0"
-        sign = "-" if exp.startswith("-") else "+"
-        s = f"{mant}e{sign}{exp.lstrip('+-').zfill(2)}"
-    elif "." not in s and "inf" not in s and "nan" not in s:
-        s += ".0"
-    return s
-
-
-def yaml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return yaml_float(v)
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, str):
-        return v if v and all(c.isalnum() or c in "_-./" for c in v) else json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(yaml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} to a parameter file")
 
 
 def _nest(flat: Mapping[str, Any]) -> dict[str, Any]:
@@ -561,7 +531,7 @@ def _emit(node: Mapping[str, Any], indent: int, comments: Mapping[str, str], lin
         else:
             full, val = v
             c = comments.get(full)
-            text = f"{pad}{k}: {yaml_value(val)}"
+            text = f"{pad}{k}: {param_text(val)}"
             lines.append(f"{text}  # {c}" if c else text)
 
 
@@ -642,7 +612,7 @@ def write_profile(path: str | Path, base_profile: Profile, overrides: Mapping[st
     for k, v in ov.items():
         b = base_all[k]
         if b != v:
-            ctl_comments[k] = f"tuned; {base_profile.name}: {yaml_value(b)}"
+            ctl_comments[k] = f"tuned; {base_profile.name}: {param_text(b)}"
     plant_vals = dict(base_profile.sections.get("plant", {}))
     plant = plant_from_profile(base_profile)
     lines = list(header)

@@ -35,7 +35,7 @@ import numpy as np
 
 from quad_rbf_ipid.laws.controller import ControllerParams
 from sim_node.plant.config import PlantSetup
-from sim_node.experiments.runner import RunResult, _jsonable, simulate
+from sim_node.experiments.runner import RunResult, jsonable, simulate
 
 #: Noise samples drawn per Generator call (both the reference loop and the kernel).
 NOISE_BLOCK = 1000
@@ -80,7 +80,7 @@ class Variation:
         return replace(plant, params=params, disturbance=dist, initial_state=init)
 
     def to_dict(self) -> dict[str, Any]:
-        return _jsonable(asdict(self))
+        return jsonable(asdict(self))
 
 
 NOMINAL = Variation()
@@ -142,7 +142,7 @@ class VariationSpec:
             raise ValueError(f"unknown factor(s) {', '.join(bad)}; expected some of {', '.join(FACTORS)}")
 
     def to_dict(self) -> dict[str, Any]:
-        return _jsonable(asdict(self))
+        return jsonable(asdict(self))
 
 
 def run_rng(seed: int, index: int) -> np.random.Generator:

@@ -60,6 +60,7 @@ import numpy as np
 from quad_rbf_ipid.exit_codes import EXIT_DIVERGED, EXIT_FAIL, EXIT_OK, EXIT_USAGE
 from quad_rbf_ipid.laws.controller import VARIANTS
 from quad_rbf_ipid.profile import ProfileError
+from quad_rbf_ipid.ros_params import param_text
 from sim_node.plant.config import MODES, PLANT_SCHEMA, load, plant_from_profile
 
 #: Domain ids chosen by run_sil when none is given (tests use their own ranges below 100).
@@ -146,27 +147,11 @@ def recorder_spec(output_dir: str | Path, profile_path: str | Path | None = None
     return ProcessSpec("recorder", argv, odom_subscriber=True, env=env, stop_timeout=30.0)
 
 
-def ros_value_text(v: Any) -> str:
-    """A value as ``-p name:=VALUE`` text (ROS parses it as YAML; doubles keep their point)."""
-    import yaml
-
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(ros_value_text(x) for x in v) + "]"
-    s = str(v)
-    return s if s and yaml.safe_load(s) == s else json.dumps(s)
-
-
 def param_args(values: Mapping[str, Any]) -> list[str]:
     """``{'duration': 3.0}`` -> ``['-p', 'duration:=3.0']``."""
     out: list[str] = []
     for k, v in values.items():
-        out += ["-p", f"{k}:={ros_value_text(v)}"]
+        out += ["-p", f"{k}:={param_text(v)}"]
     return out
 
 

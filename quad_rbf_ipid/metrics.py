@@ -1,4 +1,4 @@
-"""Tracking metrics (SPEC §8, exact definitions in §10), from recorded arrays.
+"""Tracking metrics (doc/equations.md §15, with the exact definitions), from recorded arrays.
 
 The same function serves a live run, a headless run and a bag read back, so
 a replayed bag reproduces the table.  Errors are reference minus actual
@@ -23,7 +23,7 @@ def after_window(t: np.ndarray) -> np.ndarray:
     return t >= AFTER_S - 1e-9 * max(1.0, AFTER_S)
 
 
-def axis_metrics(t: np.ndarray, e: np.ndarray, h: float, tol: float = TOLERANCE) -> dict[str, float | None]:
+def axis_metrics(t: np.ndarray, e: np.ndarray, tol: float = TOLERANCE) -> dict[str, float | None]:
     """RMSE, RMSE and max |e| after 3 s, settling time and first reach of one axis."""
     a = np.abs(e)
     after = after_window(t)
@@ -58,14 +58,14 @@ def compute_metrics(
     diverged: bool = False,
     divergence: str | None = None,
 ) -> dict[str, Any]:
-    """SPEC §8 ``metrics.json`` dict from time, actual and reference series per axis, and U (N×4)."""
+    """doc/equations.md §15 ``metrics.json`` dict from time, actual and reference series per axis, and U (N×4)."""
     t = np.asarray(t, dtype=float)
     if h is None:
         h = float(t[1] - t[0]) if t.size > 1 else 0.001
     axes = {}
     for ax in METRIC_AXES:
         e = np.asarray(reference[ax], dtype=float) - np.asarray(actual[ax], dtype=float)
-        axes[ax] = axis_metrics(t, e, h)
+        axes[ax] = axis_metrics(t, e)
     psi = np.asarray(actual["psi"], dtype=float)
     psi_r = float(np.asarray(reference["psi"], dtype=float)[-1]) if t.size else 1.0
     scale = abs(psi_r) if psi_r != 0.0 else 1.0
@@ -99,9 +99,10 @@ def _fmt(v: Any, width: int = 9) -> str:
 
 
 def format_table(m: Mapping[str, Any]) -> str:
-    """Plain-text SPEC §8 table of one run."""
+    """Plain-text doc/equations.md §15 table of one run."""
     cols = ("rmse", "rmse_after_3s", "max_abs_after_3s", "settling_time", "first_reach")
-    head = f"{m.get('controller', '')} / {m.get('profile', '')}: {m.get('steps', 0)} steps, {m.get('duration_s', 0):g} s"
+    head = (f"{m.get('controller', '')} / {m.get('profile', '')}: {m.get('steps', 0)} steps, "
+            f"{m.get('duration_s', 0):g} s")
     if m.get("diverged"):
         head += f"  DIVERGED: {m.get('divergence', '')}"
     lines = [head, "axis   " + " ".join(c.rjust(16) for c in cols)]

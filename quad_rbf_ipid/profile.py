@@ -1,4 +1,4 @@
-"""Profiles: ROS parameter YAML → validated, typed parameters (SPEC §6 "(param)").
+"""Profiles: ROS parameter YAML → validated, typed parameters (doc/equations.md §8 "(param)").
 
 A profile is a ROS 2 parameter file with one section per node::
 
@@ -36,6 +36,8 @@ from quad_rbf_ipid.messages import DEFAULT_ODOMETRY_LIMITS
 from quad_rbf_ipid.trajectory import TRAJECTORY_TYPES
 
 DOUBLE, DOUBLE_ARRAY, STRING, BOOL, INTEGER = "double", "double_array", "string", "bool", "integer"
+#: a list of strings (node-only parameters, e.g. the recorder's topics)
+STRING_ARRAY = "string_array"
 
 
 class ProfileError(ValueError):
@@ -68,6 +70,8 @@ class ParamSpec:
         if self.type == DOUBLE_ARRAY:
             n = f"{self.length} " if self.length else ""
             s = f"a list of {n}floats"
+        elif self.type == STRING_ARRAY:
+            s = "a list of strings"
         elif self.type == DOUBLE:
             s = "a float"
         elif self.type == INTEGER:
@@ -128,6 +132,13 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
         if spec.choices and value not in spec.choices:
             raise bad("unknown value")
         return value
+    if t == STRING_ARRAY:
+        if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+            raise bad("wrong type")
+        vals = list(value)
+        if not all(isinstance(v, str) for v in vals):
+            raise bad("wrong element type")
+        return tuple(vals)
     if t == INTEGER:
         if isinstance(value, bool) or not isinstance(value, int):
             raise bad("wrong type")
@@ -136,7 +147,8 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
         return value
     if t == DOUBLE:
         if isinstance(value, bool) or not isinstance(value, float):
-            raise bad("wrong type; write 8.0, not 8" if isinstance(value, int) and not isinstance(value, bool) else "wrong type")
+            raise bad("wrong type; write 8.0, not 8" if isinstance(value, int) and not isinstance(value, bool)
+                      else "wrong type")
         if not math.isfinite(value):
             raise bad("not finite")
         if not in_range(value):
@@ -189,7 +201,7 @@ SCHEDULING_SPECS: tuple[ParamSpec, ...] = (
        "the node says so", -1, 100000, read_only=True),
 )
 
-#: Every controller parameter (ROS name → spec), with the ``paper`` defaults (SPEC §5–7).
+#: Every controller parameter (ROS name → spec), with the ``paper`` defaults (doc/equations.md §7–§12).
 CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("variant", STRING, _D.variant, "control law: proposed | pid | ipid | ipid_rbf | robust_unfiltered",
        choices=VARIANTS, field="variant"),
@@ -198,9 +210,9 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("accel_estimate", STRING, _D.accel_estimate, "TDE acceleration estimate", choices=ACCEL_ESTIMATES,
        field="accel_estimate"),
     _P("tde_feedback", STRING, _D.tde_feedback, "where Eq. 29's u(t-h) comes from: command (the law's last output, "
-       "SPEC §10) | applied (the input the plant reports on rotor_speeds/applied for [t-h, t]; robust to loop "
-       "delay) | auto (applied in realtime mode, command otherwise)", choices=TDE_FEEDBACKS, read_only=True,
-       field="tde_feedback"),
+       "doc/equations.md §13) | applied (the input the plant reports on rotor_speeds/applied for [t-h, t]; "
+       "robust to loop delay) | auto (applied in realtime mode, command otherwise)", choices=TDE_FEEDBACKS,
+       read_only=True, field="tde_feedback"),
     _P("control_period", DOUBLE, _D.h, "control period h [s]", 1e-5, 0.1, read_only=True, field="h"),
     _P("trajectory.type", STRING, _D.trajectory_type, "reference: spiral (Eq. 41) | hover | step | figure_eight",
        choices=TRAJECTORY_TYPES, field="trajectory_type"),
@@ -282,6 +294,7 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("mode", STRING, "lockstep", "lockstep: the plant waits for every answer (deterministic) | realtime: the "
        "plant runs on the wall clock; both step the law when a sample arrives", choices=("lockstep", "realtime"),
        read_only=True),
+    _P("summary_path", STRING, "", "write a run summary JSON here at exit ('' = none)", read_only=True),
     _P("max_sample_gap", DOUBLE, 1.0, "odometry stamped further ahead of the last sample than this [s] is "
        "implausible: counted and skipped (10 agreeing samples in a row start a new timeline)", 1e-4, 3600.0,
        read_only=True),

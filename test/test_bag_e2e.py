@@ -20,11 +20,39 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from conftest import DOMAIN_OFFSET, make_ros_env  # noqa: E402
+from conftest import DOMAIN_OFFSET, make_ros_env, starts_dds  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PROFILE = ROOT / "config" / "paper.yaml"
 TOPICS = ("/odom", "/rotor_speeds", "/controller/reference", "/controller/internals", "/clock")
+
+
+def stop_recorder(proc: subprocess.Popen, bag: Path | None = None, timeout: float = 30.0) -> int:
+    """SIGINT the recorder, wait for it to close the bag; escalate (SIGTERM, SIGKILL + recovery) if it hangs.
+
+    Returns the recorder's exit code (-9 if it had to be killed; the bag is then recovered).
+    """
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    code = proc.returncode
+    if bag is not None and code != 0:
+        from sim_node.bag.recover import RecoverError, needs_recovery, recover
+
+        if Path(bag).is_dir() and needs_recovery(bag):
+            try:
+                print(f"recorder: {recover(bag).describe()}", file=sys.stderr)
+            except RecoverError as exc:
+                print(f"recorder: bag not recoverable: {exc}", file=sys.stderr)
+    return code
 
 
 def run_sil(d: Path, domain: int, duration: float, *plant_params: str, during=None) -> dict:
@@ -32,7 +60,7 @@ def run_sil(d: Path, domain: int, duration: float, *plant_params: str, during=No
 
     ``during(ready)`` runs in a thread started before the plant, which waits (<= 60 s) until
     it sets ``ready``."""
-    from sim_node.bag.recorder import recorder_process_spec, stop_recorder, wait_recorder_started
+    from sim_node.bag.recorder import recorder_process_spec, wait_recorder_started
 
     bag = d / "bag"
     argv, extra = recorder_process_spec(bag, PROFILE, run_info={"controller": "proposed", "profile": "paper",
@@ -76,6 +104,7 @@ def run_sil(d: Path, domain: int, duration: float, *plant_params: str, during=No
 
 
 @pytest.fixture(scope="module")
+@starts_dds
 def sil(tmp_path_factory):
     """2 s of sim time at full lockstep speed; a live controller parameter change once /clock passes 0.5 s."""
     d = tmp_path_factory.mktemp("sil")
@@ -190,6 +219,7 @@ def test_report_of_a_sil_bag(sil, tmp_path):
     assert rep.metrics[0]["axes"]["z"]["rmse"] is not None
 
 
+@pytest.mark.dds
 @pytest.mark.timeout(120)
 def test_diverged_run_is_diverged_in_the_bag_too(tmp_path):
     """The plant stops before publishing a diverged sample: the bag knows from the plant's /rosout line."""

@@ -1,4 +1,4 @@
-"""Issue 13, row 8: children of `quadsil run` end when it dies, even by SIGKILL, and the bag stays
+"""Children of `quadsil run` end when it dies, even by SIGKILL, and the bag stays
 readable.  A real `quadsil run` (plant, controller, recorder over Fast DDS) is killed mid-run."""
 
 from __future__ import annotations
@@ -10,6 +10,9 @@ import time
 import pytest
 
 from conftest import REPO, make_ros_env, next_domain_id, wait_for_text
+
+#: every test here starts DDS participants or processes (conftest.py: the tiers)
+pytestmark = pytest.mark.dds
 
 psutil = pytest.importorskip("psutil")
 

@@ -5,6 +5,7 @@ import math
 import pytest
 import yaml
 
+from quad_rbf_ipid.ros_params import float_text, param_text
 from sim_node.experiments import tuning as T
 from sim_node.experiments.parallel import LocalBackend, SerialBackend
 from sim_node.plant.config import load
@@ -55,13 +56,14 @@ def test_score_normalisation():
 
 def test_yaml_floats_are_doubles_for_pyyaml():
     for x in (1e-05, 1e20, 8.0, 0.1, 123456.789, 4.32e-06, 2.5e-300):
-        s = T.yaml_float(x)
+        s = float_text(x)
         v = yaml.safe_load(f"a: {s}")["a"]
         assert isinstance(v, float) and v == x, s
-    assert T.yaml_value([1.0, 2e-7]) == "[1.0, 2.0e-07]"
+    assert param_text([1.0, 2e-7]) == "[1.0, 2.0e-07]"
     assert T.round_sig(0.123456789) == 0.123457
 
 
+@pytest.mark.slow
 def test_tune_writes_loadable_profiles_and_resumes(tmp_path, quick_space, capsys):
     from sim_node.cli import main
 
@@ -97,6 +99,7 @@ def test_tune_writes_loadable_profiles_and_resumes(tmp_path, quick_space, capsys
     capsys.readouterr()
 
 
+@pytest.mark.dds
 def test_tuning_is_reproducible_across_workers(tmp_path, quick_space):
     def run(out, backend):
         cfg = T.TuneConfig(controllers=("pid",), trials=4, duration=0.2, batch=2, space=quick_space,
@@ -142,6 +145,7 @@ def test_committed_tuned_profile_loads():
     assert (cp.pos_kp, cp.pos_kd) == (paper.pos_kp, paper.pos_kd)
 
 
+@pytest.mark.slow
 def test_robust_trials_score_on_the_same_draws_for_every_controller(tmp_path, quick_space):
     """--robust N: trial t of each controller sees the draws of robust_seed(seed, t); mean score + penalty."""
     import optuna

@@ -21,7 +21,8 @@ from quad_rbf_ipid.laws.reverse_saturation import reverse_saturation
 
 
 class AdaptiveRobustTerms:
-    """One adaptive robust term per axis; ``output()`` reads, ``update()`` adapts rho."""
+    """One adaptive robust term per axis; :meth:`step` gives the term (Eqs. 18, 28) and adapts rho
+    (Eqs. 19-20)."""
 
     def __init__(
         self,
@@ -59,7 +60,7 @@ class AdaptiveRobustTerms:
         """One sample on every axis: s, eps, eps_f with the current rho, then Eq. 28.
 
         Returns eps_f per axis (eps itself when unfiltered), computed from rho
-        *before* this step's update (SPEC §6); ``epb`` is E^T P B per axis.
+        *before* this step's update (doc/equations.md §8); ``epb`` is E^T P B per axis.
         """
         h = self.h
         n_ = self.n

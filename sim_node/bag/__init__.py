@@ -12,7 +12,7 @@
   writer was killed readable again (like ``ros2 bag reindex``, plus repairing
   the MCAP file itself).
 * :mod:`sim_node.bag.reader` -- bag -> runner-layout series, run configuration.
-* :mod:`sim_node.bag.report` -- ``quadsil report``: SPEC §8 metrics + plots.
+* :mod:`sim_node.bag.report` -- ``quadsil report``: doc/equations.md §15 metrics + plots.
 * :mod:`sim_node.bag.replay` -- the ``replay`` executable / ``quadsil replay``.
 
 Bag layout (rosbag2 version 9, storage ``mcap``)::
@@ -101,8 +101,9 @@ CD_RECOVERED = "quadsil.recovered"
 
 
 def msg_class(msgtype: str):
-    """The ROS message class of ``pkg/msg/Type`` (imports the message package on first use)."""
+    """The ROS message class of ``pkg/msg/Type`` (or ``pkg/Type``; imports the package on first use)."""
     import importlib
 
-    pkg, kind, name = msgtype.split("/")
+    parts = msgtype.split("/")
+    pkg, kind, name = parts if len(parts) == 3 else (parts[0], "msg", parts[-1])
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)

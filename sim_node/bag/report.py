@@ -1,4 +1,4 @@
-"""``quadsil report``: SPEC §8 metrics and the paper's figures, from bags only.
+"""``quadsil report``: doc/equations.md §15 metrics and the paper's figures, from bags only.
 
 :func:`make_report` reads one bag (or several, to compare, e.g. proposed vs PID)
 with :func:`sim_node.bag.reader.read_run`, computes the metrics with the same
@@ -35,6 +35,7 @@ import numpy as np
 
 from quad_rbf_ipid import CONTROL_AXES
 from quad_rbf_ipid.metrics import format_comparison, format_table
+from sim_node.experiments.series import ADAPTATION_KEYS
 
 FIGURES = ("trajectory_3d", "position", "attitude", "inputs", "internals", "rbf_weights")
 #: one style per run, by position: the same law keeps its colour in every figure (the first two are the
@@ -155,7 +156,7 @@ def _markdown(runs, names, metrics, figures: Sequence[Path]) -> str:
                       "|---:|---|---|---|"]
             lines += [f"| {c['t']:.3f} | `{c['node']}` | `{c['name']}` | `{c['value']}` |" for c in changes]
             lines.append("")
-    lines += ["## Metrics (SPEC §8)", "", "```", tables(metrics, names if len(metrics) > 2 else None), "```", ""]
+    lines += ["## Metrics (doc/equations.md §15)", "", "```", tables(metrics, names if len(metrics) > 2 else None), "```", ""]
     if figures:
         lines += ["## Figures", ""]
         captions = {
@@ -293,7 +294,7 @@ def _fig_inputs(plt, runs, names):
 
 
 def _fig_internals(plt, runs, names):
-    keys = ("dH", "eps", "eps_f", "rho")
+    keys = ADAPTATION_KEYS
     if not all(k in runs[0].series for k in keys):
         return None, "internals"
     fig, axes = plt.subplots(4, 4, figsize=(13, 9), sharex=True)

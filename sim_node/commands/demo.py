@@ -3,7 +3,7 @@
 The paper's spiral scenario (profile ``paper``) over ROS 2: plant and
 controller as separate processes on Fast DDS, lockstep, recorded to rosbag2
 MCAP bags by the recorder, for the proposed controller and the PID baseline;
-prints both SPEC §8 metric tables and their per-axis ratios, writes a
+prints both doc/equations.md §15 metric tables and their per-axis ratios, writes a
 comparison report with the paper's plots, and says where everything is.
 """
 
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 
+from quad_rbf_ipid.exit_codes import EXIT_DIVERGED
 from sim_node.commands.common import MAX_DURATION_S, add_force, duration
 
 
@@ -35,6 +36,6 @@ def main(args: argparse.Namespace) -> int:
         argv.append("--quiet")
     print(f"quadsil demo: quadsil {' '.join(argv)}", flush=True)
     code = quadsil(argv)
-    if code == 3:
+    if code == EXIT_DIVERGED:
         print("quadsil demo: a run diverged (see above); its bag and report were kept.")
     return code

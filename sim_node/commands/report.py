@@ -1,4 +1,4 @@
-"""``quadsil report BAG [BAG_B] [--out DIR]``: SPEC §8 metrics and the paper's figures from bags."""
+"""``quadsil report BAG [BAG_B] [--out DIR]``: doc/equations.md §15 metrics and the paper's figures from bags."""
 
 from __future__ import annotations
 
@@ -6,12 +6,14 @@ import argparse
 import sys
 from pathlib import Path
 
+from quad_rbf_ipid.exit_codes import EXIT_FAIL, EXIT_OK, EXIT_USAGE
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "report", help="metrics table and plots from a recorded bag (or several, compared)",
-        description="Read a run's bag (rosbag2, MCAP) and compute the SPEC §8 metrics exactly as the live run "
-        "did; write metrics.json, the paper's figures (PNG) and report.md into --out.  With two bags "
+        description="Read a run's bag (rosbag2, MCAP) and compute the doc/equations.md §15 metrics exactly as "
+        "the live run did; write metrics.json, the paper's figures (PNG) and report.md into --out.  With two bags "
         "(e.g. proposed and pid) print the ratio tables; with more, one table per metric with the best per "
         "axis marked; every figure overlays all runs (one colour per run, the same in every figure).  A bag "
         "left by a killed recorder is recovered first (see `quadsil bag-recover`).  A damaged bag (checksums, "
@@ -47,24 +49,24 @@ def main(args: argparse.Namespace) -> int:
 
     if len(bags) > MAX_RUNS:
         print(f"quadsil report: error: give one bag, or up to {MAX_RUNS} to compare", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     if args.labels is not None and len(args.labels) != len(bags):
         print(f"quadsil report: error: --labels: {len(args.labels)} names for {len(bags)} bags", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     for b in bags:
         if not b.is_dir():
             print(f"quadsil report: error: {b}: no such bag directory", file=sys.stderr)
-            return 2
+            return EXIT_USAGE
     out = Path(args.out) if args.out else default_out(bags)
     try:
         rep = make_report(bags, out, labels=args.labels, plots=not args.no_plots,
                           claims_profiles=not args.no_claims)
     except (RecoverError, ValueError) as exc:     # BagError included: one line, no numbers
         print(f"quadsil report: error: {exc}", file=sys.stderr)
-        return 1
+        return EXIT_FAIL
     for note in rep.notes:
         print(f"quadsil report: note: {note}", file=sys.stderr)
     print(tables(rep.metrics, rep.labels if len(rep.metrics) > 2 else None))
     print(f"\nwrote {out}/ (report.md, metrics.json" + (f", {len(rep.figures)} figures" if rep.figures else "")
           + ")", file=sys.stderr)
-    return 0
+    return EXIT_OK

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from quad_rbf_ipid.exit_codes import EXIT_DIVERGED, EXIT_OK
 from quad_rbf_ipid.metrics import format_table
 from sim_node.commands.common import (
     add_compare_option, add_run_options, check_duration_steps, compare_names, print_comparisons,
@@ -15,8 +16,8 @@ from sim_node.commands.common import (
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sim", help="headless run at 1 kHz (no ROS middleware)",
-                       description="Run the plant and a controller in one loop (SPEC §10); write the time "
-                       "series and metrics.json to --out and print the SPEC §8 metrics table.")
+                       description="Run the plant and a controller in one loop (doc/equations.md §13); write the time "
+                       "series and metrics.json to --out and print the doc/equations.md §15 metrics table.")
     add_run_options(p)
     add_compare_option(p, "run")
     p.add_argument("--engine", choices=("kernel", "python"), default=None,
@@ -64,4 +65,4 @@ def main(args: argparse.Namespace) -> int:
         print_comparisons([r.metrics for r in results], args.out)
     if interrupted:
         return 130
-    return 3 if any(r.diverged for r in results) else 0
+    return EXIT_DIVERGED if any(r.diverged for r in results) else EXIT_OK

@@ -1,6 +1,6 @@
 """Headless closed loop: the same plant and the same law as the ROS nodes, no middleware.
 
-One Python loop at 1 kHz following SPEC §10 exactly.  Output folder layout
+One Python loop at 1 kHz following doc/equations.md §13 exactly.  Output folder layout
 (written by :func:`write_run`)::
 
     DIR/timeseries.npz   one array per signal, N rows (sample k at t_k = k h):
@@ -16,7 +16,7 @@ One Python loop at 1 kHz following SPEC §10 exactly.  Output folder layout
         rotor_speeds (N×4)      w1..w4 [rad/s], held over [t_k, t_k+1)
         dH, eps, eps_f, rho (N×4)   RBF output, robust term, filtered term, rho
         W (N×4×M)               RBF weights after the step's update
-    DIR/metrics.json     SPEC §8 metrics
+    DIR/metrics.json     doc/equations.md §15 metrics
     DIR/run.json         profile, variant, parameters, divergence, timing
 """
 
@@ -36,14 +36,15 @@ from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.controller import Controller, ControllerParams
 from quad_rbf_ipid.metrics import compute_metrics
 from quad_rbf_ipid.profile import Profile
+from sim_node.experiments import series as series_layout
 from sim_node.plant.config import PlantSetup, load, plant_from_profile
 
-ATTITUDE_LIMIT = math.pi / 2      # |phi|, |theta| beyond this: diverged (SPEC §10)
+ATTITUDE_LIMIT = math.pi / 2      # |phi|, |theta| beyond this: diverged (doc/equations.md §14)
 POSITION_LIMIT = 100.0            # |position| [m] beyond this: diverged
 
 
 def divergence_reason(s: tuple[float, ...]) -> str | None:
-    """Why a state counts as diverged (SPEC §10), or None."""
+    """Why a state counts as diverged (doc/equations.md §14), or None."""
     for v in s:
         if not math.isfinite(v):
             return "non-finite state"
@@ -83,7 +84,7 @@ class RunResult:
 
 
 def metrics_from_series(series: dict[str, np.ndarray], **kw: Any) -> dict[str, Any]:
-    """SPEC §8 metrics of a series dict (as written by :func:`write_run`)."""
+    """doc/equations.md §15 metrics of a series dict (as written by :func:`write_run`)."""
     s, r, xd = series["state"], series["ref"], series["x_d"]
     actual = {"x": s[:, 0], "y": s[:, 1], "z": s[:, 2], "phi": s[:, 3], "theta": s[:, 4], "psi": s[:, 5]}
     ref = {"x": r[:, 0], "y": r[:, 1], "z": r[:, 2], "phi": xd[:, 1], "theta": xd[:, 2], "psi": r[:, 9]}
@@ -102,7 +103,7 @@ def simulate(
     monitor: Callable[[int, dict[str, list]], bool] | None = None,
     check_every: int = 1000,
 ) -> RunResult:
-    """Run plant + controller for ``steps`` samples (default duration/h), SPEC §10.
+    """Run plant + controller for ``steps`` samples (default duration/h), doc/equations.md §13.
 
     Hooks for robustness studies (:mod:`sim_node.experiments.variations`), all off by
     default: ``noise()`` gives 12 offsets added to the state the controller
@@ -121,9 +122,7 @@ def simulate(
     pmix = plant.mixer
     forward = mix.forward
     h = plant.h
-    cols: dict[str, list] = {k: [] for k in (
-        "state", "ref", "x_d", "x_d_dot", "x_d_dd", "e", "e_dot", "u", "u_raw", "rotor_speeds",
-        "dH", "eps", "eps_f", "rho", "W")}
+    cols: dict[str, list] = {k: [] for k in series_layout.LOGGED}
     ap = {k: v.append for k, v in cols.items()}
     a_state, a_ref, a_xd, a_xd1, a_xd2 = ap["state"], ap["ref"], ap["x_d"], ap["x_d_dot"], ap["x_d_dd"]
     a_e, a_ed, a_u, a_ur, a_w = ap["e"], ap["e_dot"], ap["u"], ap["u_raw"], ap["rotor_speeds"]
@@ -174,13 +173,11 @@ def simulate(
     m = len(cparams.rbf_centers)
     k_done = len(cols["state"])
     series = {"t": np.arange(k_done, dtype=float) * h}
-    shapes = {"state": 12, "ref": 12, "W": None}
     for key, rows in cols.items():
-        width = shapes.get(key, 4)
-        if key == "W":
+        if key == series_layout.WEIGHTS:
             series[key] = np.asarray(rows, dtype=float).reshape(k_done, 4, m)
         else:
-            series[key] = np.asarray(rows, dtype=float).reshape(k_done, width)
+            series[key] = np.asarray(rows, dtype=float).reshape(k_done, series_layout.COLUMNS[key])
     metrics = metrics_from_series(
         series, h=h, controller=controller_name or cparams.variant, profile=profile_name,
         duration_s=n * h, diverged=diverged, divergence=(f"{reason} at t = {t_div:.3f} s" if diverged else None),
@@ -191,7 +188,7 @@ def simulate(
         controller=controller_name or cparams.variant, profile=profile_name, h=h, steps_planned=n,
         series=series, metrics=metrics, diverged=diverged,
         divergence=reason, divergence_time=t_div, wall_s=wall,
-        params={"controller": _jsonable(asdict(cparams)), "plant": _jsonable(asdict(plant))},
+        params={"controller": jsonable(asdict(cparams)), "plant": jsonable(asdict(plant))},
     )
 
 
@@ -222,11 +219,12 @@ def run_profile(
     return simulate(plant, cparams, controller_name=cparams.variant, profile_name=prof.name)
 
 
-def _jsonable(x: Any) -> Any:
+def jsonable(x: Any) -> Any:
+    """``x`` with every tuple turned into a list, recursively (dataclass fields -> JSON)."""
     if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
+        return {k: jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     return x
 
 

@@ -1,4 +1,4 @@
-"""Plant and sensing variations for robustness runs (issue 6), and their run loop.
+"""Plant and sensing variations for robustness runs, and their run loop.
 
 A :class:`Variation` describes one Monte Carlo case:
 
@@ -16,7 +16,7 @@ A :class:`Variation` describes one Monte Carlo case:
 * ``initial_offset`` (12): added to the profile's initial state.
 
 :func:`simulate_variation` is the loop of :func:`sim_node.experiments.runner.simulate`
-(SPEC §10) with the noise and delay hooks; with :data:`NOMINAL` it produces
+(doc/equations.md §13) with the noise and delay hooks; with :data:`NOMINAL` it produces
 the same series bit for bit (a test holds it to that).  Noise comes from a
 ``numpy`` Generator seeded with ``noise_seed``, drawn in blocks of
 :data:`NOISE_BLOCK` samples, so the compiled kernel (:mod:`sim_node.experiments.kernel`,
@@ -35,7 +35,7 @@ import numpy as np
 
 from quad_rbf_ipid.laws.controller import ControllerParams
 from sim_node.plant.config import PlantSetup
-from sim_node.experiments.runner import RunResult, _jsonable, simulate
+from sim_node.experiments.runner import RunResult, jsonable, simulate
 
 #: Noise samples drawn per Generator call (both the reference loop and the kernel).
 NOISE_BLOCK = 1000
@@ -80,7 +80,7 @@ class Variation:
         return replace(plant, params=params, disturbance=dist, initial_state=init)
 
     def to_dict(self) -> dict[str, Any]:
-        return _jsonable(asdict(self))
+        return jsonable(asdict(self))
 
 
 NOMINAL = Variation()
@@ -142,7 +142,7 @@ class VariationSpec:
             raise ValueError(f"unknown factor(s) {', '.join(bad)}; expected some of {', '.join(FACTORS)}")
 
     def to_dict(self) -> dict[str, Any]:
-        return _jsonable(asdict(self))
+        return jsonable(asdict(self))
 
 
 def run_rng(seed: int, index: int) -> np.random.Generator:

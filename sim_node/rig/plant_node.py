@@ -1,6 +1,6 @@
-"""ROS 2 node ``plant``: the Eq. 5 quadrotor (RK4, SPEC §1) as the clock authority.
+"""ROS 2 node ``plant``: the Eq. 5 quadrotor (RK4, doc/equations.md §2) as the clock authority.
 
-Per sample k (SPEC §10): check divergence; publish ``odom`` (nav_msgs/Odometry,
+Per sample k (doc/equations.md §14): check divergence; publish ``odom`` (nav_msgs/Odometry,
 REP-105, stamp t_k = k h as integer nanoseconds) and ``/clock`` = t_k; take the
 ``rotor_speeds`` command stamped k; recover U and Om with the forward mixer
 (Eq. 40) using the *plant's* mixer parameters; integrate one RK4 step to
@@ -51,16 +51,17 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from quad_rbf_ipid import mixer as mix
-from quad_rbf_ipid.controller_node import (
-    LazyPublisher, PeriodStats, build_arg_parser, close_executor, init_ros, lockstep_qos,
-    non_ros_args, spin_once, spin_until, writer_qos,
-)
+from quad_rbf_ipid.exit_codes import EXIT_DIVERGED, EXIT_FAIL, EXIT_OK
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, decode_stamp, encode_clock, internals_labels,
     rotor_command_problem, step_index, step_ns,
 )
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help
+from quad_rbf_ipid.ros_runtime import (
+    LazyPublisher, NodeBase, PeriodStats, Session, build_arg_parser, lockstep_qos,
+    run_executable, spin_once, spin_until, writer_qos,
+)
 from quad_rbf_ipid.scheduling import apply_scheduling, freeze_heap
 from quad_rbf_ipid.timing_stats import DurationHistogram
 from sim_node.bag.paths import check_inside
@@ -70,7 +71,6 @@ from sim_node.rig.sample_log import SampleLog
 from sim_node.rig.display import DisplayPublisher
 from sim_node.rig.progress import ProgressWriter
 
-EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
 #: Labels of ``plant/timing`` (realtime answer accounting, cumulative; times in microseconds).
 TIMING_LABELS = ("published", "in_time", "late", "never", "implausible", "answer_p50_us", "answer_p99_us",
                  "answer_max_us", "tick_jitter_p99_us")
@@ -83,13 +83,7 @@ ANSWER_WINDOW = 500
 #: Plant parameters that may change while running (applied at the next step).
 LIVE_PARAMETERS = frozenset({"real_time_factor", "command_timeout", "missing_command_policy", "ack_timeout"})
 
-try:
-    from rclpy.node import Node as _NodeBase
-except ImportError:  # pragma: no cover
-    _NodeBase = object  # type: ignore[assignment,misc]
-
-
-class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
+class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
     """The ``plant`` node; :meth:`run` drives the whole scenario on a given executor."""
 
     def __init__(self, **node_kwargs: Any) -> None:
@@ -511,7 +505,8 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             "answers": {"in_time": self.in_time, "late": self.late, "never": self.never,
                         "implausible_stamps": self.implausible, "answer_time": self.latency.summary()},
             "rotor_speed_limit": self.speed_limit, "malformed_signals": self.bad_signals,
-            "wall_s": self.wall_s, "end_wait_s": self.end_wait_s, "steps_per_s": self.integrations / self.wall_s if self.wall_s > 0 else None,
+            "wall_s": self.wall_s, "end_wait_s": self.end_wait_s,
+            "steps_per_s": self.integrations / self.wall_s if self.wall_s > 0 else None,
             "realtime": {**st, "ticks": self.rt_stats.count} if self.mode == "realtime" else None,
             "latency": self.latency.summary(),
             "diverged": self.divergence is not None, "divergence": self.divergence,
@@ -594,52 +589,43 @@ exit codes: 0 done (or SIGINT/SIGTERM), 1 no controller / stopped on a missing c
 
 def run_plant_process(argv: list[str] | None, prog: str, description: str, epilog: str, *,
                       label: str = "plant", before: Sequence[Callable[[], Any]] = ()) -> int:
-    """A plant process from argv to exit code: ``--help``, ROS init, the nodes (``before`` factories
-    first, e.g. a composed ControllerNode, then the plant; a ProfileError is exit 2), the scenario
-    on one EventsExecutor, ``finish()`` on SIGINT/SIGTERM (exit 0), the other nodes' reports, and
-    an orderly teardown."""
-    argv = list(sys.argv if argv is None else [sys.argv[0], *argv])
-    build_arg_parser(prog, description, epilog).parse_args(non_ros_args(argv)[1:])
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
+    """A plant process from argv to exit code (:func:`~quad_rbf_ipid.ros_runtime.run_executable`):
+    the nodes (``before`` factories first, e.g. a composed ControllerNode, then the plant; a
+    ProfileError is exit 2), the scenario on one EventsExecutor, ``finish()`` on SIGINT/SIGTERM
+    (exit 0), the other nodes' reports, and an orderly teardown."""
 
-    init_ros(argv)
-    nodes: list[Any] = []
-    plant = executor = None
-    code = EXIT_OK
-    try:
-        try:
-            for make in before:
-                nodes.append(make())
-            plant = PlantNode()
-            nodes.append(plant)
-        except ProfileError as exc:
-            print(f"{label}: parameter error: {exc}", file=sys.stderr)
-            return EXIT_USAGE
-        executor = EventsExecutor()
-        for n in nodes:
-            executor.add_node(n)
-        code = plant.run(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        if plant is not None:
-            plant.interrupted = True
-            code = plant.finish()
-    finally:
-        for n in nodes:
-            if n is not plant:
-                n.get_logger().info(n.report())
-        close_executor(executor, nodes)
-        for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown()
-    return EXIT_OK if plant is not None and plant.interrupted else code
+    def make_nodes(s: Session) -> None:
+        for make in before:
+            s.nodes.append(make())
+        s.nodes.append(PlantNode())
+
+    def plant(s: Session) -> PlantNode | None:
+        node = s.nodes[-1] if s.nodes else None
+        return node if isinstance(node, PlantNode) else None
+
+    def run(s: Session) -> int:
+        return plant(s).run(s.make_executor())
+
+    def on_interrupt(s: Session) -> int:
+        node = plant(s)
+        if node is not None:
+            node.interrupted = True
+            node.finish()
+        return EXIT_OK
+
+    def on_exit(s: Session) -> None:
+        for n in s.nodes:
+            if not isinstance(n, PlantNode):
+                n.finish()                      # a composed controller: its log line and summary
+
+    return run_executable(argv, build_arg_parser(prog, description, epilog), make_nodes, run, label=label,
+                          on_interrupt=on_interrupt, on_exit=on_exit)
 
 
 def main(argv: list[str] | None = None) -> int:
     """``plant`` executable: ``python -m sim_node.rig.plant_node [--ros-args ...]``."""
     return run_plant_process(
-        argv, "plant", "Quadrotor plant node: Eq. 5 with RK4, clock authority (SPEC §1-3, §10).",
+        argv, "plant", "Quadrotor plant node: Eq. 5 with RK4, clock authority (doc/equations.md §2–§5, §13).",
         HELP_EPILOG.format(params=params_help(PLANT_SCHEMA, 30)))
 
 

@@ -9,7 +9,7 @@ burst of late samples).  Float arrays are not traversed at all.
 
 The arrays come out in the runner's time-series layout (t, state,
 rotor_speeds, command_k and, when the controller published them, ref, x_d,
-x_d_dot, x_d_dd, u, u_raw, e, e_dot, dH, eps, eps_f, rho, W).
+x_d_dot, x_d_dd, u, u_raw, e, e_dot, dH, eps, eps_f, rho, W; sim_node.experiments.series).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from quad_rbf_ipid.messages import INTERNAL_GROUPS
+from sim_node.experiments import series as layout
 
 
 class _Rows:
@@ -52,7 +52,7 @@ class SampleLog:
 
     def __init__(self, n_steps: int, reference_width: int) -> None:
         self.n = 0                                   # integrated steps logged
-        self._state = np.empty((max(n_steps, 1), 12))
+        self._state = np.empty((max(n_steps, 1), layout.STATE_WIDTH))
         self._w = np.empty((max(n_steps, 1), 4))
         self._cmd_k = np.empty(max(n_steps, 1), dtype=np.int64)
         self._n_steps = max(n_steps, 1)
@@ -102,14 +102,17 @@ class SampleLog:
         }
         if self.reference.count:
             r = _rows_for(self.reference, n)
-            for key, a, b in (("ref", 0, 12), ("x_d", 12, 16), ("x_d_dot", 16, 20), ("x_d_dd", 20, 24)):
+            a = 0
+            for key in layout.REFERENCE_KEYS:
+                b = a + layout.COLUMNS[key]
                 out[key] = np.ascontiguousarray(r[:, a:b])
+                a = b
         if self.internals is not None and self.internals.count:
             v = _rows_for(self.internals, n)
-            for i, g in enumerate(INTERNAL_GROUPS):
+            for i, g in enumerate(layout.INTERNAL_KEYS):
                 out[g] = np.ascontiguousarray(v[:, 4 * i:4 * i + 4])
-            base, m = 4 * len(INTERNAL_GROUPS), self.n_centers
-            out["W"] = np.ascontiguousarray(v[:, base:base + 4 * m]).reshape(n, 4, m)
+            base, m = 4 * len(layout.INTERNAL_KEYS), self.n_centers
+            out[layout.WEIGHTS] = np.ascontiguousarray(v[:, base:base + 4 * m]).reshape(n, 4, m)
         return out
 
 

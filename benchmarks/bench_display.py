@@ -70,14 +70,14 @@ def micro(steps: int = 20_000, domain: int = 58) -> dict[str, float]:
 
 
 def macro(duration: float, pairs: int, domain: int) -> dict[str, list[float]]:
-    from sim_node.rig.sil import run_sil
+    from sim_node.rig.sil import SilConfig, run_sil
 
     rates: dict[str, list[float]] = {"on": [], "off": []}
     for i in range(pairs):
         for key, rate in (("on", 30.0), ("off", 0.0)):
             with tempfile.TemporaryDirectory(prefix="bench-display-") as d:
-                r = run_sil("paper", "proposed", duration, "lockstep", Path(d) / "run", record=True, sample_log=False,
-                            domain_id=domain + 1, plant_overrides={"display_rate": rate})
+                r = run_sil(SilConfig("paper", "proposed", duration, "lockstep", Path(d) / "run", record=True,
+                                      sample_log=False, domain_id=domain + 1, plant_overrides={"display_rate": rate}))
                 s = r.summary or {}
                 rates[key].append(float(s.get("steps_per_s") or 0.0))
                 print(f"  pair {i + 1} display {key:>3}: {rates[key][-1]:,.0f} steps/s", flush=True)

@@ -57,6 +57,7 @@ def _quadsil(*args, env=None, check=True):
     return r
 
 
+@pytest.mark.dds
 def test_sim_compare_takes_any_number_of_laws(tmp_path):
     r = _quadsil("sim", "--compare", "pid,ipid,proposed", "--duration", "3.5", "--out", str(tmp_path), "--quiet")
     for metric in ("rmse", "rmse_after_3s", "max_abs_after_3s", "settling_time"):
@@ -69,6 +70,7 @@ def test_sim_compare_takes_any_number_of_laws(tmp_path):
     assert all((tmp_path / n / "metrics.json").is_file() for n in doc)
 
 
+@pytest.mark.dds
 def test_bare_compare_is_the_historical_two_law_output():
     a = _quadsil("sim", "--compare", "--duration", "1", "--quiet").stdout
     b = _quadsil("sim", "--compare", "proposed,pid", "--duration", "1", "--quiet").stdout
@@ -76,11 +78,13 @@ def test_bare_compare_is_the_historical_two_law_output():
     assert "rmse: proposed vs pid (profile paper)" in a and "best per axis" not in a
 
 
+@pytest.mark.dds
 def test_compare_refuses_an_unknown_law_naming_the_known_ones():
     r = _quadsil("sim", "--compare", "pid,adrc_typo", check=False)
     assert r.returncode == 2 and "unknown law 'adrc_typo'; known: proposed, pid" in r.stderr
 
 
+@pytest.mark.dds
 def test_report_compares_three_bags_and_checks_labels(tmp_path):
     from bag_fake_publisher import headless_series, write_series_bag
 
@@ -111,6 +115,7 @@ def test_report_styles_give_each_run_its_own_colour():
     assert len({s["color"] for s in STYLES}) == MAX_RUNS >= 5
 
 
+@pytest.mark.dds
 def test_run_compare_runs_each_law_over_dds_and_reports_them_together(tmp_path):
     dom = DOMAIN_OFFSET + 50
     r = _quadsil("run", "--compare", "pid,ipid,proposed", "--duration", "0.5", "--quiet",

@@ -12,7 +12,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from conftest import DOMAIN_OFFSET, make_ros_env  # noqa: E402
+from conftest import DOMAIN_OFFSET, make_ros_env, starts_dds  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -26,6 +26,7 @@ def _quadsil(*args, env=None, check=True):
 
 
 @pytest.fixture(scope="module")
+@starts_dds
 def lockstep_bag(tmp_path_factory):
     """A 0.3 s lockstep run of the proposed controller on `paper`, recorded by quadsil run."""
     out = tmp_path_factory.mktemp("run") / "proposed"
@@ -108,6 +109,7 @@ def test_change_schedule_uses_the_nodes_applied_step_else_the_log_time():
     assert sched == {103: {"ipid.kp": [9.0] * 4}, 200: {"rbf.gamma": [1.0] * 4}}
 
 
+@pytest.mark.dds
 @pytest.mark.timeout(180)
 def test_a_live_parameter_change_is_replayed_at_the_step_the_node_applied_it(tmp_path, monkeypatch):
     """A lockstep run whose robust threshold is lowered live (ros2 param set) at ~0.3 s: the change

@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conftest import DOMAIN_OFFSET, REPO, make_ros_env  # noqa: E402
+from conftest import DOMAIN_OFFSET, REPO, make_ros_env, starts_dds  # noqa: E402
 
 DURATION = 2.0
 H = 0.001
@@ -153,6 +153,7 @@ def _quadsil(*args: str, domain: int) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=180)
 
 
+@pytest.mark.dds
 @pytest.mark.timeout(240)
 def test_quadsil_run_progress_and_quiet(tmp_path):
     p = _quadsil("run", "--duration", "1", "--no-record", "--out", str(tmp_path / "a"),
@@ -170,12 +171,13 @@ def test_quadsil_run_progress_and_quiet(tmp_path):
 # -- a recorded run ----------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
+@starts_dds
 def demo_bag(tmp_path_factory) -> Path:
-    from sim_node.rig.sil import run_sil
+    from sim_node.rig.sil import SilConfig, run_sil
 
     out = tmp_path_factory.mktemp("views") / "run"
-    r = run_sil("paper", "proposed", DURATION, "lockstep", out, record=True, sample_log=True,
-                domain_id=DOMAIN_OFFSET + 51)
+    r = run_sil(SilConfig("paper", "proposed", DURATION, "lockstep", out, record=True, sample_log=True,
+                          domain_id=DOMAIN_OFFSET + 51))
     assert r.ok, (r.exit_codes, [p.read_text()[-1500:] for p in r.logs.values()])
     return r.bag
 
@@ -295,6 +297,7 @@ def test_replay_keeps_the_reference_path_latched():
 
 # -- the reference path follows a live trajectory change ------------------------------------
 
+@pytest.mark.dds
 @pytest.mark.timeout(120)
 def test_reference_path_republished_on_live_trajectory_change():
     import rclpy

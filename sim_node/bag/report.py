@@ -156,7 +156,8 @@ def _markdown(runs, names, metrics, figures: Sequence[Path]) -> str:
                       "|---:|---|---|---|"]
             lines += [f"| {c['t']:.3f} | `{c['node']}` | `{c['name']}` | `{c['value']}` |" for c in changes]
             lines.append("")
-    lines += ["## Metrics (doc/equations.md §15)", "", "```", tables(metrics, names if len(metrics) > 2 else None), "```", ""]
+    lines += ["## Metrics (doc/equations.md §15)", "", "```", tables(metrics, names if len(metrics) > 2 else None),
+              "```", ""]
     if figures:
         lines += ["## Figures", ""]
         captions = {

@@ -49,6 +49,18 @@ EXECUTABLES = {
     'quadsil': ('sim_node.cli', 'main'),
 }
 
+# Laws this package registers in the entry point group quad_rbf_ipid.laws
+# (the same list as quad_rbf_ipid.laws.registry.SOURCE_TREE_LAWS).
+LAWS = {
+    'proposed': 'quad_rbf_ipid.laws.builtin:Proposed',
+    'pid': 'quad_rbf_ipid.laws.builtin:PIDBaseline',
+    'ipid': 'quad_rbf_ipid.laws.builtin:IPIDOnly',
+    'ipid_rbf': 'quad_rbf_ipid.laws.builtin:IPIDRBF',
+    'robust_unfiltered': 'quad_rbf_ipid.laws.builtin:RobustUnfiltered',
+    'adrc': 'quad_rbf_ipid.laws.adrc:ADRC',
+    'px4_cascade': 'quad_rbf_ipid.laws.px4_cascade:PX4Cascade',
+}
+
 # A file that is both a POSIX sh script and a Python script (the same trick
 # pip uses for over-long shebangs).  sh reads line 2 as the no-op command `:`
 # and then runs the shell block, which exec's this very file with the Python
@@ -144,6 +156,10 @@ setup(
         'console_scripts': [
             '%s = %s:%s' % (name, module, func)
             for name, (module, func) in sorted(EXECUTABLES.items())
+        ],
+        # control laws (quad_rbf_ipid.laws.registry; doc/laws.md): other packages add theirs here
+        'quad_rbf_ipid.laws': [
+            '%s = %s' % (name, target) for name, target in LAWS.items()
         ],
     },
 )

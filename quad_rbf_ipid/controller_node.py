@@ -69,11 +69,11 @@ from typing import Any, Sequence
 from quad_rbf_ipid.laws.controller import Controller
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, MalformedMessage, OdometryCodec, OdometryLimits, RotorSpeedsCodec,
-    decode_stamp, internals_labels, internals_values, reference_values, rotor_command_problem, step_index, step_ns,
+    decode_stamp, internals_values, reference_values, rotor_command_problem, step_index, step_ns,
 )
 from quad_rbf_ipid.scheduling import apply_scheduling
 from quad_rbf_ipid.sample_guard import DUPLICATE, JUMP, RESYNC_AHEAD, RESYNC_BACK, SampleGuard
-from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params
+from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params, controller_schema
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help, summary
 from quad_rbf_ipid.timing_stats import DurationHistogram
 
@@ -202,21 +202,29 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
 
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__("controller", **node_kwargs)
-        self.values = declare_schema(self, CONTROLLER_SCHEMA, cross_check=controller_params)
+        # the law first: an unregistered module:Class law brings parameters of its own
+        first = declare_schema(self, {"variant": CONTROLLER_SCHEMA["variant"]})
+        self.schema = controller_schema(first["variant"])
+        self.values = {**first, **declare_schema(
+            self, {k: s for k, s in self.schema.items() if k != "variant"})}
+        try:
+            controller_params(self.values)
+        except ValueError as exc:
+            raise ProfileError(str(exc)) from None
         self.law = Controller(controller_params(self.values))
         self.h = self.law.params.h
         self.h_ns = step_ns(self.h)
         self.mode = self.values["mode"]
         self._staged: dict[str, Any] = {}
         self.add_on_set_parameters_callback(make_on_set_callback(
-            CONTROLLER_SCHEMA, lambda: {**self.values, **self._staged}, self._stage, controller_params))
+            self.schema, lambda: {**self.values, **self._staged}, self._stage, controller_params))
 
         v = self.values
         self._odom = OdometryCodec(limits=OdometryLimits(
             v["odom_limits.position"], v["odom_limits.velocity"], v["odom_limits.angular_velocity"]))
         self._cmd = RotorSpeedsCodec()
         self._ref = LabelledCodec(REFERENCE_LABELS)
-        self._int = LabelledCodec(internals_labels(len(self.law.params.rbf_centers)))
+        self._int = LabelledCodec(self.law.internals_labels())
         self.guard = SampleGuard(max(1, round(v["max_sample_gap"] / self.h)))
         qos = lockstep_qos()
         from nav_msgs.msg import Odometry
@@ -282,9 +290,14 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
         self.cpu_latency = apply_scheduling(v, self.get_logger().warning)   # held while the node lives
         self.get_logger().info(
             f"controller ready: variant {v['variant']}, mode {self.mode}, h = {self.h:g} s; "
-            "parameters:\n" + summary(v, CONTROLLER_SCHEMA, list(SUMMARY_KEYS)))
+            "parameters:\n" + summary(v, self.schema, list(SUMMARY_KEYS) + self._law_keys()))
 
     # -- parameters ----------------------------------------------------------
+    def _law_keys(self) -> list[str]:
+        """The selected law's own parameters (``{prefix}.*``)."""
+        prefix = type(self.law.law).name + "."
+        return [k for k, s in self.schema.items() if s.law is not None and k.startswith(prefix)]
+
     def _stage(self, changes: dict[str, Any]) -> None:
         """Accepted by the on-set callback: applied at the next step boundary."""
         self._staged.update(changes)
@@ -299,6 +312,9 @@ class ControllerNode(_NodeBase):  # type: ignore[misc,valid-type]
             return
         self.values = values
         self.param_changes += 1
+        labels = self.law.internals_labels()
+        if labels != self._int.names:            # another law: other signals on controller/internals
+            self._int = LabelledCodec(labels)
         k = 0 if self._last_k is None else self._last_k + 1
         self.get_logger().info(
             f"parameters applied at step k = {k} (t = {k * self.h:.3f} s): "

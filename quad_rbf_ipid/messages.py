@@ -319,10 +319,47 @@ def reference_values(ctl: Any) -> list[float]:
 
 
 def internals_values(ctl: Any) -> list[float]:
-    """Values for :func:`internals_labels` from a stepped ``Controller``."""
-    out = [*ctl.u, *ctl.u_raw, *ctl.e, *ctl.e_dot, *ctl.dH, *ctl.eps, *ctl.eps_f, *ctl.robust.rho]
-    for w in ctl.rbf.W:
-        out.extend(w)
+    """Values for ``ctl.internals_labels()`` (the built-in laws: :func:`internals_labels`) from a stepped
+    ``Controller``: U, u_raw, e, e_dot, then the law's declared signals."""
+    return ctl.internals_values()
+
+
+def split_labelled(labels: Sequence[str], rows: Sequence[Sequence[float]]) -> dict[str, Any]:
+    """Rows of a ``controller/internals`` vector → series arrays by signal group.
+
+    ``U_{axis}`` → ``u`` (N×4); ``{g}_{axis}`` → ``g`` (N×4); ``{g}_{axis}_{j}`` → ``g`` (N×4×M), for
+    any law's declared signals (:mod:`quad_rbf_ipid.laws.interface`).  Labels of another shape are
+    left out.
+    """
+    import numpy as np
+
+    idx = {lab: i for i, lab in enumerate(labels)}
+    groups: dict[str, None] = {}
+    for lab in labels:
+        for a in CONTROL_AXES:
+            tag = f"_{a}"
+            if lab.endswith(tag):
+                groups.setdefault(lab[:-len(tag)])
+                break
+            j = lab.rfind(tag + "_")
+            if j > 0 and lab[j + len(tag) + 1:].isdigit():
+                groups.setdefault(lab[:j] + "#")
+                break
+    M = np.asarray(rows, dtype=float).reshape(len(rows), len(labels))
+    out: dict[str, Any] = {}
+    for g in groups:
+        if g.endswith("#"):
+            name = g[:-1]
+            m = 0
+            while f"{name}_{CONTROL_AXES[0]}_{m}" in idx:
+                m += 1
+            cols = [[idx.get(f"{name}_{a}_{j}") for j in range(m)] for a in CONTROL_AXES]
+            if m and all(c is not None for row in cols for c in row):
+                out[name] = M[:, [c for row in cols for c in row]].reshape(len(rows), 4, m)
+        else:
+            cols = [idx.get(f"{g}_{a}") for a in CONTROL_AXES]
+            if all(c is not None for c in cols):
+                out["u" if g == "U" else g] = M[:, cols]
     return out
 
 

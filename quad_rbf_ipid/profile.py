@@ -30,7 +30,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from quad_rbf_ipid.laws.controller import MEMORIES, TDE_FEEDBACKS, VARIANTS, ControllerParams
+from quad_rbf_ipid.laws import registry
+from quad_rbf_ipid.laws.controller import MEMORIES, TDE_FEEDBACKS, ControllerParams, law_params_of
+from quad_rbf_ipid.laws.interface import declarations
 from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES
 from quad_rbf_ipid.messages import DEFAULT_ODOMETRY_LIMITS
 from quad_rbf_ipid.trajectory import TRAJECTORY_TYPES
@@ -62,6 +64,8 @@ class ParamSpec:
     read_only: bool = False
     field: str | None = None         # ControllerParams field it feeds (None: node-only)
     lo_open: bool = False            # lo itself is excluded (x > lo): a division needs it strictly positive
+    law: str | None = None           # the plug-in law (prefix) that declared it (ControllerParams.law_params)
+    law_choice: bool = False         # a law name: ``choices`` (registered) or any resolvable module:Class
 
     def expected(self) -> str:
         """Human description of what a valid value is."""
@@ -126,6 +130,12 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
         if not isinstance(value, str):
             raise bad("wrong type")
         if spec.choices and value not in spec.choices:
+            if spec.law_choice and ":" in value:
+                try:
+                    registry.resolve(value)
+                except registry.LawError as exc:
+                    raise bad(f"unknown value: {exc}") from None
+                return value
             raise bad("unknown value")
         return value
     if t == INTEGER:
@@ -173,8 +183,49 @@ def make_schema(specs: Iterable[ParamSpec]) -> dict[str, ParamSpec]:
     return out
 
 
+def law_specs(law_cls: type) -> list[ParamSpec]:
+    """The ROS parameters a law declares (``{name}.{field}``), from its ``Params`` dataclass metadata."""
+    prefix = law_cls.name
+    out = []
+    for fname, default, m in declarations(getattr(law_cls, "Params", None)):
+        if isinstance(default, bool):
+            t = BOOL
+        elif isinstance(default, int):
+            t = INTEGER
+        elif isinstance(default, float):
+            t = DOUBLE
+        elif isinstance(default, str):
+            t = STRING
+        elif isinstance(default, tuple) and default and all(isinstance(x, float) for x in default):
+            t = DOUBLE_ARRAY
+        else:
+            raise TypeError(f"{law_cls.__qualname__}.Params.{fname}: default {default!r} is not a float, int, "
+                            "bool, str or a non-empty tuple of floats")
+        unit = f" [{m['unit']}]" if m.get("unit") else ""
+        out.append(ParamSpec(
+            f"{prefix}.{fname}", t, default, f"{m['description']}{unit}", m.get("lo"), m.get("hi"),
+            length=len(default) if t == DOUBLE_ARRAY else None, choices=tuple(m.get("choices") or ()),
+            read_only=not m.get("live", True), lo_open=bool(m.get("lo_open")), law=prefix))
+    return out
+
+
+def _registered_law_specs() -> list[ParamSpec]:
+    specs: list[ParamSpec] = []
+    seen: set[str] = set()
+    for name, cls in registry.loadable().items():
+        if cls.name in seen:
+            continue
+        seen.add(cls.name)
+        try:
+            specs += law_specs(cls)
+        except TypeError as exc:
+            print(f"quad_rbf_ipid: skipping the parameters of law {name!r}: {exc}", file=sys.stderr)
+    return specs
+
+
 _P = ParamSpec
 _D = ControllerParams()
+_LAWS = registry.names()
 _AX = "per axis (z, phi, theta, psi)"
 
 #: How a node's threads are scheduled (:mod:`quad_rbf_ipid.scheduling`): declared by the controller and
@@ -191,8 +242,8 @@ SCHEDULING_SPECS: tuple[ParamSpec, ...] = (
 
 #: Every controller parameter (ROS name → spec), with the ``paper`` defaults (SPEC §5–7).
 CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
-    _P("variant", STRING, _D.variant, "control law: proposed | pid | ipid | ipid_rbf | robust_unfiltered",
-       choices=VARIANTS, field="variant"),
+    _P("variant", STRING, _D.variant, "control law: a registered law (" + " | ".join(_LAWS) + ") or module:Class "
+       "(entry point group quad_rbf_ipid.laws; doc/laws.md)", choices=_LAWS, field="variant", law_choice=True),
     _P("memory", STRING, _D.memory, "what u(t-h) holds: total (applied U) | ipid_only (U minus M_bar(dH+eps_f))",
        choices=MEMORIES, field="memory"),
     _P("accel_estimate", STRING, _D.accel_estimate, "TDE acceleration estimate", choices=ACCEL_ESTIMATES,
@@ -289,18 +340,42 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("odom_limits.angular_velocity", DOUBLE, DEFAULT_ODOMETRY_LIMITS.angular_velocity_radps, "odometry with a "
        "body rate beyond this [rad/s] is malformed (skipped)", 1e-3, 1e9, read_only=True),
     *SCHEDULING_SPECS,
+    *_registered_law_specs(),
 ])
+
+
+def controller_schema(variant: Any = None) -> dict[str, ParamSpec]:
+    """:data:`CONTROLLER_SCHEMA`, plus the parameters of ``variant`` when it is an unregistered
+    ``module:Class`` law (a registered law's are in the table already)."""
+    if not isinstance(variant, str) or ":" not in variant:
+        return CONTROLLER_SCHEMA
+    try:
+        cls = registry.resolve(variant)
+    except registry.LawError:
+        return CONTROLLER_SCHEMA
+    extra = [s for s in law_specs(cls) if s.name not in CONTROLLER_SCHEMA]
+    if not extra:
+        return CONTROLLER_SCHEMA
+    return {**CONTROLLER_SCHEMA, **make_schema(extra)}
 
 
 def controller_params(values: Mapping[str, Any]) -> ControllerParams:
     """Build :class:`ControllerParams` from validated ROS parameter values (defaults fill gaps)."""
-    kw = {}
-    for name, spec in CONTROLLER_SCHEMA.items():
+    kw: dict[str, Any] = {}
+    law: dict[str, Any] = {}
+    variant = values.get("variant", CONTROLLER_SCHEMA["variant"].default)
+    for name, spec in controller_schema(variant).items():
+        if spec.law is not None:
+            v = values.get(name, spec.default)
+            law[name] = tuple(v) if isinstance(v, list) else v
         if spec.field is None:
             continue
         v = values.get(name, spec.default)
         kw[spec.field] = tuple(v) if isinstance(v, list) else v
-    p = ControllerParams(**kw)
+    try:
+        p = ControllerParams(**kw, law_params=law)
+    except ValueError as exc:
+        raise ProfileError(str(exc), key="variant") from None
     check_controller_consistency(p)
     return p
 
@@ -311,6 +386,11 @@ def check_controller_consistency(p: ControllerParams) -> None:
         raise ProfileError(f"expected one weight per centre ({len(p.rbf_centers)}), got {len(p.rbf_w0)}", key="rbf.w0")
     if p.u_z_min >= p.u_z_max:
         raise ProfileError(f"expected u_z_min < u_z_max, got {p.u_z_min} >= {p.u_z_max}", key="saturation.u_z_min")
+    cls = registry.resolve(p.variant)
+    try:                                   # the law's own cross-field rules (Params.__post_init__)
+        law_params_of(cls, p.law_params)
+    except (TypeError, ValueError) as exc:
+        raise ProfileError(f"invalid {cls.name} parameters: {exc}", key=cls.name) from None
 
 
 # -- YAML files ------------------------------------------------------------------
@@ -342,7 +422,11 @@ class Profile:
         return out
 
     def controller(self) -> ControllerParams:
-        return controller_params(self.values("controller", CONTROLLER_SCHEMA))
+        return controller_params(self.values("controller", self.controller_schema()))
+
+    def controller_schema(self) -> dict[str, ParamSpec]:
+        """The controller table for this profile's ``variant`` (:func:`controller_schema`)."""
+        return controller_schema(self.sections.get("controller", {}).get("variant"))
 
 
 def validate_section(values: Mapping[str, Any], schema: Schema, *, path: str | None, node: str) -> dict[str, Any]:
@@ -382,7 +466,10 @@ def parse_profile(data: Any, schemas: Mapping[str, Schema], *, name: str, path: 
         if not isinstance(params, Mapping):
             raise ProfileError("expected a mapping of parameters", path=path, key=f"{node_name}.ros__parameters")
         flat = flatten(params)
-        prof.sections[node_name] = validate_section(flat, schemas[node_name], path=path, node=node_name)
+        schema = schemas[node_name]
+        if schema is CONTROLLER_SCHEMA:      # an unregistered module:Class law brings its parameters
+            schema = controller_schema(flat.get("variant"))
+        prof.sections[node_name] = validate_section(flat, schema, path=path, node=node_name)
     if "controller" in prof.sections:
         try:
             prof.controller()

@@ -67,7 +67,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from quad_rbf_ipid import mixer as mix
-from quad_rbf_ipid.laws.controller import _VARIANT_TERMS, ControllerParams
+from quad_rbf_ipid.laws.controller import ControllerParams
+from quad_rbf_ipid.laws.registry import resolve
 from quad_rbf_ipid.metrics import AFTER_S, INPUTS, TOLERANCE, after_window
 from quad_rbf_ipid.profile import Profile
 from quad_rbf_ipid import METRIC_AXES
@@ -936,8 +937,8 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for i in range(4):
         P[NP_FIXED + M + i * M:NP_FIXED + M + (i + 1) * M] = [c * cp.rbf_center_scale[i] for c in cp.rbf_centers]
     I = np.zeros(NI, dtype=np.int64)
-    use_rbf, use_rob, filtered = _VARIANT_TERMS.get(cp.variant, (False, False, True))
-    I[I_PID] = cp.variant == "pid"
+    is_pid, use_rbf, use_rob, filtered = compiled_terms(cp)
+    I[I_PID] = is_pid
     I[I_RBF], I[I_ROB], I[I_FILT] = use_rbf, use_rob, filtered
     I[I_IPIDONLY] = cp.memory == "ipid_only"
     I[I_VD] = cp.accel_estimate == "velocity_difference"
@@ -953,6 +954,29 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for i in range(4):
         Z[NZ_FIXED + i * M:NZ_FIXED + (i + 1) * M] = cp.rbf_w0
     return P, I, Z
+
+
+def compiled_terms(cp: ControllerParams) -> tuple[bool, bool, bool, bool] | None:
+    """The kernel's switches (pid, rbf, robust, filtered) of ``cp.variant``'s law (its ``KERNEL_TERMS``),
+    or None: the law has no compiled step and runs on the reference path."""
+    terms = getattr(resolve(cp.variant), "KERNEL_TERMS", None)
+    return None if terms is None else tuple(bool(x) for x in terms)
+
+
+_TOLD_LAWS: set[str] = set()
+
+
+def _uncompiled(cases: Sequence[Case]) -> list[int]:
+    """Indices of the cases whose law has no compiled step (said once per law)."""
+    out = []
+    for r, c in enumerate(cases):
+        if compiled_terms(c.cparams) is None:
+            out.append(r)
+            if c.cparams.variant not in _TOLD_LAWS:
+                _TOLD_LAWS.add(c.cparams.variant)
+                print(f"quadsil: law {c.cparams.variant!r} has no compiled step: its headless runs take the "
+                      "pure-Python reference path (sim_node.runner)", file=sys.stderr)
+    return out
 
 
 def _acc_init(R: int) -> np.ndarray:
@@ -1040,8 +1064,23 @@ def simulate_many(
     if not cases:
         return []
     n = cases[0].plant.steps if steps is None else int(steps)
-    if engine(engine_name) == "python":
+    slow = [] if engine(engine_name) == "python" else _uncompiled(cases)
+    if engine(engine_name) == "python" or len(slow) == len(cases):
         return [_reference_case(c, n, record, monitor, r) for r, c in enumerate(cases)]
+    if slow:                    # a batch mixing laws with and without a compiled step: split, keep the order
+        fast = [r for r in range(len(cases)) if r not in set(slow)]
+        sub_monitor = None
+        if monitor is not None:
+            def sub_monitor(r: int, k: int, ss: np.ndarray, sa: np.ndarray) -> bool:
+                return monitor(fast[r], k, ss, sa)
+        done = simulate_many([cases[r] for r in fast], steps=n, record=record, monitor=sub_monitor,
+                             parallel=parallel, engine_name=engine_name)
+        merged: list[BatchResult | None] = [None] * len(cases)
+        for r, b in zip(fast, done):
+            merged[r] = b
+        for r in slow:
+            merged[r] = _reference_case(cases[r], n, record, monitor, r)
+        return merged  # type: ignore[return-value]
     arr = _alloc(cases, n, record, monitor is not None)
     P, Iv, Z, HIST, A, T, NOISE, REC, FPH, sines = (
         arr[k] for k in ("P", "I", "Z", "HIST", "A", "T", "NOISE", "REC", "FPH", "SIN"))
@@ -1215,7 +1254,7 @@ def simulate(
     the same :func:`sim_node.runner.metrics_from_series` as the reference, so
     ``metrics.json`` is the reference's to the printed precision.
     """
-    if engine(engine_name) == "python":
+    if engine(engine_name) == "python" or _uncompiled([Case(plant, cparams)]):
         from sim_node.runner import simulate as reference
         from sim_node.variations import simulate_variation
 
@@ -1253,9 +1292,9 @@ def run_profile(
     """:func:`sim_node.runner.run_profile` on the chosen engine (default: the kernel when available)."""
     from sim_node.runner import run_profile as reference_run_profile
 
-    if engine(engine_name) == "python":
-        return reference_run_profile(profile, controller, duration)
     prof, cparams, plant = profile_setup(profile, controller, duration)
+    if engine(engine_name) == "python" or _uncompiled([Case(plant, cparams)]):
+        return reference_run_profile(profile, controller, duration)
     return simulate(plant, cparams, controller_name=cparams.variant, profile_name=prof.name, engine_name="kernel")
 
 

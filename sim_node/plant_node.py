@@ -56,7 +56,7 @@ from quad_rbf_ipid.controller_node import (
 )
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, decode_stamp, encode_clock, internals_labels,
-    rotor_command_problem, split_internals, split_reference, step_index, step_ns,
+    rotor_command_problem, split_labelled, split_reference, step_index, step_ns,
 )
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help
@@ -240,13 +240,14 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
 
     def _on_internals(self, data: bytes) -> None:
         try:
-            if self._int_codec is None:              # learn the number of RBF centres from the labels
+            if self._int_codec is None:              # the law's signals: learn the labels from the first one
                 from quad_rbf_ipid.messages import JointStateCodec
 
                 names = JointStateCodec.decode(data)[1]
-                m = sum(1 for n in names if n.startswith("W_z_"))
-                self._int_codec = LabelledCodec(internals_labels(m))
-                self._n_centers = m
+                if tuple(names[:4]) != internals_labels(0)[:4]:
+                    raise ValueError(f"expected labels starting U_z, U_phi, U_theta, U_psi, got {names[:4]}")
+                self._int_codec = LabelledCodec(names)
+                self._n_centers = sum(1 for n in names if n.startswith("W_z_"))
             ns, v = self._int_codec.decode_list(data)
         except (ValueError, struct.error, UnicodeDecodeError, IndexError, OverflowError) as exc:
             self._skip_signal("controller/internals", exc)
@@ -523,13 +524,9 @@ class PlantNode(_NodeBase):  # type: ignore[misc,valid-type]
             for key in ("ref", "x_d", "x_d_dot", "x_d_dd"):
                 out[key] = np.asarray([p[key] for p in parts], dtype=float).reshape(n, -1)
         if self._int_rows and self._int_codec is not None:
-            m = self._n_centers
             width = len(self._int_codec.names)
             rows = [self._int_rows.get(k, [float("nan")] * width) for k in range(n)]
-            parts = [split_internals(r, m) for r in rows]
-            for key in ("u", "u_raw", "e", "e_dot", "dH", "eps", "eps_f", "rho"):
-                out[key] = np.asarray([p[key] for p in parts], dtype=float).reshape(n, 4)
-            out["W"] = np.asarray([p["W"] for p in parts], dtype=float).reshape(n, 4, m)
+            out.update(split_labelled(self._int_codec.names, rows))
         missing = sum(1 for k in range(n) if k not in self._int_rows) if self._int_rows else None
         if missing:
             self.get_logger().warning(f"sample log: controller signals missing for {missing} samples (NaN)")

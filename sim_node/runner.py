@@ -14,6 +14,8 @@ One Python loop at 1 kHz following SPEC §10 exactly.  Output folder layout
         u (N×4)                 applied U_z [N], U_phi U_theta U_psi [N·m] (after saturation)
         u_raw (N×4)             unsaturated law output
         rotor_speeds (N×4)      w1..w4 [rad/s], held over [t_k, t_k+1)
+        then the law's declared signals (quad_rbf_ipid.laws.interface.Signal), N×4 or
+        N×4×columns each; the built-in variants:
         dH, eps, eps_f, rho (N×4)   RBF output, robust term, filtered term, rho
         W (N×4×M)               RBF weights after the step's update
     DIR/metrics.json     SPEC §8 metrics
@@ -122,12 +124,11 @@ def simulate(
     forward = mix.forward
     h = plant.h
     cols: dict[str, list] = {k: [] for k in (
-        "state", "ref", "x_d", "x_d_dot", "x_d_dd", "e", "e_dot", "u", "u_raw", "rotor_speeds",
-        "dH", "eps", "eps_f", "rho", "W")}
+        "state", "ref", "x_d", "x_d_dot", "x_d_dd", "e", "e_dot", "u", "u_raw", "rotor_speeds", "law")}
     ap = {k: v.append for k, v in cols.items()}
     a_state, a_ref, a_xd, a_xd1, a_xd2 = ap["state"], ap["ref"], ap["x_d"], ap["x_d_dot"], ap["x_d_dd"]
     a_e, a_ed, a_u, a_ur, a_w = ap["e"], ap["e_dot"], ap["u"], ap["u_raw"], ap["rotor_speeds"]
-    a_dh, a_eps, a_epsf, a_rho, a_W = ap["dH"], ap["eps"], ap["eps_f"], ap["rho"], ap["W"]
+    a_law, law_values = ap["law"], ctl.law.signal_values
     diverged, reason, t_div = False, None, None
     stopped = None
     fifo: deque = deque([(0.0, 0.0, 0.0, 0.0)] * int(delay_steps))
@@ -158,11 +159,7 @@ def simulate(
         a_u(ctl.u)
         a_ur(ctl.u_raw)
         a_w(w)
-        a_dh(ctl.dH)
-        a_eps(ctl.eps)
-        a_epsf(ctl.eps_f)
-        a_rho(tuple(ctl.robust.rho))
-        a_W([tuple(x) for x in ctl.rbf.W])
+        a_law(law_values())
         if delay_steps:
             fifo.append(w)
             w = fifo.popleft()
@@ -171,16 +168,13 @@ def simulate(
         if applied:     # what the controller's nominal mixer makes of the speeds really applied
             u_fed = ctl.input_of(w)
     wall = time.perf_counter() - t0
-    m = len(cparams.rbf_centers)
     k_done = len(cols["state"])
     series = {"t": np.arange(k_done, dtype=float) * h}
-    shapes = {"state": 12, "ref": 12, "W": None}
+    shapes = {"state": 12, "ref": 12}
+    law_rows = cols.pop("law")
     for key, rows in cols.items():
-        width = shapes.get(key, 4)
-        if key == "W":
-            series[key] = np.asarray(rows, dtype=float).reshape(k_done, 4, m)
-        else:
-            series[key] = np.asarray(rows, dtype=float).reshape(k_done, width)
+        series[key] = np.asarray(rows, dtype=float).reshape(k_done, shapes.get(key, 4))
+    series.update(law_series(ctl.law_signals(), law_rows))
     metrics = metrics_from_series(
         series, h=h, controller=controller_name or cparams.variant, profile=profile_name,
         duration_s=n * h, diverged=diverged, divergence=(f"{reason} at t = {t_div:.3f} s" if diverged else None),
@@ -193,6 +187,20 @@ def simulate(
         divergence=reason, divergence_time=t_div, wall_s=wall,
         params={"controller": _jsonable(asdict(cparams)), "plant": _jsonable(asdict(plant))},
     )
+
+
+def law_series(signals: Sequence[Any], rows: Sequence[Sequence[float]]) -> dict[str, np.ndarray]:
+    """A law's flat signal rows (``signal_values()`` per step) → one array per declared signal."""
+    n = len(rows)
+    width = sum(s.width for s in signals)
+    flat = np.asarray(rows, dtype=float).reshape(n, width)
+    out: dict[str, np.ndarray] = {}
+    at = 0
+    for s in signals:
+        block = flat[:, at:at + s.width]
+        out[s.name] = block.reshape(n, 4, s.columns) if s.columns else np.ascontiguousarray(block)
+        at += s.width
+    return out
 
 
 def profile_setup(

@@ -56,7 +56,7 @@ from typing import Any, Callable, Mapping, MutableMapping, Sequence
 
 import numpy as np
 
-from quad_rbf_ipid.laws.controller import VARIANTS
+from quad_rbf_ipid.laws import registry
 from quad_rbf_ipid.profile import ProfileError
 from sim_node.plant_config import MODES, PLANT_SCHEMA, load, plant_from_profile
 
@@ -332,8 +332,11 @@ def run_sil(
         raise ProfileError("controller remaps need two processes; drop --composed")
     if mode not in MODES:
         raise ProfileError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
-    if controller is not None and controller not in VARIANTS:
-        raise ProfileError(f"unknown controller {controller!r}; expected one of {', '.join(VARIANTS)}")
+    if controller is not None:
+        try:
+            registry.resolve(controller)
+        except registry.LawError as exc:
+            raise ProfileError(f"unknown controller: {exc}") from None
     prof = load(profile)
     variant = controller or prof.controller().variant
     plant = plant_from_profile(prof)

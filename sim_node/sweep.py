@@ -269,10 +269,11 @@ def records_equal(a: dict[str, Any], b: dict[str, Any]) -> bool:
 
 
 def parse_controllers(text: str | Sequence[str]) -> tuple[str, ...]:
-    from quad_rbf_ipid.laws.controller import VARIANTS
+    from quad_rbf_ipid.laws import registry
 
     names = tuple(x.strip() for x in (text.split(",") if isinstance(text, str) else text) if x.strip())
-    bad = [x for x in names if x not in VARIANTS]
+    bad = [x for x in names if not registry.is_law_name(x)]
     if bad or not names:
-        raise ValueError(f"unknown controller(s) {', '.join(bad) or '(none)'}; expected some of {', '.join(VARIANTS)}")
+        raise ValueError(f"unknown controller(s) {', '.join(bad) or '(none)'}; expected some of "
+                         f"{', '.join(registry.names())} or module:Class")
     return names

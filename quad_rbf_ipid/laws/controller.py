@@ -19,26 +19,30 @@ u_prev=...)`` then takes the input the plant really applied over
 [t - h, t] (plant time of the measurement), so Eq. 29 pairs a_est with the
 u(t-h) that caused it (``tde_feedback``, SPEC §6 note in the README).
 
-Variants: ``pid`` (baseline, §7), ``ipid`` (Eq. 29 alone), ``ipid_rbf``
-(+ RBF), ``robust_unfiltered`` (+ RBF + eps, no filter), ``proposed``
-(+ RBF + reverse-saturated eps).  Every internal signal is a plain attribute
-so nodes, the headless runner and tests log the same values.
+The law of step 2 is a plug-in (:mod:`quad_rbf_ipid.laws.interface`, doc/laws.md):
+``variant`` names a registered law (entry point group ``quad_rbf_ipid.laws``)
+or ``module:Class``.  The built-in variants (:mod:`quad_rbf_ipid.laws.builtin`):
+``pid`` (baseline, §7), ``ipid`` (Eq. 29 alone), ``ipid_rbf`` (+ RBF),
+``robust_unfiltered`` (+ RBF + eps, no filter), ``proposed`` (+ RBF +
+reverse-saturated eps); peer baselines ``adrc`` and ``px4_cascade``.  The rig
+passes the law the input applied over the last step (its own saturated output,
+or ``u_prev``); every internal signal is a plain attribute (the law's declared
+signals on ``law``) so nodes, the headless runner and tests log the same values.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-from typing import Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping, Sequence
 
 from quad_rbf_ipid import mixer as mix
-from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES, IPID, AccelerationEstimator
-from quad_rbf_ipid.laws.pid import PID
-from quad_rbf_ipid.laws.rbf import RBFNetworks
-from quad_rbf_ipid.laws.robust_term import AdaptiveRobustTerms
+from quad_rbf_ipid.laws.interface import Rig, Signal, signal_labels
+from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES
+from quad_rbf_ipid.laws.registry import LawError, resolve
 from quad_rbf_ipid.position_loop import PositionLoop
 from quad_rbf_ipid.trajectory import make_reference
 
+#: The built-in variants (registered like any other law; ``registry.names()`` lists every law).
 VARIANTS = ("proposed", "pid", "ipid", "ipid_rbf", "robust_unfiltered")
 MEMORIES = ("total", "ipid_only")
 #: Where Eq. 29's u(t-h) comes from: ``command`` = the law's own last applied
@@ -46,13 +50,6 @@ MEMORIES = ("total", "ipid_only")
 #: input the plant reports it applied over [t-h, t] (falls back to ``command``
 #: when that report is missing); ``auto`` = ``applied`` in realtime, else ``command``.
 TDE_FEEDBACKS = ("auto", "command", "applied")
-#: (uses RBF, uses robust term, robust term filtered) per I-PID variant.
-_VARIANT_TERMS = {
-    "ipid": (False, False, True),
-    "ipid_rbf": (True, False, True),
-    "robust_unfiltered": (True, True, False),
-    "proposed": (True, True, True),
-}
 
 Vec4 = tuple[float, float, float, float]
 
@@ -117,10 +114,15 @@ class ControllerParams:
     torque_max: tuple[float, float, float] = (10.0, 10.0, 10.0)
     physical_rotors: bool = False
     w_max: float = 0.0                                 # rad/s; 0 = hover-limit speed
+    #: the plug-in laws' own parameters by ROS name (``adrc.omega_c`` ...); missing ones take the
+    #: law's declared default
+    law_params: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.variant not in VARIANTS:
-            raise ValueError(f"unknown variant {self.variant!r}; expected one of {', '.join(VARIANTS)}")
+        try:
+            resolve(self.variant)
+        except LawError as exc:
+            raise ValueError(f"unknown variant: {exc}") from None
         if self.memory not in MEMORIES:
             raise ValueError(f"unknown memory {self.memory!r}; expected one of {', '.join(MEMORIES)}")
         if self.tde_feedback not in TDE_FEEDBACKS:
@@ -129,24 +131,52 @@ class ControllerParams:
             raise ValueError(f"unknown accel_estimate {self.accel_estimate!r}; expected one of {', '.join(ACCEL_ESTIMATES)}")
 
 
+def rig_of(p: ControllerParams) -> Rig:
+    """What the rig tells a law (:class:`~quad_rbf_ipid.laws.interface.Rig`)."""
+    return Rig(h=p.h, gravity=p.gravity, mass=p.mass, m_bar=tuple(p.m_bar), u_z_min=p.u_z_min,
+               u_z_max=p.u_z_max, torque_max=tuple(p.torque_max), controller=p)
+
+
+def law_params_of(law_cls: type, values: Mapping[str, Any]) -> Any:
+    """The law's ``Params`` instance from ROS-named ``values`` (declared defaults fill gaps), or None."""
+    pc = getattr(law_cls, "Params", None)
+    if pc is None:
+        return None
+    prefix = law_cls.name
+    kw = {}
+    for f in fields(pc):
+        v = values.get(f"{prefix}.{f.name}", f.default)
+        kw[f.name] = tuple(v) if isinstance(v, list) else v
+    return pc(**kw)
+
+
+def make_law(p: ControllerParams) -> Any:
+    """A new law instance for ``p.variant`` with its parameters."""
+    cls = resolve(p.variant)
+    return cls(law_params_of(cls, p.law_params), rig_of(p))
+
+
+#: The rig's own signals, first on ``controller/internals`` (then the law's).
+RIG_SIGNALS: tuple[Signal, ...] = (
+    Signal("u_raw", "N (z), N·m (attitude)", "unsaturated law output"),
+    Signal("e", "m (z), rad (attitude)", "error x_d - x"),
+    Signal("e_dot", "m/s (z), rad/s (attitude)", "error rate x_d_dot - x_dot"),
+)
+
+
 class Controller:
-    """Composes position loop, per-axis laws, saturation and inverse mixer."""
+    """The rig: reference, position loop, the law, saturation and inverse mixer."""
 
     def __init__(self, params: ControllerParams | None = None) -> None:
         p = self.params = params or ControllerParams()
-        h = p.h
-        self.position_loop = PositionLoop(h=h)
-        self.ipid = IPID(4, h=h)
-        self.pid = PID(4, h=h)
-        self.rbf = RBFNetworks(4, centers=p.rbf_centers, w0=p.rbf_w0, h=h)
-        self.robust = AdaptiveRobustTerms(4, h=h)
-        self.accel = AccelerationEstimator(4, p.accel_estimate, h)
+        self.position_loop = PositionLoop(h=p.h)
+        self.law = make_law(p)
         self._configure(p)
         self.reset()
 
     # -- configuration -------------------------------------------------
     def _configure(self, p: ControllerParams) -> None:
-        """Push parameters into the parts without touching their adaptive state."""
+        """Push the rig's parameters into its parts (the law is configured by the caller)."""
         self.reference = make_reference(
             p.trajectory_type, radius=p.trajectory_radius, omega=p.trajectory_omega,
             decay=p.trajectory_decay, climb_rate=p.trajectory_climb_rate, psi=p.trajectory_psi,
@@ -154,16 +184,6 @@ class Controller:
         )
         pl = self.position_loop
         pl.kp, pl.kd, pl.g, pl.min_thrust_ratio = p.pos_kp, p.pos_kd, p.gravity, p.pos_min_thrust_ratio
-        self.ipid.configure(p.ipid_kp, p.ipid_ki, p.ipid_kd, p.m_bar)
-        self.pid.configure(p.pid_kp, p.pid_ki, p.pid_kd)
-        self.rbf.configure(p.rbf_centers, p.rbf_width, p.rbf_w0, p.rbf_gamma, p.rbf_sigma, p.rbf_center_scale)
-        use_rbf, use_robust, filtered = _VARIANT_TERMS.get(p.variant, (False, False, True))
-        self.robust.configure(p.mu1, p.mu2, p.kappa, p.beta, p.threshold, p.rho0, filtered)
-        if self.accel.method != p.accel_estimate:
-            self.accel = AccelerationEstimator(4, p.accel_estimate, p.h)
-        self._pid = p.variant == "pid"
-        self._use_rbf, self._use_robust = use_rbf, use_robust
-        self._ipid_only = p.memory == "ipid_only"
         self._mg = p.mass * p.gravity
         self._mixer = mix.MixerParams(p.mixer_b, p.mixer_l, p.mixer_d)
         self._sat = mix.Saturation(p.u_z_min, p.u_z_max, tuple(p.torque_max))
@@ -171,35 +191,41 @@ class Controller:
         #: the realtime watchdog's safe output: level hover thrust m g, no torque [rad/s]
         self.safe_rotor_speeds = mix.inverse(self._mixer, self._sat.apply((self._mg, 0.0, 0.0, 0.0)),
                                              p.physical_rotors, self._w_max)
-        self._p12, self._p22 = p.p12, p.p22
 
     def set_params(self, params: ControllerParams) -> None:
         """Apply new parameters between steps; adaptive state and memories are kept.
 
         ``h``, ``rbf_w0``, ``rho0`` and the number of centres only matter at
-        :meth:`reset` (read-only on the node).
+        :meth:`reset` (read-only on the node).  A new ``variant`` makes a new
+        law, which may adopt the old one's state (``take_state_from``; the
+        built-in variants keep theirs, as one composed controller).
         """
         if len(params.rbf_centers) != len(self.params.rbf_centers):
             raise ValueError("the number of RBF centres cannot change while running")
         if params.h != self.params.h:
             raise ValueError("the control period h cannot change while running")
+        if params.variant != self.params.variant:
+            law = make_law(params)
+            take = getattr(law, "take_state_from", None)
+            if take is not None:
+                take(self.law)
+        else:
+            law = self.law
+            law.configure(law_params_of(type(law), params.law_params), rig_of(params))
         self._configure(params)
+        self.law = law
         self.params = params
 
     def reset(self) -> None:
         """Back to k = 0: memories, integrals, weights and rho to their initial values."""
-        for part in (self.position_loop, self.ipid, self.pid, self.rbf, self.robust, self.accel):
-            part.reset()
+        self.position_loop.reset()
+        self.law.reset()
         self.k = 0
         z4 = [0.0] * 4
         self.ref: tuple[float, ...] = (0.0,) * 12
         self.x_d = self.x_d_dot = self.x_d_dd = self.e = self.e_dot = tuple(z4)
         self.u_raw: list[float] = list(z4)
         self.u: Vec4 = (0.0, 0.0, 0.0, 0.0)
-        self.dH: list[float] = list(z4)
-        self.eps: list[float] = list(z4)
-        self.eps_f: list[float] = list(z4)
-        self._extra: list[float] = list(z4)
         self.rotor_speeds: Vec4 = (0.0, 0.0, 0.0, 0.0)
 
     # -- the step ----------------------------------------------------------
@@ -207,68 +233,76 @@ class Controller:
         """One control step for the state at ``t`` [s]; returns rotor speeds w1..w4 [rad/s].
 
         ``u_prev``: the input (U_z [N], U_phi, U_theta, U_psi [N·m]) the plant
-        applied over [t - h, t], when known; it replaces the TDE memory u(t-h)
-        for this step (``ipid_only``: minus M_bar (dH + eps_f) of the previous
-        step).  ``None``: the law's own memory (SPEC §10).  ``samples``:
-        periods h since the previous stepped sample (> 1 when samples were
-        missed), used by the finite differences.
+        applied over [t - h, t], when known; ``None``: the rig's own last
+        applied (saturated) output (SPEC §10).  The law gets it as its u(t-h)
+        (the built-in ``ipid_only`` memory subtracts M_bar (dH + eps_f) of the
+        previous step).  ``samples``: periods h since the previous stepped
+        sample (> 1 when samples were missed), used by the finite differences.
         """
-        if u_prev is not None and not self._pid:
-            self._commit_memory(u_prev, self._extra)
+        if u_prev is None:
+            u_prev = self.u
         ref = self.reference(t)
         self.ref = ref
         phi_d, phi_d1, phi_d2, th_d, th_d1, th_d2 = self.position_loop.step(ref, state, samples)
         xd = (ref[2], phi_d, th_d, ref[9])
         xd1 = (ref[5], phi_d1, th_d1, ref[10])
         xd2 = (ref[8], phi_d2, th_d2, ref[11])
-        x = (state[2], state[3], state[4], state[5])
-        v = (state[8], state[9], state[10], state[11])
-        e = (xd[0] - x[0], xd[1] - x[1], xd[2] - x[2], xd[3] - x[3])
-        ed = (xd1[0] - v[0], xd1[1] - v[1], xd1[2] - v[2], xd1[3] - v[3])
+        e = (xd[0] - state[2], xd[1] - state[3], xd[2] - state[4], xd[3] - state[5])
+        ed = (xd1[0] - state[8], xd1[1] - state[9], xd1[2] - state[10], xd1[3] - state[11])
         self.x_d, self.x_d_dot, self.x_d_dd, self.e, self.e_dot = xd, xd1, xd2, e, ed
-        a_est = self.accel.step(x, v, samples)
-        zero = [0.0, 0.0, 0.0, 0.0]
-        if self._pid:
-            u_raw = self.pid.step(e, ed)
-            u_raw[0] = (self._mg + u_raw[0]) / (math.cos(state[3]) * math.cos(state[4]))
-            dh = eps = epsf = extra = zero
-        else:
-            if self._use_rbf or self._use_robust:
-                p12, p22 = self._p12, self._p22
-                epb = [p12 * e[0] + p22 * ed[0], p12 * e[1] + p22 * ed[1],
-                       p12 * e[2] + p22 * ed[2], p12 * e[3] + p22 * ed[3]]
-            dh = self.rbf.step(e, ed, epb) if self._use_rbf else zero
-            if self._use_robust:
-                epsf = self.robust.step(e, ed, epb)
-                eps = self.robust.eps
-                extra = [dh[0] + epsf[0], dh[1] + epsf[1], dh[2] + epsf[2], dh[3] + epsf[3]]
-            else:
-                eps = epsf = zero
-                extra = dh
-            u_raw = self.ipid.step(e, ed, xd2, a_est, extra)
-        self.u_raw, self.dH, self.eps, self.eps_f = u_raw, dh, eps, epsf
-        self._extra = extra
+        u_raw = self.law.step(t, state, xd, xd1, xd2, e, ed, u_prev, samples)
+        self.u_raw = u_raw
         u = self.u = self._sat.apply((u_raw[0], u_raw[1], u_raw[2], u_raw[3]))
-        self._commit_memory(u, extra)
         self.k += 1
         p = self.params
         self.rotor_speeds = w = mix.inverse(self._mixer, u, p.physical_rotors, self._w_max)
         return w
-
-    def _commit_memory(self, u: Sequence[float], extra: Sequence[float]) -> None:
-        """TDE memory u(t-h) := the applied input ``u``, or only its I-PID part (``ipid_only``)."""
-        if self._ipid_only and not self._pid:
-            mb = self.ipid.m_bar
-            self.ipid.commit([u[i] - mb[i] * extra[i] for i in range(4)])
-        else:
-            self.ipid.commit(u)
 
     def input_of(self, w: Sequence[float]) -> Vec4:
         """The input (U_z [N], U_phi, U_theta, U_psi [N·m]) rotor speeds ``w`` [rad/s] make,
         by this controller's own mixer model (Eq. 40): how it reads the plant's applied speeds."""
         return mix.forward(self._mixer, w)[:4]
 
-    # -- logging helpers -------------------------------------------------
+    # -- signals -----------------------------------------------------------
+    def law_signals(self) -> tuple[Signal, ...]:
+        """The law's declared signals (this instance's sizes)."""
+        return tuple(self.law.signals())
+
+    def internals_labels(self) -> tuple[str, ...]:
+        """Labels of ``controller/internals``: U_{axis}, the rig's signals, then the law's."""
+        from quad_rbf_ipid.laws.interface import AXES
+
+        return tuple(f"U_{a}" for a in AXES) + signal_labels(RIG_SIGNALS) + signal_labels(self.law_signals())
+
+    def internals_values(self) -> list[float]:
+        """Values for :meth:`internals_labels` after a step."""
+        return [*self.u, *self.u_raw, *self.e, *self.e_dot, *self.law.signal_values()]
+
+    # -- built-in law state (the I-PID family; AttributeError for other laws) ----------
+    @property
+    def rbf(self) -> Any:
+        return self.law.rbf
+
+    @property
+    def robust(self) -> Any:
+        return self.law.robust
+
+    @property
+    def ipid(self) -> Any:
+        return self.law.ipid
+
+    @property
+    def dH(self) -> list[float]:
+        return self.law.dH
+
+    @property
+    def eps(self) -> list[float]:
+        return self.law.eps
+
+    @property
+    def eps_f(self) -> list[float]:
+        return self.law.eps_f
+
     @property
     def rho(self) -> list[float]:
         """Adaptive robust gain per axis."""

@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from quad_rbf_ipid.laws.controller import VARIANTS
+from quad_rbf_ipid.laws import registry
 from quad_rbf_ipid.profile import ProfileError
 
 #: longest scenario [s] accepted without --force (600 s = 600 000 samples at 1 kHz, ~0.6 GB headless)
@@ -110,14 +110,24 @@ def check_caps(args: argparse.Namespace) -> str | None:
             return f"{opt} {v:g} is longer than {limit:g} s; pass --force to run it anyway"
     return None
 
+def law_name(text: str) -> str:
+    """argparse type of ``--controller``: a registered law name or an importable ``module:Class``."""
+    try:
+        registry.resolve(text)
+    except registry.LawError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
 #: ``--compare`` runs these two, in this order
 COMPARE = ("proposed", "pid")
 
 
 def add_run_options(p: argparse.ArgumentParser, *, out_default: str | None = None) -> None:
     """--controller, --profile, --duration, --out."""
-    p.add_argument("--controller", choices=VARIANTS, default=None,
-                   help="control law (default: the profile's `variant`)")
+    p.add_argument("--controller", type=law_name, default=None, metavar="LAW",
+                   help="control law: a registered law (" + ", ".join(registry.names()) + ") or module:Class "
+                        "(default: the profile's `variant`; doc/laws.md)")
     p.add_argument("--profile", default="paper",
                    help="profile name in config/ (paper, paper_literal, ...) or a YAML path (default: paper)")
     p.add_argument("--duration", type=duration, default=None,

@@ -1,0 +1,311 @@
+"""Bring your own law (issue 14): the interface, discovery, declarations and the example package.
+
+The example (examples/quad_law_example, its own pip package) is installed with ``pip --target`` into
+a temporary directory put on PYTHONPATH of the child processes only: the test venv is not changed,
+and the project's code is not touched.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import make_ros_env, next_domain_id
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLE = ROOT / "examples" / "quad_law_example"
+
+
+# -- registry and declarations ---------------------------------------------------
+
+def test_builtin_and_peer_laws_are_registered_through_entry_points():
+    from importlib.metadata import entry_points
+
+    from quad_rbf_ipid.laws import registry
+
+    eps = {ep.name: ep.value for ep in entry_points(group=registry.ENTRY_POINT_GROUP)}
+    for name in ("proposed", "pid", "ipid", "ipid_rbf", "robust_unfiltered", "adrc", "px4_cascade"):
+        assert name in eps, name                                  # installed metadata, not a special case
+        assert registry.resolve(name).__module__ + ":" + registry.resolve(name).__qualname__ == eps[name]
+
+
+@pytest.mark.parametrize("name, why", [
+    ("no_such_law", "unknown law 'no_such_law'"),
+    ("no_such_module_xyz:Law", "cannot import module 'no_such_module_xyz'"),
+    ("quad_rbf_ipid.laws.adrc:Nope", "has no attribute 'Nope'"),
+    ("quad_rbf_ipid.laws.adrc:ADRCParams", "is not a law"),
+])
+def test_a_bad_law_name_is_a_clear_error(name, why):
+    from quad_rbf_ipid.laws import registry
+    from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, check_value
+
+    with pytest.raises(registry.LawError, match=why):
+        registry.resolve(name)
+    with pytest.raises(ProfileError, match="unknown value"):
+        check_value(CONTROLLER_SCHEMA["variant"], name)
+
+
+def test_quadsil_rejects_a_bad_module_class_before_running():
+    r = subprocess.run([sys.executable, "-m", "sim_node.cli", "sim", "--controller", "no_such_module_xyz:Law"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "cannot import module 'no_such_module_xyz'" in r.stderr
+
+
+def test_law_parameters_derive_from_the_declaration():
+    from quad_rbf_ipid.laws.adrc import ADRCParams
+    from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, DOUBLE_ARRAY, ProfileError, check_value, controller_params
+
+    s = CONTROLLER_SCHEMA["adrc.omega_c"]
+    assert s.type == DOUBLE_ARRAY and s.length == 4 and s.default == ADRCParams().omega_c
+    assert "rad/s" in s.description and s.lo_open and not s.read_only
+    assert CONTROLLER_SCHEMA["adrc.hover_init"].read_only                  # live=False
+    with pytest.raises(ProfileError, match="out of range"):
+        check_value(s, (0.0, 1.0, 1.0, 1.0))
+    # a cross-field rule of the law (Params.__post_init__) refuses the set, naming why
+    values = {k: v.default for k, v in CONTROLLER_SCHEMA.items()}
+    values.update({"variant": "adrc", "adrc.omega_o": (1.0, 120.0, 120.0, 80.0)})
+    with pytest.raises(ProfileError, match="omega_o must be at least omega_c"):
+        controller_params(values)
+
+
+def test_a_module_class_law_brings_its_parameters_to_a_profile(tmp_path):
+    from quad_rbf_ipid.profile import ProfileError
+    from sim_node.plant_config import load
+
+    p = tmp_path / "p.yaml"
+    p.write_text("controller:\n  ros__parameters:\n    variant: law_for_tests:Damped\n"
+                 "    damped:\n      kd: [3.0, 30.0, 30.0, 10.0]\n")
+    sys.path.insert(0, str(Path(__file__).parent))
+    try:
+        prof = load(str(p))
+        cp = prof.controller()
+        assert cp.law_params["damped.kd"] == (3.0, 30.0, 30.0, 10.0)
+        p.write_text("controller:\n  ros__parameters:\n    variant: law_for_tests:Damped\n"
+                     "    damped:\n      kx: [3.0, 30.0, 30.0, 10.0]\n")
+        with pytest.raises(ProfileError, match="unknown parameter.*damped.kx"):
+            load(str(p))
+    finally:
+        sys.path.remove(str(Path(__file__).parent))
+
+
+# -- the two peer baselines ---------------------------------------------------------
+
+def _hover_run(variant, seconds=4.0, disturbance=None, **law):
+    """Closed loop on the hover reference (paper plant, no Eq. 42 forcing) with an optional step
+    disturbance torque/force ``disturbance = (t0, axis, value)`` added to the applied input."""
+    from quad_rbf_ipid import mixer as mix
+    from quad_rbf_ipid.laws.controller import Controller
+    from sim_node.plant_config import load, plant_from_profile
+
+    prof = load("paper")
+    plant = replace(plant_from_profile(prof), initial_state=(0.0,) * 12)
+    plant = replace(plant, disturbance=replace(plant.disturbance, scale=0.0))
+    cp = replace(prof.controller(), variant=variant, trajectory_type="hover",
+                 law_params={**prof.controller().law_params, **law})
+    ctl = Controller(cp)
+    dyn = plant.make_dynamics()
+    out = []
+    for k in range(int(seconds / plant.h)):
+        t = k * plant.h
+        w = ctl.step(t, dyn.state)
+        u = list(mix.forward(plant.mixer, w)[:4])
+        if disturbance is not None and t >= disturbance[0]:
+            u[disturbance[1]] += disturbance[2]
+        om = mix.forward(plant.mixer, w)[4]
+        dyn.step(tuple(u), om)
+        out.append((t, *dyn.state))
+    return np.asarray(out), ctl
+
+
+def test_adrc_rejects_a_step_disturbance():
+    """A constant roll torque from t = 1 s (about 40 % of what tilts the vehicle 1 rad/s² … x 20):
+    the ESO's f estimate takes it over and phi returns to its target, without an integrator."""
+    d_torque = 0.02                                                   # N·m, I_x = 0.0023 kg m²
+    run, ctl = _hover_run("adrc", 4.0, disturbance=(1.0, 1, d_torque))
+    t, phi = run[:, 0], run[:, 4]
+    late = t > 3.0
+    assert np.max(np.abs(phi[late])) < 2e-3                           # rejected (a P-only loop keeps an offset)
+    assert np.max(np.abs(phi[(t > 1.0) & (t < 1.5)])) > 5e-4           # ... and the disturbance was felt
+    # the ESO's total-disturbance estimate on phi carries -d / M_bar_phi-ish (b0 = 1 / M_bar)
+    assert ctl.law.eso_f[1] == pytest.approx(d_torque / 0.0023, rel=0.25)
+
+
+def test_adrc_without_its_observer_bandwidth_cannot_reject_it():
+    """The same disturbance with a slow observer (w_o = w_c): a much larger excursion (the test above
+    is about the ESO, not about any stabilising loop)."""
+    fast, _ = _hover_run("adrc", 2.0, disturbance=(1.0, 1, 0.02))
+    slow, _ = _hover_run("adrc", 2.0, disturbance=(1.0, 1, 0.02),
+                         **{"adrc.omega_o": (4.0, 12.0, 12.0, 8.0)})
+    assert np.max(np.abs(slow[:, 4])) > 2 * np.max(np.abs(fast[:, 4]))
+
+
+def test_px4_cascade_holds_hover_and_tracks_a_step():
+    from quad_rbf_ipid.laws.controller import Controller
+    from sim_node.plant_config import load, plant_from_profile
+    from sim_node.runner import simulate
+
+    prof = load("paper")
+    plant = replace(plant_from_profile(prof), duration=6.0, initial_state=(0.0,) * 12)
+    plant = replace(plant, disturbance=replace(plant.disturbance, scale=0.0))
+    hover = simulate(plant, replace(prof.controller(), variant="px4_cascade", trajectory_type="hover",
+                                          trajectory_psi=0.0))
+    assert not hover.diverged and np.max(np.abs(hover.series["state"][:, :6])) < 1e-6      # no drift
+    cp = replace(prof.controller(), variant="px4_cascade", trajectory_type="step", trajectory_step_time=1.0,
+                 trajectory_psi=0.0,
+                 trajectory_step_size=(0.0, 0.0, 0.5, 0.5))
+    step = simulate(plant, cp)
+    s, t = step.series["state"], step.series["t"]
+    assert not step.diverged
+    assert abs(s[t > 5.0, 2][-1] - 0.5) < 0.02 and abs(s[t > 5.0, 5][-1] - 0.5) < 0.01     # z, psi reached
+    assert np.max(s[:, 5]) < 0.5 * 1.3                                                     # overshoot < 30 %
+    assert Controller(cp).law.rate_sp == [0.0] * 4                                          # signals declared
+
+
+@pytest.mark.parametrize("law", ["adrc", "px4_cascade"])
+def test_peer_baselines_fly_the_paper_spiral(law):
+    from sim_node.runner import run_profile
+
+    r = run_profile("paper", law, 6.0)
+    assert not r.diverged
+    ax = r.metrics["axes"]
+    assert ax["z"]["rmse"] < 0.2 and ax["phi"]["rmse_after_3s"] < 0.02 and ax["psi"]["rmse_after_3s"] < 0.06
+    assert "rate_sp" in r.series if law == "px4_cascade" else r.series["eso_f"].shape == (6000, 4)
+
+
+def test_an_uncompiled_law_runs_headless_on_the_reference_path(capfd):
+    from sim_node import kernel
+    from sim_node.runner import run_profile
+
+    k = kernel.run_profile("paper", "adrc", 0.5)
+    ref = run_profile("paper", "adrc", 0.5)
+    assert np.array_equal(k.series["state"], ref.series["state"])
+    assert "no compiled step" in capfd.readouterr().err
+    prof_cases = kernel.simulate_many([kernel.Case(*_plant_and(v), name=v) for v in ("proposed", "adrc", "pid")],
+                                      steps=300)
+    assert [b.metrics["controller"] for b in prof_cases] == ["proposed", "adrc", "pid"]
+
+
+def _plant_and(variant):
+    from sim_node.runner import profile_setup
+
+    _, cp, plant = profile_setup("paper", variant, 0.3)
+    return plant, cp
+
+
+# -- the example package, outside the project -----------------------------------------
+
+@pytest.fixture(scope="module")
+def example_path(tmp_path_factory):
+    """examples/quad_law_example installed (pip --target) into a temporary directory."""
+    target = tmp_path_factory.mktemp("example_site")
+    src = tmp_path_factory.mktemp("example_src") / "quad_law_example"
+    shutil.copytree(EXAMPLE, src, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))
+    # an ordinary pip install (PEP 517, build isolation: the package index, as `make venv` uses it)
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(target),
+                        str(src)],
+                       capture_output=True, text=True, timeout=300)
+    if r.returncode != 0:
+        pytest.fail(f"pip install of the example failed:\n{r.stdout}\n{r.stderr}")
+    return target
+
+
+def _env_with(path, extra=None):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(path) + os.pathsep + env.get("PYTHONPATH", "")
+    env.update(extra or {})
+    return env
+
+
+@pytest.mark.timeout(120)
+def test_the_example_law_is_found_and_runs_headless(example_path, tmp_path):
+    env = _env_with(example_path)
+    r = subprocess.run([sys.executable, "-m", "sim_node.cli", "sim", "--controller", "pd_hover", "--duration", "2",
+                        "--out", str(tmp_path / "sim")], capture_output=True, text=True, timeout=110, env=env)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "pd_hover / paper: 2000 steps" in r.stdout
+    with np.load(tmp_path / "sim" / "timeseries.npz") as z:
+        assert z["acc_cmd"].shape == (2000, 4) and np.all(np.isfinite(z["acc_cmd"]))   # its declared signal
+    m = json.loads((tmp_path / "sim" / "metrics.json").read_text())
+    assert not m["diverged"] and m["axes"]["z"]["rmse"] < 0.2
+    # without the install, the same name is unknown: nothing in the project knows it
+    r = subprocess.run([sys.executable, "-m", "sim_node.cli", "sim", "--controller", "pd_hover"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "unknown law 'pd_hover'" in r.stderr
+
+
+@pytest.mark.timeout(240)
+def test_the_example_law_over_dds_with_a_live_parameter_set(example_path, tmp_path):
+    """`quadsil run` (lockstep, two processes, recorder, report) with pd_hover; once /clock passes
+    0.5 s a parameter client sets pd_hover.kp (accepted) and an out-of-range value (rejected, why)."""
+    dom = next_domain_id()
+    env = _env_with(example_path, make_ros_env(dom))
+    env["PYTHONPATH"] = str(example_path) + os.pathsep + env.get("PYTHONPATH", "")
+    result: dict = {}
+    out = tmp_path / "run"
+
+    def setter():
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter import Parameter
+        from rclpy.parameter_client import AsyncParameterClient
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        ctx = rclpy.Context()
+        ctx.init(domain_id=dom)
+        node = rclpy.create_node("param_setter", context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        try:
+            ex.add_node(node)
+            now = {"ns": 0}
+            node.create_subscription(Clock, "/clock", lambda m: now.update(ns=m.clock.sec * 10**9 + m.clock.nanosec),
+                                     QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+            cli = AsyncParameterClient(node, "controller")
+            if not cli.wait_for_services(timeout_sec=90.0):
+                return
+            end = time.monotonic() + 90
+            while now["ns"] < 500_000_000 and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            for key, value in (("bad", [9.0, -1.0, 100.0, 40.0]), ("ok", [9.0, 120.0, 120.0, 40.0])):
+                fut = cli.set_parameters([Parameter("pd_hover.kp", Parameter.Type.DOUBLE_ARRAY, value)])
+                ex.spin_until_future_complete(fut, timeout_sec=10.0)
+                res = fut.result().results[0] if fut.done() else None
+                result[key] = (res.successful, res.reason) if res is not None else None
+        finally:
+            ex.shutdown()
+            node.destroy_node()
+            ctx.try_shutdown()
+
+    th = threading.Thread(target=setter, daemon=True)
+    th.start()
+    r = subprocess.run([sys.executable, "-m", "sim_node.cli", "run", "--controller", "pd_hover", "--duration", "2",
+                        "--real-time-factor", "1.0", "--out", str(out), "--domain-id", str(dom)],
+                       capture_output=True, text=True, timeout=220, env=env)
+    th.join(30)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "pd_hover / paper: 2000 steps" in r.stdout
+    assert result.get("bad") is not None and result["bad"][0] is False and "out of range" in result["bad"][1]
+    assert result.get("ok") == (True, "")
+    logs = "".join(p.read_text(errors="replace") for p in (out / "logs").glob("*"))
+    assert "pd_hover.kp = [9, 120, 120, 40]" in logs                   # applied at a step boundary
+    with np.load(out / "samples.npz") as z:                            # the law's signal in the sample log
+        assert z["acc_cmd"].shape == (2000, 4) and np.all(np.isfinite(z["acc_cmd"]))
+    # the recorder's bag and the report made from it
+    assert (out / "bag").is_dir() and (out / "report" / "report.md").is_file()
+    rep = (out / "report" / "report.md").read_text()
+    assert "pd_hover" in rep
+    from sim_node.bag.reader import read_run
+
+    run = read_run(out / "bag")
+    assert run.series["u"].shape == (2000, 4) and np.all(np.isfinite(run.series["u"]))

@@ -4,7 +4,8 @@
 # Per-axis arrays are ordered (z, phi, theta, psi).  Doubles are written 8.0, not 8.
 controller:
   ros__parameters:
-    variant: proposed               # proposed | pid | ipid | ipid_rbf | robust_unfiltered
+    variant: proposed               # a law: proposed | pid | ipid | ipid_rbf | robust_unfiltered | adrc |
+                                    # px4_cascade | another registered one | module:Class (doc/laws.md)
     memory: total                   # u(t-h) holds the applied input (SPEC §6)
     tde_feedback: auto              # u(t-h) source: auto (realtime: the plant's rotor_speeds/applied) | command | applied
     accel_estimate: velocity_difference
@@ -62,6 +63,24 @@ controller:
       torque_max: [10.0, 10.0, 10.0]
     physical_rotors: false
     w_max: 0.0
+    adrc:                           # peer baseline: linear ADRC per axis (Gao 2003; quad_rbf_ipid/laws/adrc.py)
+      omega_c: [4.0, 12.0, 12.0, 8.0]      # controller bandwidth [rad/s] (z, phi, theta, psi): kp = w_c^2, kd = 2 w_c
+      omega_o: [40.0, 120.0, 120.0, 80.0]  # observer bandwidth [rad/s], 10 x w_c
+      b0_scale: [1.0, 1.0, 1.0, 1.0]       # b0 = b0_scale / ipid.m_bar: the I-PID's nominal input gain
+      hover_init: true
+    px4_cascade:                    # peer baseline: PX4-style cascade (PX4 "Controller Diagrams"; laws/px4_cascade.py)
+      angle_p: [6.5, 6.5, 2.8]             # MC_ROLL_P, MC_PITCH_P, MC_YAW_P defaults [1/s]
+      rate_p: [30.0, 30.0, 15.0]           # acceleration-level (x ipid.m_bar), (phi, theta, psi)
+      rate_i: [40.0, 40.0, 10.0]
+      rate_d: [0.2, 0.2, 0.0]
+      rate_ff: [0.0, 0.0, 0.0]
+      rate_int_lim: [5.0, 5.0, 5.0]
+      z_p: 1.0                             # MPC_Z_P
+      z_vel_p: 4.0                         # MPC_Z_VEL_P_ACC
+      z_vel_i: 2.0                         # MPC_Z_VEL_I_ACC
+      z_vel_d: 0.0                         # MPC_Z_VEL_D_ACC
+      z_int_lim: 5.0
+      dterm_cutoff: 30.0                   # [Hz]
 plant:
   ros__parameters:
     step_size: 0.001                # RK4, zero-order hold

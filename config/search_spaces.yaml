@@ -113,3 +113,38 @@ controllers:
       - {name: pid_ki_z,    param: pid.ki, axes: [z],          low: 5.0e-4,  high: 5.0e+4, log: true}
       - {name: pid_ki_att,  param: pid.ki, axes: [phi, theta], low: 2.3e-6,  high: 230.0,  log: true}
       - {name: pid_ki_psi,  param: pid.ki, axes: [psi],        low: 5.1e-6,  high: 510.0,  log: true}
+  # Peer baselines (issue 14), same budget, sampler, objective and constraints. Fairness of the ranges:
+  #  * ADRC: b0 = b0_scale / ipid.m_bar (paper: 0.8 x nominal), so b0_scale 0.667 .. 8 puts the implied
+  #    input gain 1 / b0 at 0.1x .. 1.2x nominal, the I-PID's M_bar range above; the bandwidths cover the
+  #    I-PID's gain ranges (kp = w_c^2 from 1 to 1e4, w_c 1 .. 100 rad/s; psi 1 .. 60), and w_o >= w_c holds by
+  #    construction (disjoint ranges; Gao 2003 suggests w_o = 3 .. 10 w_c). w_o stays below 900 rad/s so
+  #    the Euler ESO (3 w_o h < 2.7 at h = 1 ms) stays stable: a range that is not a divergence trap.
+  #  * PX4 cascade: acceleration-level gains scaled by the same nominal M_bar / model.mass; the rate and
+  #    velocity loops' P/I/D ranges cover the I-PID's (kp 1 .. 1e5 as angle_p x rate_p, kd 0.5 .. 1000 as rate_p).
+  adrc:
+    variant: adrc
+    params:
+      - {name: adrc_wc_z,   param: adrc.omega_c, axes: [z],          low: 0.5,  high: 30.0,  log: true}
+      - {name: adrc_wc_att, param: adrc.omega_c, axes: [phi, theta], low: 1.0,  high: 100.0, log: true}
+      - {name: adrc_wc_psi, param: adrc.omega_c, axes: [psi],        low: 1.0,  high: 60.0,  log: true}
+      - {name: adrc_wo_z,   param: adrc.omega_o, axes: [z],          low: 30.0, high: 900.0, log: true}
+      - {name: adrc_wo_att, param: adrc.omega_o, axes: [phi, theta], low: 100.0, high: 900.0, log: true}
+      - {name: adrc_wo_psi, param: adrc.omega_o, axes: [psi],        low: 60.0,  high: 900.0, log: true}
+      - {name: adrc_b0_z,   param: adrc.b0_scale, axes: [z],          low: 0.667, high: 8.0, log: true}
+      - {name: adrc_b0_att, param: adrc.b0_scale, axes: [phi, theta], low: 0.667, high: 8.0, log: true}
+      - {name: adrc_b0_psi, param: adrc.b0_scale, axes: [psi],        low: 0.667, high: 8.0, log: true}
+  px4_cascade:
+    variant: px4_cascade
+    params:
+      - {name: px4_angle_p_att, param: px4_cascade.angle_p, axes: [phi, theta], low: 0.5,   high: 100.0,  log: true}
+      - {name: px4_angle_p_psi, param: px4_cascade.angle_p, axes: [psi],        low: 0.5,   high: 100.0,  log: true}
+      - {name: px4_rate_p_att,  param: px4_cascade.rate_p,  axes: [phi, theta], low: 1.0,   high: 1000.0, log: true}
+      - {name: px4_rate_p_psi,  param: px4_cascade.rate_p,  axes: [psi],        low: 1.0,   high: 1000.0, log: true}
+      - {name: px4_rate_i_att,  param: px4_cascade.rate_i,  axes: [phi, theta], low: 1.0e-3, high: 1.0e+5, log: true}
+      - {name: px4_rate_i_psi,  param: px4_cascade.rate_i,  axes: [psi],        low: 1.0e-3, high: 1.0e+5, log: true}
+      # D on the measured rate: linear from 0 (PX4's yaw default is 0, and trial 0 is the profile's own values)
+      - {name: px4_rate_d_att,  param: px4_cascade.rate_d,  axes: [phi, theta], low: 0.0,    high: 5.0,    log: false}
+      - {name: px4_rate_d_psi,  param: px4_cascade.rate_d,  axes: [psi],        low: 0.0,    high: 5.0,    log: false}
+      - {name: px4_z_p,         param: px4_cascade.z_p,                         low: 0.1,    high: 100.0,  log: true}
+      - {name: px4_z_vel_p,     param: px4_cascade.z_vel_p,                     low: 0.5,    high: 1000.0, log: true}
+      - {name: px4_z_vel_i,     param: px4_cascade.z_vel_i,                     low: 1.0e-3, high: 1.0e+5, log: true}

@@ -185,7 +185,9 @@ def load_search_spaces(path: str | None = None) -> tuple[dict[str, SearchSpace],
                 if spec is None:
                     raise ProfileError(f"unknown controller parameter {item['param']!r}", path=where, key=cname)
                 axes = item.get("axes")
-                idx = None if axes is None else tuple(CONTROL_AXES.index(a) for a in axes)
+                # per-axis arrays: 4 values (z, phi, theta, psi), or 3 (phi, theta, psi: a law's attitude gains)
+                order = CONTROL_AXES[1:] if spec.length == 3 else CONTROL_AXES
+                idx = None if axes is None else tuple(order.index(a) for a in axes)
                 sp = SearchParam(item["name"], item["param"], idx, float(item["low"]), float(item["high"]),
                                  bool(item.get("log", True)))
                 if not (sp.low < sp.high) or (sp.log and sp.low <= 0):
@@ -659,9 +661,17 @@ def write_profile(path: str | Path, base_profile: Profile, overrides: Mapping[st
     return p
 
 
-def merge_overrides(proposed: Mapping[str, Any], pid: Mapping[str, Any]) -> dict[str, Any]:
-    """The proposed controller's ipid/rbf/robust values and the PID baseline's pid.* values, variant proposed."""
+def merge_overrides(proposed: Mapping[str, Any], pid: Mapping[str, Any],
+                    laws: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """The proposed controller's ipid/rbf/robust values and the PID baseline's pid.* values, variant proposed;
+    plus, for each plug-in law study in ``laws`` (variant → its best overrides), that law's own parameters
+    (``{prefix}.*``: used by that law only)."""
+    from quad_rbf_ipid.laws.registry import resolve
+
     out = {k: v for k, v in proposed.items() if k.startswith(PROPOSED_PREFIXES)}
+    for variant, ov in (laws or {}).items():
+        prefix = resolve(variant).name + "."
+        out.update({k: v for k, v in ov.items() if k.startswith(prefix)})
     out.update({k: v for k, v in pid.items() if k.startswith(PID_PREFIXES)})
     shared = [k for k in set(proposed) | set(pid)
               if k != "variant" and not k.startswith(PROPOSED_PREFIXES + PID_PREFIXES)]

@@ -309,3 +309,42 @@ def test_the_example_law_over_dds_with_a_live_parameter_set(example_path, tmp_pa
 
     run = read_run(out / "bag")
     assert run.series["u"].shape == (2000, 4) and np.all(np.isfinite(run.series["u"]))
+
+
+# -- fair tuning of the peer baselines ----------------------------------------------------
+
+def test_search_spaces_of_the_peer_baselines_map_onto_their_declared_parameters():
+    from sim_node.tuning import load_search_spaces, merge_overrides
+    from quad_rbf_ipid.profile import CONTROLLER_SCHEMA
+
+    spaces, _ = load_search_spaces()
+    base = {k: s.default for k, s in CONTROLLER_SCHEMA.items()}
+    px4 = spaces["px4_cascade"]
+    vals = {p.name: p.low for p in px4.params}
+    ov = px4.overrides(vals, base)
+    # 3-value attitude gains are (phi, theta, psi): the phi/theta group sets entries 0 and 1, psi entry 2
+    assert ov["px4_cascade.angle_p"] == (0.5, 0.5, 0.5) and ov["px4_cascade.z_p"] == 0.1
+    adrc = spaces["adrc"].overrides({p.name: p.high for p in spaces["adrc"].params}, base)
+    assert adrc["adrc.omega_c"] == (30.0, 100.0, 100.0, 60.0) and adrc["variant"] == "adrc"
+    # every point of the ADRC space is a valid ADRC (w_o >= w_c by construction)
+    lo = spaces["adrc"].overrides({p.name: (p.high if "wc" in p.name else p.low) for p in spaces["adrc"].params}, base)
+    from quad_rbf_ipid.profile import controller_params
+
+    controller_params({**base, **lo})
+    merged = merge_overrides({"variant": "proposed"}, {"variant": "pid"}, {"adrc": adrc})
+    assert merged["adrc.omega_c"] == adrc["adrc.omega_c"] and merged["variant"] == "proposed"
+
+
+@pytest.mark.timeout(200)
+def test_quadsil_tune_tunes_a_peer_baseline(tmp_path):
+    from sim_node.plant_config import load
+
+    r = subprocess.run([sys.executable, "-m", "sim_node.cli", "tune", "--controller", "adrc", "--trials", "3",
+                        "--batch", "3", "--duration", "0.5", "--workers", "1", "--quiet", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "trial states {'COMPLETE': 3}" in r.stdout
+    prof = load(str(tmp_path / "best_adrc.yaml"))
+    cp = prof.controller()
+    assert cp.variant == "adrc" and set(k for k in cp.law_params if k.startswith("adrc.")) >= {
+        "adrc.omega_c", "adrc.omega_o", "adrc.b0_scale"}

@@ -37,7 +37,8 @@ def test_search_space_file_is_valid():
         ov = sp.overrides(vals, base)
         for k, v in ov.items():
             if k != "variant":
-                assert tuple(v) == tuple(base[k]), k
+                as_t = (lambda x: tuple(x) if isinstance(x, (list, tuple)) else x)   # scalar parameters too
+                assert as_t(v) == as_t(base[k]), k
     # PID ranges are the I-PID ranges times the nominal mass / inertia (same bandwidths)
     ip = {p.name: p for p in spaces["proposed"].params}
     pd = {p.name: p for p in spaces["pid"].params}

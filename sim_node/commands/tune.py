@@ -115,16 +115,28 @@ def main(args: argparse.Namespace) -> int:
                                                   args.robust)
             except (KeyError, ValueError):
                 pass
+        laws = {}                                  # plug-in laws' studies (adrc, px4_cascade, ...)
+        for cname, space in spaces.items():
+            if cname in ("proposed", "pid") or not all(p.param.startswith(_law_prefix(space.variant))
+                                                       for p in space.params):
+                continue
+            try:
+                laws[space.variant] = tuned[cname] if cname in tuned else T.best_overrides(
+                    summary["storage"], cname, args.objective, space, base_vals, args.robust)[0]
+            except (KeyError, ValueError):
+                pass
         merged_path = None
         if len(have) == 2:
-            merged = T.merge_overrides(have["proposed"], have["pid"])
+            merged = T.merge_overrides(have["proposed"], have["pid"], laws)
             merged_path = Path(args.write_tuned) if args.write_tuned else out / "tuned.yaml"
             T.write_profile(merged_path, base, merged, header=[
                 f"Profile `{merged_path.stem}`: each controller with its own tuned values, so that",
                 f"`quadsil sim --compare --profile {merged_path.stem}` runs tuned proposed against tuned pid:",
                 "ipid.* / rbf.* / robust.* from the best trial of the `proposed` study (they are used by the",
                 "I-PID family only) and pid.* from the best trial of the `pid` study (used by variant pid only);",
-                "the position loop and everything else are shared and equal (the base profile's).",
+                "the position loop and everything else are shared and equal (the base profile's)."
+                + (" Plug-in laws' own parameters (" + ", ".join(f"{_law_prefix(v)}*" for v in laws)
+                   + ") from the best trial of their studies (each used by that law only)." if laws else ""),
                 f"Studies: {out / 'study.db'} ("
                 + ", ".join(f"{c}: {T.study_name(c, args.objective, args.robust)}" for c in have) + ").",
                 *header_common], notes=notes)
@@ -149,3 +161,10 @@ def _write_heldout(out: Path, h: dict) -> None:
     text = T.format_heldout(h)
     (out / "heldout.txt").write_text(text + "\n")
     print(text)
+
+
+def _law_prefix(variant: str) -> str:
+    """``adrc.``: the parameter prefix of a plug-in law (``builtin.`` for the built-in variants)."""
+    from quad_rbf_ipid.laws.registry import resolve
+
+    return resolve(variant).name + "."

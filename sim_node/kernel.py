@@ -979,6 +979,14 @@ def _uncompiled(cases: Sequence[Case]) -> list[int]:
     return out
 
 
+def engine_for(cparams: ControllerParams, requested: str | None = None) -> str:
+    """:func:`engine` for a run of ``cparams``' law: ``python`` when the law has no compiled step (said once)."""
+    eng = engine(requested)
+    if eng == "kernel" and _uncompiled([Case(None, cparams)]):  # type: ignore[arg-type]
+        return "python"
+    return eng
+
+
 def _acc_init(R: int) -> np.ndarray:
     A = np.zeros((R, NA))
     A[:, A_MAXA:A_MAXA + 6] = -np.inf

@@ -98,6 +98,23 @@ def test_a_module_class_law_brings_its_parameters_to_a_profile(tmp_path):
         sys.path.remove(str(Path(__file__).parent))
 
 
+def test_the_template_runs_as_it_is_and_declares_its_parameters():
+    from quad_rbf_ipid.profile import ProfileError, controller_params, controller_schema
+    from sim_node.runner import run_profile
+
+    name = "quad_rbf_ipid.laws.law_template:TemplateLaw"
+    schema = controller_schema(name)
+    assert schema["template.kp"].length == 4 and schema["template.feed_forward"].read_only
+    r = run_profile("paper", name, 3.0)
+    assert not r.diverged and r.series["acc_cmd"].shape == (3000, 4) and r.metrics["axes"]["z"]["rmse"] < 0.3
+    values = {k: s.default for k, s in schema.items()}
+    with pytest.raises(ProfileError, match="out of range"):
+        from quad_rbf_ipid.profile import check_value
+
+        check_value(schema["template.kd"], (-1.0, 0.0, 0.0, 0.0))
+    assert controller_params({**values, "variant": name}).law_params["template.kp"] == (9.0, 100.0, 100.0, 40.0)
+
+
 # -- the two peer baselines ---------------------------------------------------------
 
 def _hover_run(variant, seconds=4.0, disturbance=None, **law):
@@ -128,16 +145,16 @@ def _hover_run(variant, seconds=4.0, disturbance=None, **law):
 
 
 def test_adrc_rejects_a_step_disturbance():
-    """A constant roll torque from t = 1 s (about 40 % of what tilts the vehicle 1 rad/s² … x 20):
-    the ESO's f estimate takes it over and phi returns to its target, without an integrator."""
+    """A constant roll torque of 0.02 N·m from t = 1 s (~8.7 rad/s² on I_x = 0.0023 kg m²): the ESO's
+    total-disturbance estimate takes it over and phi returns to its target; ADRC has no integrator."""
     d_torque = 0.02                                                   # N·m, I_x = 0.0023 kg m²
     run, ctl = _hover_run("adrc", 4.0, disturbance=(1.0, 1, d_torque))
     t, phi = run[:, 0], run[:, 4]
     late = t > 3.0
     assert np.max(np.abs(phi[late])) < 2e-3                           # rejected (a P-only loop keeps an offset)
     assert np.max(np.abs(phi[(t > 1.0) & (t < 1.5)])) > 5e-4           # ... and the disturbance was felt
-    # the ESO's total-disturbance estimate on phi carries -d / M_bar_phi-ish (b0 = 1 / M_bar)
-    assert ctl.law.eso_f[1] == pytest.approx(d_torque / 0.0023, rel=0.25)
+    # in steady state U_phi = -d, so f = phi_dd - b0 U = d b0 with b0 = 1 / M_bar_phi (0.002 in paper)
+    assert ctl.law.eso_f[1] == pytest.approx(d_torque / 0.002, rel=0.01)
 
 
 def test_adrc_without_its_observer_bandwidth_cannot_reject_it():

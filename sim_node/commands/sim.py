@@ -26,8 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim_node.kernel import engine, run_profile
-    from sim_node.runner import write_run
+    from sim_node.kernel import engine, engine_for, run_profile
+    from sim_node.runner import profile_setup, write_run
 
     eng = engine(args.engine)
     names = COMPARE if args.compare else (args.controller,)
@@ -35,10 +35,11 @@ def main(args: argparse.Namespace) -> int:
     results = []
     interrupted = False
     for name in names:
-        if eng == "python":                 # seconds of Python per run: Ctrl-C keeps the samples
+        run_eng = engine_for(profile_setup(args.profile, name)[1], eng)   # python: a law without a compiled step
+        if run_eng == "python":                 # seconds of Python per run: Ctrl-C keeps the samples
             r, interrupted = simulate_interruptible(args.profile, name, args.duration)
         else:                               # milliseconds per run
-            r, interrupted = run_profile(args.profile, name, args.duration, engine_name=eng), False
+            r, interrupted = run_profile(args.profile, name, args.duration, engine_name=run_eng), False
         results.append(r)
         if args.out:
             out = Path(args.out) / r.controller if args.compare else Path(args.out)
@@ -46,7 +47,7 @@ def main(args: argparse.Namespace) -> int:
             if not args.quiet:
                 print(f"wrote {out}/ (timeseries.npz, metrics.json, run.json)", file=sys.stderr)
         if not args.quiet:
-            print(f"{r.controller}: {r.steps} steps in {r.wall_s:.3f} s ({r.steps_per_s:,.0f} steps/s, engine {eng})",
+            print(f"{r.controller}: {r.steps} steps in {r.wall_s:.3f} s ({r.steps_per_s:,.0f} steps/s, engine {run_eng})",
                   file=sys.stderr)
         if r.diverged:
             print(f"{r.controller}: DIVERGED ({r.divergence}) at t = {r.divergence_time:.3f} s; "

@@ -44,6 +44,7 @@ def test_builtin_and_peer_laws_are_registered_through_entry_points():
     ("no_such_module_xyz:Law", "cannot import module 'no_such_module_xyz'"),
     ("quad_rbf_ipid.laws.adrc:Nope", "has no attribute 'Nope'"),
     ("quad_rbf_ipid.laws.adrc:ADRCParams", "is not a law"),
+    ("../evil:Law", "dotted Python names"),                  # never handed to importlib
 ])
 def test_a_bad_law_name_is_a_clear_error(name, why):
     from quad_rbf_ipid.laws import registry
@@ -326,6 +327,11 @@ def test_the_example_law_over_dds_with_a_live_parameter_set(example_path, tmp_pa
 
     run = read_run(out / "bag")
     assert run.series["u"].shape == (2000, 4) and np.all(np.isfinite(run.series["u"]))
+    with np.load(out / "samples.npz") as z:                            # the bag holds the law's signal too
+        assert np.array_equal(run.series["acc_cmd"], z["acc_cmd"])
+    assert (out / "report" / "law_signals.png").is_file()              # plotted by quadsil report
+    assert not (out / "report" / "internals.png").exists()             # no RBF / robust term to plot
+    assert "pd_hover.kp" in rep                                         # the live change, in the report
 
 
 # -- fair tuning of the peer baselines ----------------------------------------------------

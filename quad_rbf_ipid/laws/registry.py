@@ -15,6 +15,7 @@ way.  A broken entry point is reported once and skipped; a bad ``module:Class`` 
 from __future__ import annotations
 
 import importlib
+import re
 import sys
 from functools import lru_cache
 from typing import Any
@@ -76,10 +77,15 @@ def names() -> tuple[str, ...]:
     return tuple(registered())
 
 
+_DOTTED = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*")
+
+
 def _load(target: str, what: str) -> type:
     mod_name, sep, attr = target.partition(":")
-    if not sep or not mod_name or not attr:
-        raise LawError(f"{what}: expected a registered law ({', '.join(names())}) or module:Class, got {target!r}")
+    if not sep or not _DOTTED.fullmatch(mod_name) or not _DOTTED.fullmatch(attr):
+        shown = target if len(target) <= 80 else target[:80] + "..."
+        raise LawError(f"{what}: expected a registered law ({', '.join(names())}) or module:Class "
+                       f"(dotted Python names), got {shown!r}")
     try:
         mod = importlib.import_module(mod_name)
     except Exception as exc:  # noqa: BLE001 - ImportError, or the module itself failing
@@ -115,9 +121,10 @@ def resolve(name: str) -> type:
     reg = registered()
     if name in reg:
         return _load(reg[name], f"law {name!r} (entry point {reg[name]})")
+    shown = name if len(name) <= 80 else name[:80] + "..."
     if ":" in name:
-        return _load(name, f"law {name!r}")
-    raise LawError(f"unknown law {name!r}: expected a registered law ({', '.join(reg)}) or module:Class")
+        return _load(name, f"law {shown!r}")
+    raise LawError(f"unknown law {shown!r}: expected a registered law ({', '.join(reg)}) or module:Class")
 
 
 def is_law_name(name: str) -> bool:

@@ -468,6 +468,9 @@ def _read_run(bag: Path, recover: bool) -> BagRun:
             m_rbf += 1
         series["W"] = np.stack([cols(I, ii, tuple(f"W_{a}_{j}" for j in range(m_rbf))) for a in CONTROL_AXES],
                                axis=1) if m_rbf else np.zeros((n, 4, 0))
+        # any other law's declared signals (quad_rbf_ipid.laws.interface.Signal), by their labels
+        for k, v in _msgs.split_labelled(list(int_labels or []), I).items():
+            series.setdefault(k, v)
     series["rotor_speeds"] = np.asarray([rot.get(s, np.full(4, np.nan)) for s in stamps], dtype=float).reshape(n, 4)
 
     from sim_node.runner import divergence_reason

@@ -13,8 +13,9 @@ writes into ``out``::
     position.png          x, y, z tracking and errors (Figs. 5-7)
     attitude.png          phi vs phi_d, theta vs theta_d, psi vs psi_r, errors (Figs. 8-10)
     inputs.png            U_z, U_phi, U_theta, U_psi (Fig. 11)
-    internals.png         dH, eps, eps_f, rho per controlled axis
-    rbf_weights.png       RBF weights W per axis
+    internals.png         dH, eps, eps_f, rho per controlled axis (the I-PID family)
+    rbf_weights.png       RBF weights W per axis (the I-PID family)
+    law_signals.png       any other law's declared signals per axis (quad_rbf_ipid.laws.interface)
 
 With two bags every figure overlays both runs (reference drawn once).
 Errors are reference minus actual, as in the metrics.
@@ -33,6 +34,11 @@ from quad_rbf_ipid import CONTROL_AXES
 from quad_rbf_ipid.metrics import format_comparison, format_table
 
 FIGURES = ("trajectory_3d", "position", "attitude", "inputs", "internals", "rbf_weights")
+#: figures made only when a run has the signals (a plug-in law's declared signals)
+OPTIONAL_FIGURES = ("law_signals",)
+#: series every run has, or the built-in variants' signals (plotted by their own figures)
+STANDARD_SERIES = ("t", "state", "ref", "x_d", "x_d_dot", "x_d_dd", "u", "u_raw", "e", "e_dot", "rotor_speeds",
+                   "command_k", "dH", "eps", "eps_f", "rho", "W")
 STYLES = ({"color": "tab:blue", "ls": "-"}, {"color": "tab:red", "ls": "--"})
 REF_STYLE = {"color": "black", "ls": ":", "lw": 1.2}
 
@@ -125,6 +131,7 @@ def _markdown(runs, names, metrics, figures: Sequence[Path]) -> str:
             "inputs": "Control inputs (Fig. 11)",
             "internals": "RBF output dH, robust term eps, filtered eps_f, adaptive rho",
             "rbf_weights": "RBF weights W",
+            "law_signals": "The law's declared internal signals",
         }
         for f in figures:
             lines += [f"### {captions.get(f.stem, f.stem)}", "", f"![{f.stem}]({f.name})", ""]
@@ -153,7 +160,7 @@ def plot_runs(runs, names: Sequence[str], out: Path) -> list[Path]:
 
     runs = [_Thin(r) for r in runs]
     made = []
-    for fn in (_fig_3d, _fig_position, _fig_attitude, _fig_inputs, _fig_internals, _fig_weights):
+    for fn in (_fig_3d, _fig_position, _fig_attitude, _fig_inputs, _fig_internals, _fig_weights, _fig_law_signals):
         fig, stem = fn(plt, runs, names)
         if fig is None:
             continue
@@ -254,8 +261,8 @@ def _fig_inputs(plt, runs, names):
 
 def _fig_internals(plt, runs, names):
     keys = ("dH", "eps", "eps_f", "rho")
-    if not all(k in runs[0].series for k in keys):
-        return None, "internals"
+    if not all(k in runs[0].series and np.isfinite(runs[0].series[k]).any() for k in keys):
+        return None, "internals"            # another law: no RBF or robust term
     fig, axes = plt.subplots(4, 4, figsize=(13, 9), sharex=True)
     for j, k in enumerate(keys):
         for i, a in enumerate(CONTROL_AXES):
@@ -278,7 +285,7 @@ def _fig_internals(plt, runs, names):
 
 def _fig_weights(plt, runs, names):
     W0 = runs[0].series.get("W")
-    if W0 is None or W0.ndim != 3 or W0.shape[2] == 0:
+    if W0 is None or W0.ndim != 3 or W0.shape[2] == 0 or not np.isfinite(W0).any():
         return None, "rbf_weights"
     fig, axes = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
     for i, a in enumerate(CONTROL_AXES):
@@ -296,3 +303,35 @@ def _fig_weights(plt, runs, names):
     axes[-1].set_xlabel("t [s]")
     fig.tight_layout()
     return fig, "rbf_weights"
+
+
+def _fig_law_signals(plt, runs, names):
+    """Per-axis signals a plug-in law declared (series N x 4 not among :data:`STANDARD_SERIES`)."""
+    keys = []
+    for run in runs:
+        for k, v in run.series.items():
+            if (k not in STANDARD_SERIES and k not in keys and getattr(v, "ndim", 0) == 2 and v.shape[1] == 4
+                    and np.isfinite(v).any()):
+                keys.append(k)
+    if not keys:
+        return None, "law_signals"
+    keys = keys[:6]
+    fig, axes = plt.subplots(4, len(keys), figsize=(3.3 * len(keys) + 1.5, 9), sharex=True, squeeze=False)
+    for j, k in enumerate(keys):
+        for i, a in enumerate(CONTROL_AXES):
+            ax = axes[i][j]
+            for run, name, st in zip(runs, names, STYLES):
+                s = run.series
+                if k in s:
+                    ax.plot(s["t"], s[k][:, i], label=name, lw=0.8, **st)
+            if i == 0:
+                ax.set_title(k)
+            if j == 0:
+                ax.set_ylabel(a)
+            if i == 0 and j == 0:
+                _legend(ax)
+    for j in range(len(keys)):
+        axes[-1][j].set_xlabel("t [s]")
+    fig.suptitle("Law signals")
+    fig.tight_layout()
+    return fig, "law_signals"

@@ -332,6 +332,13 @@ def test_the_example_law_over_dds_with_a_live_parameter_set(example_path, tmp_pa
     assert (out / "report" / "law_signals.png").is_file()              # plotted by quadsil report
     assert not (out / "report" / "internals.png").exists()             # no RBF / robust term to plot
     assert "pd_hover.kp" in rep                                         # the live change, in the report
+    # quadsil report on the bag alone (a fresh process without the example: the bag is enough)
+    r = subprocess.run([sys.executable, "-m", "sim_node.cli", "report", str(out / "bag"), "--out",
+                        str(tmp_path / "rep")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "pd_hover / paper: 2000 steps" in r.stdout and (tmp_path / "rep" / "law_signals.png").is_file()
+    assert json.loads((tmp_path / "rep" / "metrics.json").read_text()) == json.loads(
+        (out / "report" / "metrics.json").read_text())
 
 
 # -- fair tuning of the peer baselines ----------------------------------------------------

@@ -9,7 +9,7 @@ active disturbance rejection control", IEEE Trans. Ind. Electron. 56(3),
 Each controlled axis y in (z, phi, theta, psi) is taken as
 ``y_dd = f + b0 u`` with everything unknown (gravity, coupling, the Eq. 42
 disturbances, the b0 error) lumped in the total disturbance f.  The
-third-order extended state observer (Gao 2003, Eq. 16) estimates
+third-order linear extended state observer of Gao 2003 estimates
 (z1, z2, z3) ≈ (y, y_dot, f)::
 
     z1_dot = z2 + beta1 (y - z1)
@@ -17,7 +17,8 @@ third-order extended state observer (Gao 2003, Eq. 16) estimates
     z3_dot =      beta3 (y - z1)        beta = (3 w_o, 3 w_o², w_o³)
 
 and the control law cancels f and applies a PD on the estimated state
-(Gao 2003, Eqs. 11–12, with the reference's second derivative fed forward)::
+(Gao 2003's PD on the estimated state, with the reference's second derivative fed
+forward)::
 
     u0 = y_r_dd + kp (y_r - z1) + kd (y_r_dot - z2)     kp = w_c², kd = 2 w_c
     u  = (u0 - z3) / b0
@@ -29,8 +30,9 @@ the ``paper`` profile): the one model guess every law shares.
 
 Discretisation (control period h, the applied input u(t-h) held over
 [t - h, t]): explicit Euler prediction over the last period with u(t-h), then
-a correction with the current measurement y(t) (a "current" estimator, as in
-Miklosovic, Radke & Gao, ACC 2006)::
+a correction with the current measurement y(t) (a "current" estimator; cf.
+Miklosovic, Radke & Gao, "Discrete implementation and generalization of the
+extended state observer", ACC 2006)::
 
     zp = z(t-h) + h dt [z2, z3 + b0 u(t-h), 0]                     (prediction)
     z(t) = zp + h dt [beta1, beta2, beta3] (y(t) - zp1)            (correction)

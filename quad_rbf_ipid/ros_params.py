@@ -37,7 +37,8 @@ def constraints_text(spec: ParamSpec) -> str:
     """Human text of the constraints ROS descriptors cannot express (arrays, choices)."""
     parts = []
     if spec.choices:
-        parts.append("one of: " + ", ".join(spec.choices))
+        parts.append("one of: " + ", ".join(spec.choices)
+                     + (", or module:Class of a law on the path" if spec.law_choice else ""))
     if spec.type == DOUBLE_ARRAY:
         parts.append(f"length {spec.length}" if spec.length else "length >= 1")
         if spec.lo is not None or spec.hi is not None:

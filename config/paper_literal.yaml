@@ -53,6 +53,7 @@ controller:
       kd: [1.6, 1.6, 1.6, 1.6]
     model:
       mass: 0.5                     # PID hover feed-forward only
+      m_bar: [0.02, 0.02, 0.02, 0.02]    # nominal input gain of the plug-in laws (adrc b0, px4_cascade): the I-PID's M_bar here
     mixer:                          # Eq. 40, Table 1; d = 0.024 b (SPEC §1)
       b: 0.00018
       l: 0.17
@@ -66,11 +67,11 @@ controller:
     adrc:                           # peer baseline: linear ADRC per axis (Gao 2003; quad_rbf_ipid/laws/adrc.py)
       omega_c: [4.0, 12.0, 12.0, 8.0]      # controller bandwidth [rad/s] (z, phi, theta, psi): kp = w_c^2, kd = 2 w_c
       omega_o: [40.0, 120.0, 120.0, 80.0]  # observer bandwidth [rad/s], 10 x w_c
-      b0_scale: [1.0, 1.0, 1.0, 1.0]       # b0 = b0_scale / ipid.m_bar: the I-PID's nominal input gain
+      b0_scale: [1.0, 1.0, 1.0, 1.0]       # b0 = b0_scale / model.m_bar
       hover_init: true
     px4_cascade:                    # peer baseline: PX4-style cascade (PX4 "Controller Diagrams"; laws/px4_cascade.py)
       angle_p: [6.5, 6.5, 2.8]             # MC_ROLL_P, MC_PITCH_P, MC_YAW_P defaults [1/s]
-      rate_p: [30.0, 30.0, 15.0]           # acceleration-level (x ipid.m_bar), (phi, theta, psi)
+      rate_p: [30.0, 30.0, 15.0]           # acceleration-level (x model.m_bar), (phi, theta, psi)
       rate_i: [40.0, 40.0, 10.0]
       rate_d: [0.2, 0.2, 0.0]
       rate_ff: [0.0, 0.0, 0.0]

@@ -114,7 +114,7 @@ controllers:
       - {name: pid_ki_att,  param: pid.ki, axes: [phi, theta], low: 2.3e-6,  high: 230.0,  log: true}
       - {name: pid_ki_psi,  param: pid.ki, axes: [psi],        low: 5.1e-6,  high: 510.0,  log: true}
   # Peer baselines (issue 14), same budget, sampler, objective and constraints. Fairness of the ranges:
-  #  * ADRC: b0 = b0_scale / ipid.m_bar (paper: 0.8 x nominal), so b0_scale 0.667 .. 8 puts the implied
+  #  * ADRC: b0 = b0_scale / model.m_bar (paper: 0.8 x nominal), so b0_scale 0.667 .. 8 puts the implied
   #    input gain 1 / b0 at 0.1x .. 1.2x nominal, the I-PID's M_bar range above; the bandwidths cover the
   #    I-PID's gain ranges (kp = w_c^2 from 1 to 1e4, w_c 1 .. 100 rad/s; psi 1 .. 60), and w_o >= w_c holds by
   #    construction (disjoint ranges; Gao 2003 suggests w_o = 3 .. 10 w_c). w_o stays below 900 rad/s so

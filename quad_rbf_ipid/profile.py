@@ -311,6 +311,9 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("pid.ki", DOUBLE_ARRAY, _D.pid_ki, f"PID baseline integral gain, {_AX}", 0.0, 1e6, length=4, field="pid_ki"),
     _P("pid.kd", DOUBLE_ARRAY, _D.pid_kd, f"PID baseline derivative gain, {_AX}", 0.0, 1e6, length=4, field="pid_kd"),
     _P("model.mass", DOUBLE, _D.mass, "nominal mass for the PID hover feed-forward [kg]", 1e-6, 1e3, field="mass"),
+    _P("model.m_bar", DOUBLE_ARRAY, _D.model_m_bar, f"nominal input gain the plug-in laws share (ADRC b0 = "
+       f"b0_scale / m_bar, PX4 cascade torque scale) [kg on z, kg·m² on attitude], {_AX}; the paper profile's "
+       "I-PID M_bar, and not tuned with it", 1e-9, 100.0, length=4, field="model_m_bar"),
     _P("mixer.b", DOUBLE, _D.mixer_b, "thrust factor b [N·s²] (Eq. 40)", 1e-12, 1.0, read_only=True, field="mixer_b"),
     _P("mixer.l", DOUBLE, _D.mixer_l, "arm length l [m] (Eq. 40)", 1e-6, 10.0, read_only=True, field="mixer_l"),
     _P("mixer.d", DOUBLE, _D.mixer_d, "yaw drag factor d [N·m·s²] (Eq. 40)", 1e-12, 1.0, read_only=True,

@@ -378,3 +378,16 @@ def test_quadsil_tune_tunes_a_peer_baseline(tmp_path):
     cp = prof.controller()
     assert cp.variant == "adrc" and set(k for k in cp.law_params if k.startswith("adrc.")) >= {
         "adrc.omega_c", "adrc.omega_o", "adrc.b0_scale"}
+
+
+def test_a_laws_nominal_model_is_not_another_laws_tuned_parameter():
+    """ADRC's b0 comes from model.m_bar, not from the I-PID's tunable ipid.m_bar: the tuned profile's
+    I-PID M_bar (0.13-0.31 x nominal) leaves the ADRC run of its own study unchanged."""
+    from sim_node.runner import profile_setup, simulate
+
+    _, cp, plant = profile_setup("paper", "adrc", 0.5)
+    a = simulate(plant, cp)
+    b = simulate(plant, replace(cp, m_bar=(0.066, 0.0007, 0.0007, 0.0012)))
+    c = simulate(plant, replace(cp, model_m_bar=(0.2, 0.001, 0.001, 0.002)))
+    assert np.array_equal(a.series["state"], b.series["state"])
+    assert not np.array_equal(a.series["state"], c.series["state"])

@@ -25,8 +25,8 @@ forward)::
 
 so the nominal closed loop has both poles at -w_c and the observer all three
 at -w_o.  ``b0 = b0_scale / M_bar`` per axis, from the same nominal input gain
-the I-PID uses as M_bar (``ipid.m_bar``: 0.8 x the nominal mass/inertia in
-the ``paper`` profile): the one model guess every law shares.
+the I-PID uses as M_bar in the ``paper`` profile (``model.m_bar`` = ``ipid.m_bar``
+there: 0.8 x the nominal mass/inertia): the one model guess every law shares.
 
 Discretisation (control period h, the applied input u(t-h) held over
 [t - h, t]): explicit Euler prediction over the last period with u(t-h), then
@@ -61,7 +61,7 @@ class ADRCParams:
                           unit="rad/s", lo=0.0, hi=1e4, lo_open=True)
     omega_o: Vec4 = param((40.0, 120.0, 120.0, 80.0), f"observer bandwidth w_o (ESO poles at -w_o), {_AX}",
                           unit="rad/s", lo=0.0, hi=1e4, lo_open=True)
-    b0_scale: Vec4 = param((1.0, 1.0, 1.0, 1.0), f"b0 = b0_scale / M_bar (M_bar = ipid.m_bar), {_AX}",
+    b0_scale: Vec4 = param((1.0, 1.0, 1.0, 1.0), f"b0 = b0_scale / M_bar (M_bar = model.m_bar), {_AX}",
                            unit="-", lo=1e-3, hi=1e3)
     hover_init: bool = param(True, "start the z observer's disturbance estimate at -g (released in hover); "
                              "false: at 0", live=False)

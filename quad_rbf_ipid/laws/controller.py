@@ -105,6 +105,9 @@ class ControllerParams:
     pid_ki: Vec4 = (0.002, 0.002, 0.002, 0.002)
     pid_kd: Vec4 = (1.6, 1.6, 1.6, 1.6)
     mass: float = 0.5                                  # kg, PID hover feed-forward only
+    #: nominal input gain the plug-in laws share (Rig.m_bar): the paper profile's M_bar, kept out of
+    #: the I-PID's tunable ipid.m_bar so that tuning one law never changes another's model
+    model_m_bar: Vec4 = (0.4, 0.002, 0.002, 0.004)
     # actuators (SPEC §2)
     mixer_b: float = 1.8e-4
     mixer_l: float = 0.17
@@ -133,7 +136,7 @@ class ControllerParams:
 
 def rig_of(p: ControllerParams) -> Rig:
     """What the rig tells a law (:class:`~quad_rbf_ipid.laws.interface.Rig`)."""
-    return Rig(h=p.h, gravity=p.gravity, mass=p.mass, m_bar=tuple(p.m_bar), u_z_min=p.u_z_min,
+    return Rig(h=p.h, gravity=p.gravity, mass=p.mass, m_bar=tuple(p.model_m_bar), u_z_min=p.u_z_min,
                u_z_max=p.u_z_max, torque_max=tuple(p.torque_max), controller=p)
 
 

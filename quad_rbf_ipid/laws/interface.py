@@ -110,8 +110,9 @@ class Signal:
 class Rig:
     """What the rig tells a law about the vehicle and itself (read at construction and on changes).
 
-    ``m_bar``: the nominal input gain per axis the I-PID uses (``ipid.m_bar``: kg on z, kg·m² on
-    attitude), i.e. the one model guess every model-free law shares; ``mass`` [kg] and ``gravity``
+    ``m_bar``: the nominal input gain per axis (``model.m_bar``: kg on z, kg·m² on attitude; the
+    paper profile's I-PID M_bar), the one model guess every model-free law shares (not the I-PID's
+    tunable ``ipid.m_bar``: tuning one law never changes another's model); ``mass`` [kg] and ``gravity``
     [m/s²]: the hover feed-forward m g; bounds of the saturation; ``controller``: the whole
     :class:`~quad_rbf_ipid.laws.controller.ControllerParams` (the built-in laws read their gains there).
     """

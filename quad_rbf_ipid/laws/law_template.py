@@ -59,7 +59,7 @@ class TemplateLaw(Law):
 
     def __init__(self, params: TemplateParams, rig: Rig) -> None:
         # `rig` tells the nominal model every law shares: h [s], gravity [m/s²], mass [kg] (model.mass),
-        # m_bar (ipid.m_bar: kg on z, kg m² on attitude), the saturation bounds.
+        # m_bar (model.m_bar: kg on z, kg m² on attitude), the saturation bounds.
         self.configure(params, rig)
         self.reset()
 

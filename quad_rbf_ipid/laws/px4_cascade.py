@@ -27,7 +27,7 @@ and on z::
 
 PX4's rate gains act on normalised actuator outputs; here they are
 acceleration-level (1/s, 1/s², s) and scaled by the same nominal input gain
-the I-PID uses (``ipid.m_bar``), and the hover thrust uses the same nominal
+the I-PID uses in the paper profile (``model.m_bar``), and the hover thrust uses the same nominal
 mass as the PID baseline (``model.mass``): PX4's tuning numbers do not carry
 over, its structure does.  Discretisation (period h, dt = ``samples`` h):
 rectangle integral with the current sample (as the built-in PID), clamped

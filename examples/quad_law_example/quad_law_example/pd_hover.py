@@ -1,6 +1,6 @@
 """``pd_hover``: a model-based PD law with hover feed-forward, the smallest useful law.
 
-Per axis (z, phi, theta, psi), with the rig's nominal input gain M_bar (``ipid.m_bar``)::
+Per axis (z, phi, theta, psi), with the rig's nominal input gain M_bar (``model.m_bar``)::
 
     U_i = M_bar_i (x_d_dd + kp_i e + kd_i e_dot)          (+ m g / (cos phi cos theta) on z)
 

@@ -4,6 +4,11 @@
 # I-PID family only) and pid.* from the best trial of the `pid` study (used by variant pid only);
 # the position loop and everything else are shared and equal (the base profile's).
 # Studies: runs/tune/study.db (proposed: proposed-rmse_sum, pid: pid-rmse_sum).
+# adrc.* and px4_cascade.* (used by those laws only): best trials of `quadsil tune --controller adrc,px4_cascade
+# --trials 400 --workers 1` (seed 0, same objective, constraints and search-space file; studies adrc-rmse_sum
+# #363 score 3.406, px4_cascade-rmse_sum #284 score 3.119), run 2026-12-15 on the reference loop. Several sit
+# at the top of their ranges (adrc omega_c phi/theta 99.4 of 100; px4 angle_p 98.5 of 100, rate_p 878 of 1000):
+# as for the I-PID, whole-run RMSE rewards the fastest step response on the initial offsets.
 # Tuned with `quadsil tune` (sim_node/tuning.py): Optuna TPE, objective rmse_sum (sum over x y z phi theta psi of RMSE / scale; scales x 0.185, y 0.226, z 0.175, phi 0.01, theta 0.0142, psi 0.0713),
 # base profile paper, scenario 20 s, seed 0, search spaces config/search_spaces.yaml; stress constraints: light_delay2, heavy_delay2.
 # Keys marked 'tuned' differ from the base profile; everything else is the base profile's value.
@@ -84,6 +89,24 @@ controller:
       torque_max: [10.0, 10.0, 10.0]
     physical_rotors: false
     w_max: 0.0
+    adrc:
+      omega_c: [5.72612, 99.3612, 99.3612, 57.5744]  # tuned; paper: [4.0, 12.0, 12.0, 8.0]
+      omega_o: [127.87, 101.725, 101.725, 302.296]  # tuned; paper: [40.0, 120.0, 120.0, 80.0]
+      b0_scale: [0.77839, 0.684548, 0.684548, 1.6995]  # tuned; paper: [1.0, 1.0, 1.0, 1.0]
+      hover_init: true
+    px4_cascade:
+      angle_p: [98.4526, 98.4526, 93.1884]  # tuned; paper: [6.5, 6.5, 2.8]
+      rate_p: [878.049, 878.049, 670.128]  # tuned; paper: [30.0, 30.0, 15.0]
+      rate_i: [10044.5, 10044.5, 12.524]  # tuned; paper: [40.0, 40.0, 10.0]
+      rate_d: [1.13299, 1.13299, 1.66926]  # tuned; paper: [0.2, 0.2, 0.0]
+      rate_ff: [0.0, 0.0, 0.0]
+      rate_int_lim: [5.0, 5.0, 5.0]
+      z_p: 1.4424  # tuned; paper: 1.0
+      z_vel_p: 711.393  # tuned; paper: 4.0
+      z_vel_i: 0.00191013  # tuned; paper: 2.0
+      z_vel_d: 0.0
+      z_int_lim: 5.0
+      dterm_cutoff: 30.0
 plant:
   ros__parameters:
     step_size: 0.001

@@ -937,7 +937,10 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for i in range(4):
         P[NP_FIXED + M + i * M:NP_FIXED + M + (i + 1) * M] = [c * cp.rbf_center_scale[i] for c in cp.rbf_centers]
     I = np.zeros(NI, dtype=np.int64)
-    is_pid, use_rbf, use_rob, filtered = compiled_terms(cp)
+    terms = compiled_terms(cp)
+    if terms is None:
+        raise ValueError(f"law {cp.variant!r} has no compiled step (simulate_many runs it on the reference path)")
+    is_pid, use_rbf, use_rob, filtered = terms
     I[I_PID] = is_pid
     I[I_RBF], I[I_ROB], I[I_FILT] = use_rbf, use_rob, filtered
     I[I_IPIDONLY] = cp.memory == "ipid_only"
@@ -1219,6 +1222,9 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) ->
 
 def state_bytes(cases: Sequence[Case], *, steps: int, record: bool = False) -> int:
     """Bytes of the arrays :func:`simulate_many` allocates for ``cases`` (memory budget of a sweep chunk)."""
+    cases = [c for c in cases if compiled_terms(c.cparams) is not None]     # the others run on the reference path
+    if not cases:
+        return 0
     return int(sum(a.nbytes for a in _alloc(cases, int(steps), record).values()))
 
 

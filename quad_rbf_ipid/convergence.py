@@ -1,4 +1,4 @@
-"""Convergence, overshoot and settling of one error series (issue 14, the paper's Sec. 4.2 wording).
+"""Convergence, overshoot and settling of one error series (the paper's Sec. 4.2 wording).
 
 The paper (Kim & Suh 2024, Sec. 4.2) says an axis "converges at" a time and
 gives a "max error"; it does not define either.  This module fixes one
@@ -14,7 +14,7 @@ definition of each, used for every controller, profile, headless run and bag:
 * **max error after convergence**: ``max |e(t)|`` over ``t >= t_c`` (at most
   ``band`` by construction: it says how far inside the band the axis stays).
   For an axis that never converges, the same maximum over ``t >= 3 s`` (the
-  paper's "within 3 s" horizon, SPEC §8's after-3-s window) is reported
+  paper's "within 3 s" horizon, doc/equations.md §15's after-3-s window) is reported
   instead and flagged.
 * **overshoot** of a step response ``y`` from ``y0`` to ``r``: the largest
   excursion beyond ``r`` in the direction of the step, in percent of the
@@ -22,7 +22,7 @@ definition of each, used for every controller, profile, headless run and bag:
 * **settling time** of a step: ``converged at`` of ``r - y`` with the band a
   fraction of the step size (2 %, the usual control-engineering criterion).
 
-Errors are reference minus actual (SPEC §8).  Times in seconds, errors in the
+Errors are reference minus actual (doc/equations.md §15).  Times in seconds, errors in the
 axis' unit (m or rad).  Pure numpy; no ROS.
 """
 
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: the paper's "within 3 s" horizon [s] (also SPEC §8's after-3-s window)
+#: the paper's "within 3 s" horizon [s] (also doc/equations.md §15's after-3-s window)
 HORIZON_S = 3.0
 #: settling band as a fraction of the step size (2 % criterion)
 SETTLE_FRACTION = 0.02

@@ -69,7 +69,7 @@ def test_convergence_needs_the_minimum_hold_and_reports_the_max_error_after_it()
 
 
 def test_overshoot_and_settling_of_a_known_second_order_step():
-    """s² + 1.6 s + 8 (Table 2's I-PID error dynamics, SPEC §9): overshoot exp(-pi zeta / sqrt(1 - zeta²))."""
+    """s² + 1.6 s + 8 (Table 2's I-PID error dynamics, doc/equations.md §17): overshoot exp(-pi zeta / sqrt(1 - zeta²))."""
     wn = math.sqrt(8.0)
     zeta = 1.6 / (2 * wn)
     t = _t(10.0)
@@ -139,7 +139,7 @@ def test_verdict_rules():
 
 def test_profile_claims_reproduce_the_bare_ipid_psi_overshoot_only_with_the_precision_reading():
     """Issue 14's evidence: b = 15 read as a precision gives the paper's 39 % psi overshoot; as a width
-    (profile paper) psi never overshoots (the RBF integrates E^T P B, SPEC §9, named as the cause)."""
+    (profile paper) psi never overshoots (the RBF integrates E^T P B, doc/equations.md §17, named as the cause)."""
     from sim_node.experiments.claims import CAUSES, profile_claims
 
     rows = {r.claim: r for r in profile_claims("paper_rbf_precision").rows}

@@ -20,7 +20,7 @@ def _fill(log: SampleLog, n: int, m: int, skip: set[int]) -> tuple[list, list]:
             refs[k] = list(rng.normal(size=len(REFERENCE_LABELS)))
             ints[k] = list(rng.normal(size=width))
             log.add_reference(k, refs[k])
-            log.add_internals(k, ints[k], m)
+            log.add_internals(k, ints[k], internals_labels(m))
     return refs, ints
 
 
@@ -43,7 +43,7 @@ def test_rows_come_out_in_the_runner_layout_with_nan_for_missing_steps():
 def test_more_steps_than_planned_grow_the_arrays_and_bad_indices_are_ignored():
     log = SampleLog(3, len(REFERENCE_LABELS))
     _fill(log, 10, 2, skip=set())
-    log.add_internals(-1, [0.0] * len(internals_labels(2)), 2)      # a stamp before step 0: not a row
+    log.add_internals(-1, [0.0] * len(internals_labels(2)), internals_labels(2))      # a stamp before step 0: not a row
     log.add_reference(25, [1.0] * len(REFERENCE_LABELS))             # past every logged step: ignored on output
     a = log.arrays(0.001)
     assert a["state"].shape == (10, 12) and a["W"].shape == (10, 4, 2) and a["ref"].shape == (10, 12)

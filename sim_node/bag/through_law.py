@@ -1,6 +1,6 @@
 """Replay a bag's odometry through a law, headless, and diff its commands against the recorded ones.
 
-``quadsil replay BAG --through LAW`` (issue 14): the regression test a controller developer runs on a
+``quadsil replay BAG --through LAW``: the regression test a controller developer runs on a
 recorded flight.  What it does, sample by sample, is what the ``controller`` node did
 (:meth:`quad_rbf_ipid.controller_node.ControllerNode._on_odom` in lockstep):
 

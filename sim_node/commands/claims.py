@@ -1,4 +1,4 @@
-"""``quadsil claims``: the paper's Sec. 4.2 claims next to headless runs of the committed profiles (issue 14)."""
+"""``quadsil claims``: the paper's Sec. 4.2 claims next to headless runs of the committed profiles."""
 
 from __future__ import annotations
 

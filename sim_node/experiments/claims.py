@@ -1,4 +1,4 @@
-"""The paper's Sec. 4.2 claims next to what this project measures (issue 14).
+"""The paper's Sec. 4.2 claims next to what this project measures.
 
 Kim & Suh (Drones 2024, 8(5), 179), Sec. 4.2, report for the proposed
 controller and its PID on the spiral scenario (Eq. 41, Eq. 42 disturbances)
@@ -8,7 +8,7 @@ same quantities from a run's series (runner layout: a headless run's
 ``RunResult.series`` or a bag's ``BagRun.series``) with the definitions of
 :mod:`quad_rbf_ipid.convergence` and the per-axis bands of :data:`BANDS`;
 :func:`claim_rows` puts both side by side with a verdict per row and the
-cause where it is known (SPEC §9 and friends); :func:`profile_claims` runs
+cause where it is known (doc/equations.md §17 and friends); :func:`profile_claims` runs
 a profile's proposed and PID headless and does all of it.
 
 Bands (``|e| <= band`` from then on, for at least ``MIN_HOLD_S`` = 1 s before the
@@ -16,10 +16,10 @@ end of the run = converged):
 
 * x, y, z: **0.05 m** -- the paper's own max error after convergence on x
   (proposed, 0.05) and 5 % of the spiral's 1 m radius; it is also the band of
-  SPEC §8's settling time, so the two agree on position.
+  doc/equations.md §15's settling time, so the two agree on position.
 * φ, θ: **0.01 rad** (0.57°) -- the paper's φ max error after convergence
   (proposed) is 0.008 rad, so 0.01 is the tightest round band its own figure
-  passes; SPEC §8's 0.05 would call φ/θ converged while they keep several
+  passes; doc/equations.md §15's 0.05 would call φ/θ converged while they keep several
   times that error (e.g. 0.029 / 0.023 rad after 3 s on paper_rbf_precision).
   The errors are against φ_d, θ_d of the position loop, so both start well
   outside either band (about -0.14 / -0.20 rad).
@@ -73,7 +73,7 @@ class Claim:
     text: str
 
 
-#: Sec. 4.2 as printed (issue 14's table): per law, per axis (converges at [s], max error)
+#: Sec. 4.2 as printed: per law, per axis (converges at [s], max error)
 PAPER: dict[str, dict[str, tuple[Claim, Claim]]] = {
     "proposed": {
         "x": (Claim(1.145, "1.145 s"), Claim(0.05, "0.05")),
@@ -123,7 +123,7 @@ class Measured:
 
 
 def errors(series: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Reference minus actual per metric axis, as SPEC §8 (φ, θ against φ_d, θ_d; ψ against ψ_r)."""
+    """Reference minus actual per metric axis, as doc/equations.md §15 (φ, θ against φ_d, θ_d; ψ against ψ_r)."""
     s, r, xd = series["state"], series["ref"], series["x_d"]
     ref = {"x": r[:, 0], "y": r[:, 1], "z": r[:, 2], "phi": xd[:, 1], "theta": xd[:, 2], "psi": r[:, 9]}
     return {ax: np.asarray(ref[ax], dtype=float) - s[:, i] for i, ax in enumerate(METRIC_AXES)}
@@ -222,19 +222,19 @@ _AXIS_INDEX = {"z": 0, "phi": 1, "theta": 2, "psi": 3}
 
 #: the known causes, once each (cited by the rows that are not reproduced)
 CAUSES = {
-    "position_loop": "x/y: the position loop every law shares (Eqs. 43–44 with SPEC §5's gains; the paper gives "
+    "position_loop": "x/y: the position loop every law shares (Eqs. 43–44 with doc/equations.md §7's gains; the paper gives "
                      "none) has no integral action and leaves Eq. 42's x/y disturbance as an error of tenths of a "
-                     "metre; the TDE cancels D_z while Eq. 44 assumes z̈_e + g (issue 14)",
+                     "metre; the TDE cancels D_z while Eq. 44 assumes z̈_e + g (measured headless, README)",
     "rbf_global": "rbf.width >> the centres' span: every Gaussian ≈ 1, the RBF output integrates E^T P B and "
-                  "remembers the initial error: slow or no convergence on attitude (SPEC §9)",
-    "pid_design": "the paper gives no PID design: SPEC §7 uses Table 2's gains as force/torque gains, one "
+                  "remembers the initial error: slow or no convergence on attitude (doc/equations.md §17)",
+    "pid_design": "the paper gives no PID design: doc/equations.md §12 uses Table 2's gains as force/torque gains, one "
                   "reading among many",
     "pid_psi": "no consistent PID reading gives the paper's 66 % ψ overshoot (acceleration-level gains on ψ "
-               "alone give 62–72 %; on every axis the cascade diverges; issue 14)",
+               "alone give 62–72 %; on every axis the cascade diverges; measured when this table was planned, not re-measured here)",
     "starts_inside": "the run starts inside the band (z(0) = z_r(0)) and never leaves it",
     "ipid_gains": "tuned I-PID gains, not Table 2's (see the profile's header)",
     "pid_gains": "tuned PID gains, not Table 2's (see the profile's header)",
-    "mbar": "M_bar/I > 2 on attitude: the TDE loop is unstable (SPEC §6)",
+    "mbar": "M_bar/I > 2 on attitude: the TDE loop is unstable (doc/equations.md §8)",
 }
 
 
@@ -497,7 +497,7 @@ def definitions_markdown() -> str:
             f"Reproduced (yes): a time within max({TIME_ABS_S:g} s, {TIME_REL:.0%}) of the printed one; a max "
             f"error at most {1 + ERROR_REL:g}x the printed one (read as a bound); ψ overshoot within "
             f"{OVERSHOOT_PP:g} points; PID ψ's oscillation range within {OSC_ABS:g} rad at both ends; the summary: "
-            "all six axes converged by 3 s. Errors are reference minus actual (SPEC §8; φ, θ against φ_d, θ_d).")
+            "all six axes converged by 3 s. Errors are reference minus actual (doc/equations.md §15; φ, θ against φ_d, θ_d).")
 
 
 def claims_for_runs(labels: Sequence[str], runs: Sequence[Any]) -> str:

@@ -1,12 +1,12 @@
-"""N-way comparisons (issue 14): which laws to run, and one table per metric with the best marked.
+"""N-way comparisons: which laws to run, and one table per metric with the best marked.
 
 Laws are named the way ``--controller`` names them.  Every name a comparison
 takes goes through :func:`resolve_law` -- the one place that knows which
-laws exist (today the five built-in variants, SPEC §6–7; registered laws
+laws exist (today the five built-in variants, doc/equations.md §8–7; registered laws
 slot in here) -- and :func:`parse_laws` for a comma-separated list.
 
 :func:`format_ranking` prints one metric over any number of runs: a column
-per law, the best value per axis marked ``*`` (lowest; for every SPEC §8
+per law, the best value per axis marked ``*`` (lowest; for every doc/equations.md §15
 metric lower is better; ``-`` (none: never settled, no window) never wins),
 and a last column naming the best law.  Two runs keep their historical
 ratio table (:func:`quad_rbf_ipid.metrics.format_comparison`); the commands
@@ -22,25 +22,32 @@ from quad_rbf_ipid.metrics import _fmt
 
 #: the comparison a bare ``--compare`` runs (the paper's: the proposed controller against its PID)
 DEFAULT_COMPARE = ("proposed", "pid")
-#: metrics that get a table in an N-way comparison (SPEC §8; lower is better for each)
+#: metrics that get a table in an N-way comparison (doc/equations.md §15; lower is better for each)
 RANK_METRICS = ("rmse", "rmse_after_3s", "max_abs_after_3s", "settling_time")
 
 
 def known_laws() -> tuple[str, ...]:
-    """Names a comparison accepts, in a stable order (the built-in variants)."""
-    from quad_rbf_ipid.laws.controller import VARIANTS
+    """Registered law names, in a stable order (the built-in variants first; quad_rbf_ipid.laws.registry)."""
+    from quad_rbf_ipid.laws import registry
 
-    return tuple(VARIANTS)
+    return registry.names()
 
 
 def resolve_law(name: str) -> str:
-    """The canonical name of the law ``name`` (surrounding space ignored); ValueError naming the known
-    laws for anything else."""
+    """The canonical name of the law ``name`` (surrounding space ignored): a registered name or an
+    importable ``module:Class``; ValueError naming the known laws for anything else."""
+    from quad_rbf_ipid.laws import registry
+
     n = name.strip()
-    known = known_laws()
-    if n in known:
+    if n in known_laws():
         return n
-    raise ValueError(f"unknown law {name.strip()[:60]!r}; known: {', '.join(known)}")
+    if ":" in n:
+        try:
+            registry.resolve(n)
+        except registry.LawError as exc:
+            raise ValueError(str(exc)) from None
+        return n
+    raise ValueError(f"unknown law {name.strip()[:60]!r}; known: {', '.join(known_laws())}")
 
 
 def parse_laws(text: str | None) -> list[str]:

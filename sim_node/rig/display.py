@@ -111,7 +111,7 @@ class DisplayPublisher:
         return out
 
     def draw(self, k: int, state: Sequence[float], rotor_speeds: Sequence[float], thrust: float) -> None:
-        """Sample k (state at t_k = k h in the SPEC §1 layout, rotor speeds [rad/s] and thrust U_z [N]
+        """Sample k (state at t_k = k h in the doc/equations.md §2 layout, rotor speeds [rad/s] and thrust U_z [N]
         applied over [t_k, t_k+1)): publish what is due at k; set :attr:`next_k`."""
         self.next_k = min(k + s - k % s for s in (self.every, self.trail_every) if s)
         ns = k * self.h_ns

@@ -54,7 +54,7 @@ from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.exit_codes import EXIT_DIVERGED, EXIT_FAIL, EXIT_OK
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, decode_stamp, encode_clock, internals_labels,
-    rotor_command_problem, step_index, step_ns,
+    rotor_command_problem, split_labelled, step_index, step_ns,
 )
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help
@@ -236,18 +236,19 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
 
     def _on_internals(self, data: bytes) -> None:
         try:
-            if self._int_codec is None:              # learn the number of RBF centres from the labels
+            if self._int_codec is None:              # the law's signals: learn the labels from the first one
                 from quad_rbf_ipid.messages import JointStateCodec
 
                 names = JointStateCodec.decode(data)[1]
-                m = sum(1 for n in names if n.startswith("W_z_"))
-                self._int_codec = LabelledCodec(internals_labels(m))
-                self._n_centers = m
+                if tuple(names[:4]) != internals_labels(0)[:4]:
+                    raise ValueError(f"expected labels starting U_z, U_phi, U_theta, U_psi, got {names[:4]}")
+                self._int_codec = LabelledCodec(names)
+                self._n_centers = sum(1 for n in names if n.startswith("W_z_"))
             ns, v = self._int_codec.decode_list(data)
         except (ValueError, struct.error, UnicodeDecodeError, IndexError, OverflowError) as exc:
             self._skip_signal("controller/internals", exc)
             return
-        self._log.add_internals(step_index(ns, self.h_ns, strict=False), v, self._n_centers)
+        self._log.add_internals(step_index(ns, self.h_ns, strict=False), v, self._int_codec.names)
 
     def _skip_signal(self, topic: str, exc: Exception) -> None:
         """A controller signal for the sample log that cannot be read: counted and skipped (NaN row)."""

@@ -9,7 +9,8 @@ burst of late samples).  Float arrays are not traversed at all.
 
 The arrays come out in the runner's time-series layout (t, state,
 rotor_speeds, command_k and, when the controller published them, ref, x_d,
-x_d_dot, x_d_dd, u, u_raw, e, e_dot, dH, eps, eps_f, rho, W; sim_node.experiments.series).
+x_d_dot, x_d_dd and the law's signals: u, u_raw, e, e_dot and, for the I-PID laws, dH, eps, eps_f,
+rho, W; sim_node.experiments.series).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from quad_rbf_ipid.messages import split_labelled
 from sim_node.experiments import series as layout
 
 
@@ -58,7 +60,7 @@ class SampleLog:
         self._n_steps = max(n_steps, 1)
         self.reference = _Rows(n_steps, reference_width)
         self.internals: _Rows | None = None
-        self.n_centers = 0
+        self.labels: tuple[str, ...] = ()
 
     def add_step(self, state: Sequence[float], w: Sequence[float], command_k: int) -> None:
         """The state before an integration [SI, see dynamics], the rotor speeds applied [rad/s] and
@@ -77,11 +79,12 @@ class SampleLog:
         """``controller/reference`` values of step k."""
         self.reference.set(k, values)
 
-    def add_internals(self, k: int, values: Sequence[float], n_centers: int) -> None:
-        """``controller/internals`` values of step k (layout of messages.internals_labels(n_centers))."""
+    def add_internals(self, k: int, values: Sequence[float], labels: Sequence[str]) -> None:
+        """``controller/internals`` values of step k, labelled ``labels`` (the law's declared signals,
+        the same labels for every step: the first sample's)."""
         if self.internals is None:
             self.internals = _Rows(self._n_steps, len(values))
-            self.n_centers = n_centers
+            self.labels = tuple(labels)
         self.internals.set(k, values)
 
     def missing_internals(self) -> int | None:
@@ -108,11 +111,8 @@ class SampleLog:
                 out[key] = np.ascontiguousarray(r[:, a:b])
                 a = b
         if self.internals is not None and self.internals.count:
-            v = _rows_for(self.internals, n)
-            for i, g in enumerate(layout.INTERNAL_KEYS):
-                out[g] = np.ascontiguousarray(v[:, 4 * i:4 * i + 4])
-            base, m = 4 * len(layout.INTERNAL_KEYS), self.n_centers
-            out[layout.WEIGHTS] = np.ascontiguousarray(v[:, base:base + 4 * m]).reshape(n, 4, m)
+            for key, a in split_labelled(self.labels, _rows_for(self.internals, n)).items():
+                out[key] = np.ascontiguousarray(a)
         return out
 
 

@@ -58,7 +58,7 @@ from typing import Any, Callable, Mapping, MutableMapping, Sequence
 import numpy as np
 
 from quad_rbf_ipid.exit_codes import EXIT_DIVERGED, EXIT_FAIL, EXIT_OK, EXIT_USAGE
-from quad_rbf_ipid.laws.controller import VARIANTS
+from quad_rbf_ipid.laws import registry
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import param_text
 from sim_node.plant.config import MODES, PLANT_SCHEMA, load, plant_from_profile
@@ -387,8 +387,11 @@ def _build(config: SilConfig) -> _Plan:
         raise ProfileError("controller remaps need two processes; drop --composed")
     if c.mode not in MODES:
         raise ProfileError(f"unknown mode {c.mode!r}; expected one of {', '.join(MODES)}")
-    if c.controller is not None and c.controller not in VARIANTS:
-        raise ProfileError(f"unknown controller {c.controller!r}; expected one of {', '.join(VARIANTS)}")
+    if c.controller is not None:
+        try:
+            registry.resolve(c.controller)
+        except registry.LawError as exc:
+            raise ProfileError(f"unknown controller: {exc}") from None
     prof = load(c.profile)
     variant = c.controller or prof.controller().variant
     plant = plant_from_profile(prof)

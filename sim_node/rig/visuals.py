@@ -108,7 +108,7 @@ def _rotate(r: Sequence[Sequence[float]], v: Vec3) -> Vec3:
 
 def vehicle_parts(state: Sequence[float], rotor_speeds: Sequence[float], thrust: float,
                   geom: VehicleGeometry) -> list[Part]:
-    """The vehicle drawn at SPEC §1 ``state`` (x y z [m], phi theta psi [rad], rates), with the four
+    """The vehicle drawn at doc/equations.md §2 ``state`` (x y z [m], phi theta psi [rad], rates), with the four
     ``rotor_speeds`` [rad/s] (signed; coloured by |w| / hover speed) and total thrust U_z [N]
     (arrow along body +z, ``arrow_per_hover`` m at m g; a negative thrust points down)."""
     if len(state) < 6 or len(rotor_speeds) != 4:

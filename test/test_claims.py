@@ -69,7 +69,8 @@ def test_convergence_needs_the_minimum_hold_and_reports_the_max_error_after_it()
 
 
 def test_overshoot_and_settling_of_a_known_second_order_step():
-    """s² + 1.6 s + 8 (Table 2's I-PID error dynamics, doc/equations.md §17): overshoot exp(-pi zeta / sqrt(1 - zeta²))."""
+    """s² + 1.6 s + 8 (Table 2's I-PID error dynamics, doc/equations.md §17): overshoot
+    exp(-pi zeta / sqrt(1 - zeta²))."""
     wn = math.sqrt(8.0)
     zeta = 1.6 / (2 * wn)
     t = _t(10.0)

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import make_ros_env, next_domain_id
+from conftest import make_ros_env, next_domain_id, starts_dds
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "quad_law_example"
@@ -56,6 +56,7 @@ def test_a_bad_law_name_is_a_clear_error(name, why):
         check_value(CONTROLLER_SCHEMA["variant"], name)
 
 
+@pytest.mark.dds
 def test_quadsil_rejects_a_bad_module_class_before_running():
     r = subprocess.run([sys.executable, "-m", "sim_node.cli", "sim", "--controller", "no_such_module_xyz:Law"],
                        capture_output=True, text=True, timeout=60)
@@ -81,7 +82,7 @@ def test_law_parameters_derive_from_the_declaration():
 
 def test_a_module_class_law_brings_its_parameters_to_a_profile(tmp_path):
     from quad_rbf_ipid.profile import ProfileError
-    from sim_node.plant_config import load
+    from sim_node.plant.config import load
 
     p = tmp_path / "p.yaml"
     p.write_text("controller:\n  ros__parameters:\n    variant: law_for_tests:Damped\n"
@@ -101,7 +102,7 @@ def test_a_module_class_law_brings_its_parameters_to_a_profile(tmp_path):
 
 def test_the_template_runs_as_it_is_and_declares_its_parameters():
     from quad_rbf_ipid.profile import ProfileError, controller_params, controller_schema
-    from sim_node.runner import run_profile
+    from sim_node.experiments.runner import run_profile
 
     name = "quad_rbf_ipid.laws.law_template:TemplateLaw"
     schema = controller_schema(name)
@@ -123,7 +124,7 @@ def _hover_run(variant, seconds=4.0, disturbance=None, **law):
     disturbance torque/force ``disturbance = (t0, axis, value)`` added to the applied input."""
     from quad_rbf_ipid import mixer as mix
     from quad_rbf_ipid.laws.controller import Controller
-    from sim_node.plant_config import load, plant_from_profile
+    from sim_node.plant.config import load, plant_from_profile
 
     prof = load("paper")
     plant = replace(plant_from_profile(prof), initial_state=(0.0,) * 12)
@@ -169,8 +170,8 @@ def test_adrc_without_its_observer_bandwidth_cannot_reject_it():
 
 def test_px4_cascade_holds_hover_and_tracks_a_step():
     from quad_rbf_ipid.laws.controller import Controller
-    from sim_node.plant_config import load, plant_from_profile
-    from sim_node.runner import simulate
+    from sim_node.plant.config import load, plant_from_profile
+    from sim_node.experiments.runner import simulate
 
     prof = load("paper")
     plant = replace(plant_from_profile(prof), duration=6.0, initial_state=(0.0,) * 12)
@@ -191,7 +192,7 @@ def test_px4_cascade_holds_hover_and_tracks_a_step():
 
 @pytest.mark.parametrize("law", ["adrc", "px4_cascade"])
 def test_peer_baselines_fly_the_paper_spiral(law):
-    from sim_node.runner import run_profile
+    from sim_node.experiments.runner import run_profile
 
     r = run_profile("paper", law, 6.0)
     assert not r.diverged
@@ -201,8 +202,8 @@ def test_peer_baselines_fly_the_paper_spiral(law):
 
 
 def test_an_uncompiled_law_runs_headless_on_the_reference_path(capfd):
-    from sim_node import kernel
-    from sim_node.runner import run_profile
+    from sim_node.experiments import kernel
+    from sim_node.experiments.runner import run_profile
 
     k = kernel.run_profile("paper", "adrc", 0.5)
     ref = run_profile("paper", "adrc", 0.5)
@@ -214,7 +215,7 @@ def test_an_uncompiled_law_runs_headless_on_the_reference_path(capfd):
 
 
 def _plant_and(variant):
-    from sim_node.runner import profile_setup
+    from sim_node.experiments.runner import profile_setup
 
     _, cp, plant = profile_setup("paper", variant, 0.3)
     return plant, cp
@@ -223,6 +224,7 @@ def _plant_and(variant):
 # -- the example package, outside the project -----------------------------------------
 
 @pytest.fixture(scope="module")
+@starts_dds
 def example_path(tmp_path_factory):
     """examples/quad_law_example installed (pip --target) into a temporary directory."""
     target = tmp_path_factory.mktemp("example_site")
@@ -344,7 +346,7 @@ def test_the_example_law_over_dds_with_a_live_parameter_set(example_path, tmp_pa
 # -- fair tuning of the peer baselines ----------------------------------------------------
 
 def test_search_spaces_of_the_peer_baselines_map_onto_their_declared_parameters():
-    from sim_node.tuning import load_search_spaces, merge_overrides
+    from sim_node.experiments.tuning import load_search_spaces, merge_overrides
     from quad_rbf_ipid.profile import CONTROLLER_SCHEMA
 
     spaces, _ = load_search_spaces()
@@ -366,8 +368,9 @@ def test_search_spaces_of_the_peer_baselines_map_onto_their_declared_parameters(
 
 
 @pytest.mark.timeout(200)
+@pytest.mark.dds
 def test_quadsil_tune_tunes_a_peer_baseline(tmp_path):
-    from sim_node.plant_config import load
+    from sim_node.plant.config import load
 
     r = subprocess.run([sys.executable, "-m", "sim_node.cli", "tune", "--controller", "adrc", "--trials", "3",
                         "--batch", "3", "--duration", "0.5", "--workers", "1", "--quiet", "--out", str(tmp_path)],
@@ -383,7 +386,7 @@ def test_quadsil_tune_tunes_a_peer_baseline(tmp_path):
 def test_a_laws_nominal_model_is_not_another_laws_tuned_parameter():
     """ADRC's b0 comes from model.m_bar, not from the I-PID's tunable ipid.m_bar: the tuned profile's
     I-PID M_bar (0.13-0.31 x nominal) leaves the ADRC run of its own study unchanged."""
-    from sim_node.runner import profile_setup, simulate
+    from sim_node.experiments.runner import profile_setup, simulate
 
     _, cp, plant = profile_setup("paper", "adrc", 0.5)
     a = simulate(plant, cp)

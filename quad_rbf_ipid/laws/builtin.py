@@ -15,7 +15,7 @@ PID); the five registered classes only say which parts act:
 Their parameters are the rig's shared table (``ipid.*``, ``rbf.*``,
 ``robust.*``, ``lyapunov.*``, ``pid.*``, ``memory``, ``accel_estimate``,
 ``model.mass``; :class:`~quad_rbf_ipid.laws.controller.ControllerParams`),
-shared by all five, and the compiled kernel (``sim_node.kernel``) implements
+shared by all five, and the compiled kernel (``sim_node.experiments.kernel``) implements
 them (``KERNEL_TERMS``).  Switching between them live keeps the adaptive
 state (:meth:`BuiltinLaw.take_state_from`), as one composed controller did.
 

@@ -138,7 +138,7 @@ class Law:
     Params: ClassVar[type | None] = None
     #: internal signals, in ``controller/internals`` order
     SIGNALS: ClassVar[tuple[Signal, ...]] = ()
-    #: ``sim_node.kernel`` switches (pid, rbf, robust, filtered) when the compiled kernel implements
+    #: ``sim_node.experiments.kernel`` switches (pid, rbf, robust, filtered) when the compiled kernel implements
     #: this law; None: headless runs take the pure-Python reference path (said once)
     KERNEL_TERMS: ClassVar[tuple[bool, bool, bool, bool] | None] = None
 

@@ -50,7 +50,8 @@ def main(args: argparse.Namespace) -> int:
             if not args.quiet:
                 print(f"wrote {out}/ (timeseries.npz, metrics.json, run.json)", file=sys.stderr)
         if not args.quiet:
-            print(f"{r.controller}: {r.steps} steps in {r.wall_s:.3f} s ({r.steps_per_s:,.0f} steps/s, engine {run_eng})",
+            print(f"{r.controller}: {r.steps} steps in {r.wall_s:.3f} s ({r.steps_per_s:,.0f} steps/s, "
+                  f"engine {run_eng})",
                   file=sys.stderr)
         if r.diverged:
             print(f"{r.controller}: DIVERGED ({r.divergence}) at t = {r.divergence_time:.3f} s; "

@@ -222,7 +222,8 @@ _AXIS_INDEX = {"z": 0, "phi": 1, "theta": 2, "psi": 3}
 
 #: the known causes, once each (cited by the rows that are not reproduced)
 CAUSES = {
-    "position_loop": "x/y: the position loop every law shares (Eqs. 43–44 with doc/equations.md §7's gains; the paper gives "
+    "position_loop": "x/y: the position loop every law shares (Eqs. 43–44 with doc/equations.md §7's gains; "
+                     "the paper gives "
                      "none) has no integral action and leaves Eq. 42's x/y disturbance as an error of tenths of a "
                      "metre; the TDE cancels D_z while Eq. 44 assumes z̈_e + g (measured headless, README)",
     "rbf_global": "rbf.width >> the centres' span: every Gaussian ≈ 1, the RBF output integrates E^T P B and "
@@ -230,7 +231,8 @@ CAUSES = {
     "pid_design": "the paper gives no PID design: doc/equations.md §12 uses Table 2's gains as force/torque gains, one "
                   "reading among many",
     "pid_psi": "no consistent PID reading gives the paper's 66 % ψ overshoot (acceleration-level gains on ψ "
-               "alone give 62–72 %; on every axis the cascade diverges; measured when this table was planned, not re-measured here)",
+               "alone give 62–72 %; on every axis the cascade diverges; measured when this table was planned, "
+               "not re-measured here)",
     "starts_inside": "the run starts inside the band (z(0) = z_r(0)) and never leaves it",
     "ipid_gains": "tuned I-PID gains, not Table 2's (see the profile's header)",
     "pid_gains": "tuned PID gains, not Table 2's (see the profile's header)",
@@ -497,7 +499,8 @@ def definitions_markdown() -> str:
             f"Reproduced (yes): a time within max({TIME_ABS_S:g} s, {TIME_REL:.0%}) of the printed one; a max "
             f"error at most {1 + ERROR_REL:g}x the printed one (read as a bound); ψ overshoot within "
             f"{OVERSHOOT_PP:g} points; PID ψ's oscillation range within {OSC_ABS:g} rad at both ends; the summary: "
-            "all six axes converged by 3 s. Errors are reference minus actual (doc/equations.md §15; φ, θ against φ_d, θ_d).")
+            "all six axes converged by 3 s. Errors are reference minus actual (doc/equations.md §15; φ, θ against "
+            "φ_d, θ_d).")
 
 
 def claims_for_runs(labels: Sequence[str], runs: Sequence[Any]) -> str:

@@ -981,7 +981,7 @@ def _uncompiled(cases: Sequence[Case]) -> list[int]:
             if c.cparams.variant not in _TOLD_LAWS:
                 _TOLD_LAWS.add(c.cparams.variant)
                 print(f"quadsil: law {c.cparams.variant!r} has no compiled step: its headless runs take the "
-                      "pure-Python reference path (sim_node.runner)", file=sys.stderr)
+                      "pure-Python reference path (sim_node.experiments.runner)", file=sys.stderr)
     return out
 
 
@@ -1084,10 +1084,8 @@ def simulate_many(
         return [_reference_case(c, n, record, monitor, r) for r, c in enumerate(cases)]
     if slow:                    # a batch mixing laws with and without a compiled step: split, keep the order
         fast = [r for r in range(len(cases)) if r not in set(slow)]
-        sub_monitor = None
-        if monitor is not None:
-            def sub_monitor(r: int, k: int, ss: np.ndarray, sa: np.ndarray) -> bool:
-                return monitor(fast[r], k, ss, sa)
+        sub_monitor = None if monitor is None else (
+            lambda r, k, ss, sa: monitor(fast[r], k, ss, sa))       # the batch's run r is case fast[r]
         done = simulate_many([cases[r] for r in fast], steps=n, record=record, monitor=sub_monitor,
                              parallel=parallel, engine_name=engine_name)
         merged: list[BatchResult | None] = [None] * len(cases)

@@ -38,7 +38,6 @@ from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.controller import Controller, ControllerParams
 from quad_rbf_ipid.metrics import compute_metrics
 from quad_rbf_ipid.profile import Profile
-from sim_node.experiments import series as series_layout
 from sim_node.plant.config import PlantSetup, load, plant_from_profile
 
 ATTITUDE_LIMIT = math.pi / 2      # |phi|, |theta| beyond this: diverged (doc/equations.md §14)

@@ -72,7 +72,7 @@ class DisplayPublisher:
         from nav_msgs.msg import Path
         from visualization_msgs.msg import MarkerArray
 
-        from quad_rbf_ipid.controller_node import LazyPublisher
+        from quad_rbf_ipid.ros_runtime import LazyPublisher
 
         self.h = h
         self.h_ns = int(round(h * NS_PER_S))

@@ -54,7 +54,7 @@ from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.exit_codes import EXIT_DIVERGED, EXIT_FAIL, EXIT_OK
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, decode_stamp, encode_clock, internals_labels,
-    rotor_command_problem, split_labelled, step_index, step_ns,
+    rotor_command_problem, step_index, step_ns,
 )
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help

@@ -91,8 +91,16 @@ $(VENV)/.installed: $(VENV)/.deps $(PKG_SOURCES)
 
 # pytest's own exit codes are passed through, including 5 (no tests
 # collected), so a run that collects nothing fails instead of passing.
+# The two tiers run side by side (the pure tier is CPU work of about 45 s, the DDS tier mostly waits
+# on processes and the middleware; together they fit the suite's 5 minutes, one after the other they
+# did not).  The DDS tier's output comes live, the pure tier's after it; either failing fails the target.
 test: venv
-	$(ROS_ENV) $(VENV_PY) -m pytest test -q
+	@pure_tmp=$$(mktemp -d); dds_tmp=$$(mktemp -d); pure_log=$$(mktemp); \
+	$(ROS_ENV) $(VENV_PY) -m pytest test -q -m "not dds" --basetemp="$$pure_tmp/t" > "$$pure_log" 2>&1 & pure=$$!; \
+	$(ROS_ENV) $(VENV_PY) -m pytest test -q -m dds --basetemp="$$dds_tmp/t"; dds=$$?; \
+	wait $$pure; rc=$$?; echo "--- pure tier (-m 'not dds') ---"; cat "$$pure_log"; \
+	rm -rf "$$pure_tmp" "$$dds_tmp" "$$pure_log"; \
+	echo "make test: DDS tier exit $$dds, pure tier exit $$rc"; [ $$dds -eq 0 ] && [ $$rc -eq 0 ]
 
 # the pure tier: tests that start no DDS participant and no process (conftest.py enforces it)
 # and are not marked slow (seconds each)

@@ -200,6 +200,14 @@ def main(argv=None) -> int:
             node.create_publisher(JointState, "controller/reference", qos),
             node.create_publisher(JointState, "controller/internals", qos),
             node.create_publisher(JointState, "rotor_speeds", qos)]
+    # the other topics a real run has (recorded by default), idle: the recorder finds a publisher for
+    # each and opens its gate at once, as in a real run, instead of after gate_timeout
+    from sim_node.bag import DEFAULT_TOPICS, KNOWN_TYPES, msg_class
+
+    published = {"clock", "odom", "controller/reference", "controller/internals", "rotor_speeds",
+                 "parameter_events", "rosout"}
+    idle = [node.create_publisher(msg_class(KNOWN_TYPES[t.lstrip("/")]), t, qos)
+            for t in DEFAULT_TOPICS if t.lstrip("/") not in published]
     deadline = time.monotonic() + args.wait_timeout
     while args.wait_subs > 0 and min(p.get_subscription_count() for p in pubs) < args.wait_subs:
         if time.monotonic() > deadline:
@@ -242,6 +250,8 @@ def main(argv=None) -> int:
         time.sleep(args.linger)
     executor.shutdown(timeout_sec=1.0)
     spinner.join(timeout=2.0)
+    for p in idle:
+        node.destroy_publisher(p)
     node.destroy_node()
     rclpy.shutdown()
     return 0

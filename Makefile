@@ -3,7 +3,7 @@
 #
 #   make venv          create .venv, install requirements and this package
 #   make test          run the test suite (fails if no test is collected)
-#   make test-fast     the pure tier (pytest -m "not dds and not slow": no DDS, no processes; seconds)
+#   make test-fast     the pure tier (pytest -m "not dds and not cli and not slow": no DDS, no processes; seconds)
 #   make demo          run `quadsil demo`
 #   make colcon-check  colcon build into a temporary dir (outside the repo)
 #   make clean         remove .venv and build products
@@ -91,9 +91,10 @@ $(VENV)/.installed: $(VENV)/.deps $(PKG_SOURCES)
 
 # pytest's own exit codes are passed through, including 5 (no tests
 # collected), so a run that collects nothing fails instead of passing.
-# The two tiers run side by side (the pure tier is CPU work of about 45 s, the DDS tier mostly waits
-# on processes and the middleware; together they fit the suite's 5 minutes, one after the other they
-# did not).  The DDS tier's output comes live, the pure tier's after it; either failing fails the target.
+# Two lanes side by side: -m "not dds" (the pure tier and the headless commands, `cli`: CPU work of
+# about 100 s) and -m dds (mostly waiting on processes and the middleware).  Together they fit the
+# suite's 5 minutes, one after the other they did not.  The DDS lane's output comes live, the other's
+# after it; either failing fails the target.
 test: venv
 	@pure_tmp=$$(mktemp -d); dds_tmp=$$(mktemp -d); pure_log=$$(mktemp); \
 	$(ROS_ENV) $(VENV_PY) -m pytest test -q -m "not dds" --basetemp="$$pure_tmp/t" > "$$pure_log" 2>&1 & pure=$$!; \
@@ -105,7 +106,7 @@ test: venv
 # the pure tier: tests that start no DDS participant and no process (conftest.py enforces it)
 # and are not marked slow (seconds each)
 test-fast: venv
-	$(ROS_ENV) $(VENV_PY) -m pytest test -q -m "not dds and not slow"
+	$(ROS_ENV) $(VENV_PY) -m pytest test -q -m "not dds and not cli and not slow"
 
 demo: venv
 	$(ROS_ENV) $(VENV)/bin/quadsil demo

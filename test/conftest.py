@@ -78,6 +78,9 @@ def pytest_configure(config: pytest.Config) -> None:
         "markers", "dds: starts DDS participants (an rclpy context) or other processes; "
         "deselect with -m 'not dds' for the tier without middleware")
     config.addinivalue_line(
+        "markers", "cli: starts processes that use no middleware (headless quadsil commands); make test runs "
+        "these with the pure tier, beside the dds tier (make test-fast leaves them out)")
+    config.addinivalue_line(
         "markers", "slow: headless work of seconds per test (20 s closed loops, tuning, bag fuzzing, plots); "
         "make test-fast runs -m 'not dds and not slow'")
 
@@ -96,8 +99,12 @@ _CURRENT: dict[str, pytest.Item | None] = {"item": None}
 
 def _refuse_outside_the_dds_tier(what: str) -> None:
     item = _CURRENT["item"]
-    if item is not None and item.get_closest_marker("dds") is None:
-        raise AssertionError(f"{item.nodeid} (or a fixture it uses) starts {what}: mark it @pytest.mark.dds")
+    if item is None or item.get_closest_marker("dds") is not None:
+        return
+    if what == "a process" and item.get_closest_marker("cli") is not None:
+        return                      # a headless command (no middleware in it: the test says so)
+    raise AssertionError(f"{item.nodeid} (or a fixture it uses) starts {what}: mark it @pytest.mark.dds"
+                         + (" (or @pytest.mark.cli for a headless command)" if what == "a process" else ""))
 
 
 def _pure_tier_guard() -> None:

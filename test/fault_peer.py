@@ -135,6 +135,12 @@ def play_controller(node, ex, data, out: str) -> None:
         ex.spin_once(timeout_sec=0.05)
     s = np.array([states.get(k, (np.nan,) * 12) for k in range(len(w_in))])
     np.savez(out, state=s)
+    # the last answer must reach the plant before this process goes (a reliable writer that is
+    # destroyed right after publishing can take its last sample with it: the plant then waits
+    # command_timeout for it)
+    import rclpy.duration
+
+    pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5))
 
 
 def play_stale(node, ex, data, out: str) -> None:

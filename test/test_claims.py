@@ -187,7 +187,7 @@ def _quadsil(*args, check=True):
     return r
 
 
-@pytest.mark.dds
+@pytest.mark.cli
 def test_quadsil_claims_prints_the_table_and_writes_json(tmp_path):
     out = tmp_path / "claims.json"
     r = _quadsil("claims", "--profiles", "paper_rbf_precision,paper", "--json", str(out))
@@ -200,7 +200,7 @@ def test_quadsil_claims_prints_the_table_and_writes_json(tmp_path):
     assert doc[0]["measured"]["proposed"]["bands"]["phi"] == 0.01
 
 
-@pytest.mark.dds
+@pytest.mark.cli
 def test_quadsil_claims_refuses_an_unknown_profile_and_lists_the_known_ones():
     r = _quadsil("claims", "--profiles", "nope", check=False)
     assert r.returncode == 2
@@ -239,7 +239,7 @@ def test_report_md_gets_the_claims_of_the_bag_and_of_the_profiles(tmp_path):
     assert not (tmp_path / "rep2" / "claims.json").exists()
 
 
-@pytest.mark.dds
+@pytest.mark.cli
 def test_quadsil_claims_holds_another_law_to_the_proposed_figures(tmp_path):
     """Issue 14: the attitude claims are those of the bare I-PID: `--laws ... ipid` on `paper` gives its
     39.8 % psi overshoot, held to the paper's 39 %."""

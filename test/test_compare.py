@@ -57,7 +57,7 @@ def _quadsil(*args, env=None, check=True):
     return r
 
 
-@pytest.mark.dds
+@pytest.mark.cli
 def test_sim_compare_takes_any_number_of_laws(tmp_path):
     r = _quadsil("sim", "--compare", "pid,ipid,proposed", "--duration", "3.5", "--out", str(tmp_path), "--quiet")
     for metric in ("rmse", "rmse_after_3s", "max_abs_after_3s", "settling_time"):
@@ -70,7 +70,7 @@ def test_sim_compare_takes_any_number_of_laws(tmp_path):
     assert all((tmp_path / n / "metrics.json").is_file() for n in doc)
 
 
-@pytest.mark.dds
+@pytest.mark.cli
 def test_bare_compare_is_the_historical_two_law_output():
     a = _quadsil("sim", "--compare", "--duration", "1", "--quiet").stdout
     b = _quadsil("sim", "--compare", "proposed,pid", "--duration", "1", "--quiet").stdout
@@ -78,7 +78,7 @@ def test_bare_compare_is_the_historical_two_law_output():
     assert "rmse: proposed vs pid (profile paper)" in a and "best per axis" not in a
 
 
-@pytest.mark.dds
+@pytest.mark.cli
 def test_compare_refuses_an_unknown_law_naming_the_known_ones():
     r = _quadsil("sim", "--compare", "pid,adrc_typo", check=False)
     assert r.returncode == 2 and "unknown law 'adrc_typo'; known: proposed, pid" in r.stderr

@@ -81,7 +81,7 @@ def test_reader_of_a_truncated_bag_returns_an_exact_prefix(bags, tmp_path):
             assert mine == by_topic[topic][:len(mine)]
 
 
-@pytest.mark.dds
+@pytest.mark.cli
 def test_quadsil_fuzz_table_without_dds():
     """`quadsil fuzz --no-dds`: every fixed case (profiles, options) has its defined outcome."""
     p = fuzz.quadsil(["fuzz", "--no-dds", "--budget", "2"], timeout=600)

@@ -241,7 +241,7 @@ def test_force_allows_a_long_duration():
     assert "--force" in check_caps(args)
 
 
-@pytest.mark.dds
+@pytest.mark.cli
 def test_ctrl_c_in_sim_keeps_what_was_simulated(tmp_path):
     """SIGINT during `quadsil sim --out` on the reference engine (the kernel runs 600 s in well under a
     second): exit 130, the run folder holds the samples up to then."""
@@ -411,7 +411,7 @@ def _bag_cases(good: Path, root: Path) -> dict[str, Path]:
     return out
 
 
-@pytest.mark.dds
+@pytest.mark.cli
 def test_every_bag_failure_is_one_line_and_non_zero(good_bag, tmp_path):
     """Row 7: report and replay on each damaged bag: one error line, non-zero exit, no traceback,
     no metrics on stdout; bag-recover either repairs it (exit 0, then report works) or says why not

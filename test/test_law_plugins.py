@@ -56,7 +56,7 @@ def test_a_bad_law_name_is_a_clear_error(name, why):
         check_value(CONTROLLER_SCHEMA["variant"], name)
 
 
-@pytest.mark.dds
+@pytest.mark.cli
 def test_quadsil_rejects_a_bad_module_class_before_running():
     r = subprocess.run([sys.executable, "-m", "sim_node.cli", "sim", "--controller", "no_such_module_xyz:Law"],
                        capture_output=True, text=True, timeout=60)
@@ -368,7 +368,7 @@ def test_search_spaces_of_the_peer_baselines_map_onto_their_declared_parameters(
 
 
 @pytest.mark.timeout(200)
-@pytest.mark.dds
+@pytest.mark.cli
 def test_quadsil_tune_tunes_a_peer_baseline(tmp_path):
     from sim_node.plant.config import load
 

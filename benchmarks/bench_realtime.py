@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import statistics
 import subprocess
 import sys
@@ -123,6 +124,13 @@ def main(argv: list[str] | None = None) -> int:
                               args.cpu_priority, args.odom_reader)
                 row["wall_s"] = time.monotonic() - t0
                 rows.append(row)
+                if row["late_or_never_pct"] is None:         # the run did not finish: keep what it left
+                    kept = Path(tempfile.mkdtemp(prefix="bench-realtime-failed-"))
+                    shutil.copytree(Path(tmp) / f"run{i}", kept / f"run{i}", dirs_exist_ok=True)
+                    row["kept"] = str(kept)
+                    print(f"run {i + 1}/{args.runs}: FAILED, exit codes {row['exit_codes']}; folder kept in {kept}",
+                          file=sys.stderr, flush=True)
+                    continue
                 print(f"run {i + 1}/{args.runs}: {row['in_time']} in time, {row['late']} late, {row['never']} never "
                       f"of {row['published']} ({row['late_or_never_pct']:.2f} %); answer p50 "
                       f"{row['answer_p50_us']:.0f} us p99 {row['answer_p99_us']:.0f} us "
@@ -139,11 +147,19 @@ def main(argv: list[str] | None = None) -> int:
     print("| run | in time | late | never | late or never | answer p50 / p99 / max [us] | tick jitter p99 [us] |")
     print("|---|---|---|---|---|---|---|")
     for i, r in enumerate(rows):
+        if r["late_or_never_pct"] is None:
+            print(f"| {i + 1} | FAILED: exit codes {r['exit_codes']} (folder {r.get('kept')}) | | | | | |")
+            continue
         print(f"| {i + 1} | {r['in_time']} | {r['late']} | {r['never']} | {r['late_or_never_pct']:.2f} % | "
               f"{r['answer_p50_us']:.0f} / {r['answer_p99_us']:.0f} / {r['answer_max_us']:.0f} | "
               f"{r['tick_jitter_p99_us']:.0f} |")
-    pct = [r["late_or_never_pct"] for r in rows]
-    p99 = [r["answer_p99_us"] for r in rows]
+    done = [r for r in rows if r["late_or_never_pct"] is not None]
+    if len(done) < len(rows):
+        print(f"\n{len(rows) - len(done)} of {len(rows)} runs FAILED (not in the figures below)")
+    if not done:
+        return 1
+    pct = [r["late_or_never_pct"] for r in done]
+    p99 = [r["answer_p99_us"] for r in done]
     print(f"\nlate or never: median {statistics.median(pct):.2f} %, worst {max(pct):.2f} %; "
           f"answer p99: median {statistics.median(p99):.0f} us, worst {max(p99):.0f} us")
     if args.json:

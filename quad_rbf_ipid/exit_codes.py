@@ -12,3 +12,5 @@ EXIT_USAGE = 2
 EXIT_DIVERGED = 3
 #: ``quadsil`` stopped by Ctrl-C (128 + SIGINT, the shell's convention)
 EXIT_INTERRUPTED = 130
+#: a command that cannot be run (not found, not executable: the shell's convention; parent_watch)
+EXIT_CANNOT_RUN = 127

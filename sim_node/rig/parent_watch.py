@@ -26,6 +26,8 @@ import os
 import signal
 import sys
 
+from quad_rbf_ipid.exit_codes import EXIT_CANNOT_RUN, EXIT_FAIL, EXIT_OK
+
 PR_SET_PDEATHSIG = 1
 
 
@@ -65,13 +67,13 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
     elif os.getppid() != args.parent:             # the parent died before prctl took effect
         print(f"parent_watch: parent {args.parent} is gone; not starting {cmd[0]}", file=sys.stderr)
-        return 1
+        return EXIT_FAIL
     try:
         os.execvp(cmd[0], cmd)
     except OSError as exc:
         print(f"parent_watch: cannot run {cmd[0]}: {exc.strerror}", file=sys.stderr)
-        return 127
-    return 0  # pragma: no cover - execvp does not return
+        return EXIT_CANNOT_RUN
+    return EXIT_OK  # pragma: no cover - execvp does not return
 
 
 if __name__ == "__main__":

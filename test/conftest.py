@@ -217,3 +217,58 @@ def wait_for_text(path: Path, pattern: str, timeout: float = 30.0) -> re.Match:
         time.sleep(0.05)
     raise AssertionError(f"{pattern!r} not in {path} after {timeout} s:\n"
                          + (path.read_text(errors="replace") if path.is_file() else "(no file)"))
+
+
+class ParamSetter:
+    """A node of its own (own rclpy context, on ``domain``) that sets another node's parameters
+    through its parameter services, as ``ros2 param set`` does, at a chosen sim time (it follows
+    ``/clock``).  Use as a context manager, from a test thread beside a running SIL."""
+
+    def __init__(self, domain: int, target: str = "controller") -> None:
+        self.domain, self.target = int(domain), target
+        self.now_ns = 0
+
+    def __enter__(self) -> "ParamSetter":
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter_client import AsyncParameterClient
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self.ctx = rclpy.Context()
+        self.ctx.init(domain_id=self.domain)
+        self.node = rclpy.create_node("param_setter", context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+
+        def on_clock(m) -> None:  # noqa: ANN001
+            self.now_ns = m.clock.sec * 10**9 + m.clock.nanosec
+
+        self.node.create_subscription(Clock, "/clock", on_clock,
+                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.client = AsyncParameterClient(self.node, self.target)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.ex.shutdown()
+        self.node.destroy_node()
+        self.ctx.try_shutdown()
+
+    def wait_for_services(self, timeout_s: float) -> bool:
+        return self.client.wait_for_services(timeout_sec=timeout_s)
+
+    def wait_sim_time(self, ns: int, timeout_s: float) -> int:
+        """Spin until /clock reaches ``ns`` (or ``timeout_s`` of wall time passed); the sim time reached."""
+        end = time.monotonic() + timeout_s
+        while self.now_ns < ns and time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.01)
+        return self.now_ns
+
+    def set(self, name: str, value: list[float], timeout_s: float = 10.0):  # noqa: ANN201
+        """Set a double-array parameter; the SetParametersResult list, or None without an answer."""
+        from rclpy.parameter import Parameter
+
+        fut = self.client.set_parameters([Parameter(name, Parameter.Type.DOUBLE_ARRAY, value)])
+        self.ex.spin_until_future_complete(fut, timeout_sec=timeout_s)
+        return fut.result().results if fut.done() else None

@@ -7,12 +7,10 @@ applied and the controller signals it received).
 """
 
 import json
-import os
 import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +18,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from conftest import DOMAIN_OFFSET, make_ros_env, starts_dds  # noqa: E402
+from conftest import DOMAIN_OFFSET, ParamSetter, make_ros_env, starts_dds  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PROFILE = ROOT / "config" / "paper.yaml"
@@ -111,42 +109,16 @@ def sil(tmp_path_factory):
     changed = {}
 
     def change_gain(ready):
-        import rclpy
-        from rclpy.parameter import Parameter
-        from rclpy.parameter_client import AsyncParameterClient
-
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        ctx = rclpy.Context()
-        ctx.init(domain_id=DOMAIN_OFFSET + 47)
-        node = rclpy.create_node("param_setter", context=ctx)
-        from rclpy.executors import SingleThreadedExecutor
-
-        ex = SingleThreadedExecutor(context=ctx)
         try:
-            from rclpy.qos import QoSProfile, ReliabilityPolicy
-            from rosgraph_msgs.msg import Clock
-
-            ex.add_node(node)
-            now = {"ns": 0}
-            node.create_subscription(Clock, "/clock", lambda m: now.update(ns=m.clock.sec * 10**9 + m.clock.nanosec),
-                                     QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-            cli = AsyncParameterClient(node, "controller")
-            if not cli.wait_for_services(timeout_sec=30.0):
-                return
-            ready.set()                        # now the plant starts (and we are in the graph already)
-            end = time.monotonic() + 60
-            while now["ns"] < 500_000_000 and time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.01)
-            changed["at_ns"] = now["ns"]
-            fut = cli.set_parameters([Parameter("robust.threshold", Parameter.Type.DOUBLE_ARRAY,
-                                                [0.2, 0.2, 0.2, 0.2])])
-            ex.spin_until_future_complete(fut, timeout_sec=10.0)
-            changed["ok"] = fut.done() and all(r.successful for r in fut.result().results)
+            with ParamSetter(DOMAIN_OFFSET + 47) as ps:
+                if not ps.wait_for_services(30.0):
+                    return
+                ready.set()                    # now the plant starts (and we are in the graph already)
+                changed["at_ns"] = ps.wait_sim_time(500_000_000, 60.0)
+                res = ps.set("robust.threshold", [0.2, 0.2, 0.2, 0.2])
+                changed["ok"] = res is not None and all(r.successful for r in res)
         finally:
             ready.set()
-            ex.shutdown()
-            node.destroy_node()
-            ctx.try_shutdown()
 
     return run_sil(d, DOMAIN_OFFSET + 47, 2.0, during=change_gain), changed
 

@@ -13,14 +13,13 @@ import shutil
 import subprocess
 import sys
 import threading
-import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import make_ros_env, next_domain_id, starts_dds
+from conftest import ParamSetter, make_ros_env, next_domain_id, starts_dds
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "quad_law_example"
@@ -274,38 +273,13 @@ def test_the_example_law_over_dds_with_a_live_parameter_set(example_path, tmp_pa
     out = tmp_path / "run"
 
     def setter():
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.parameter import Parameter
-        from rclpy.parameter_client import AsyncParameterClient
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
-
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        ctx = rclpy.Context()
-        ctx.init(domain_id=dom)
-        node = rclpy.create_node("param_setter", context=ctx)
-        ex = SingleThreadedExecutor(context=ctx)
-        try:
-            ex.add_node(node)
-            now = {"ns": 0}
-            node.create_subscription(Clock, "/clock", lambda m: now.update(ns=m.clock.sec * 10**9 + m.clock.nanosec),
-                                     QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-            cli = AsyncParameterClient(node, "controller")
-            if not cli.wait_for_services(timeout_sec=90.0):
+        with ParamSetter(dom) as ps:
+            if not ps.wait_for_services(90.0):
                 return
-            end = time.monotonic() + 90
-            while now["ns"] < 500_000_000 and time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.01)
+            ps.wait_sim_time(500_000_000, 90.0)
             for key, value in (("bad", [9.0, -1.0, 100.0, 40.0]), ("ok", [9.0, 120.0, 120.0, 40.0])):
-                fut = cli.set_parameters([Parameter("pd_hover.kp", Parameter.Type.DOUBLE_ARRAY, value)])
-                ex.spin_until_future_complete(fut, timeout_sec=10.0)
-                res = fut.result().results[0] if fut.done() else None
-                result[key] = (res.successful, res.reason) if res is not None else None
-        finally:
-            ex.shutdown()
-            node.destroy_node()
-            ctx.try_shutdown()
+                res = ps.set("pd_hover.kp", value)
+                result[key] = (res[0].successful, res[0].reason) if res else None
 
     th = threading.Thread(target=setter, daemon=True)
     th.start()

@@ -12,7 +12,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from conftest import DOMAIN_OFFSET, make_ros_env, starts_dds  # noqa: E402
+from conftest import DOMAIN_OFFSET, ParamSetter, make_ros_env, starts_dds  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -115,8 +115,6 @@ def test_a_live_parameter_change_is_replayed_at_the_step_the_node_applied_it(tmp
     """A lockstep run whose robust threshold is lowered live (ros2 param set) at ~0.3 s: the change
     matters at once (|eps| > 1e-3 by then), so the replay is identical only if the change is applied
     before the very step the controller applied it."""
-    import os
-    import time
 
     from test_bag_e2e import run_sil
 
@@ -124,38 +122,16 @@ def test_a_live_parameter_change_is_replayed_at_the_step_the_node_applied_it(tmp
     changed = {}
 
     def lower_threshold(ready):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.parameter import Parameter
-        from rclpy.parameter_client import AsyncParameterClient
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
-
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        ctx = rclpy.Context()
-        ctx.init(domain_id=dom)
-        node = rclpy.create_node("param_setter", context=ctx)
-        ex = SingleThreadedExecutor(context=ctx)
         try:
-            ex.add_node(node)
-            now = {"ns": 0}
-            node.create_subscription(Clock, "/clock", lambda m: now.update(ns=m.clock.sec * 10**9 + m.clock.nanosec),
-                                     QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-            cli = AsyncParameterClient(node, "controller")
-            if not cli.wait_for_services(timeout_sec=30.0):
-                return
-            ready.set()
-            end = time.monotonic() + 60
-            while now["ns"] < 300_000_000 and time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.01)
-            fut = cli.set_parameters([Parameter("robust.threshold", Parameter.Type.DOUBLE_ARRAY, [0.001] * 4)])
-            ex.spin_until_future_complete(fut, timeout_sec=10.0)
-            changed["ok"] = fut.done() and all(r.successful for r in fut.result().results)
+            with ParamSetter(dom) as ps:
+                if not ps.wait_for_services(30.0):
+                    return
+                ready.set()
+                ps.wait_sim_time(300_000_000, 60.0)
+                res = ps.set("robust.threshold", [0.001] * 4)
+                changed["ok"] = res is not None and all(r.successful for r in res)
         finally:
             ready.set()
-            ex.shutdown()
-            node.destroy_node()
-            ctx.try_shutdown()
 
     res = run_sil(tmp_path, dom, 1.5, "-p", "real_time_factor:=1.0", during=lower_threshold)
     assert res["plant_code"] == 0 and changed.get("ok"), res["plant_out"][-2000:]

@@ -11,6 +11,8 @@
   the dead reader is dropped before that starts: no stall (max period 19 ms, once).
   Announcing every 0.25 s instead broke /clock delivery to a participant without this profile
   (e.g. a shell's own node) in 4 of 7 runs of test_bag_e2e; 0.5 s: 8 of 8 fine.
+  The lease alone left 1 stall of 2.0 s in 12-36 runs with a core busy, from the dead recorder's
+  shared-memory port: the recorder now has its own profile, config/fastdds_recorder.xml.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>

@@ -61,10 +61,20 @@ def generate_launch_description():
     # end with ros2 launch, even if it is SIGKILLed (sim_node.rig.parent_watch: PR_SET_PDEATHSIG + exec)
     follow_parent = f'{sys.executable} -m sim_node.rig.parent_watch --parent {os.getpid()} --signal INT --'
 
+    # short Fast DDS participant lease (config/fastdds_sil.xml): a killed node must not stall the
+    # others for 20 s; the recorder's readers over UDP only (config/fastdds_recorder.xml): a killed
+    # recorder must not block the loop's writers.  A profile file of your own
+    # (FASTRTPS_DEFAULT_PROFILES_FILE) wins for every node.
+    config = os.path.join(get_package_share_directory(PACKAGE), 'config')
+    fastdds, fastdds_recorder = (os.path.join(config, f) for f in ('fastdds_sil.xml', 'fastdds_recorder.xml'))
+    own_profile = os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE', '') not in ('', fastdds)
+    recorder_env = ({} if own_profile or not os.path.isfile(fastdds_recorder)
+                    else {'FASTRTPS_DEFAULT_PROFILES_FILE': fastdds_recorder})
+
     recorder = Node(
         package=PACKAGE, executable='recorder', name='recorder', output='screen', prefix=follow_parent,
         parameters=[{'output_dir': output_dir, 'profile_path': profile}],
-        condition=IfCondition(record),
+        condition=IfCondition(record), additional_env=recorder_env,
     )
     controller = Node(
         package=PACKAGE, executable='controller', name='controller', output='screen', prefix=follow_parent,
@@ -84,10 +94,7 @@ def generate_launch_description():
     stop_all = RegisterEventHandler(OnProcessExit(
         target_action=plant, on_exit=[EmitEvent(event=Shutdown(reason='plant finished'))]))
 
-    # short Fast DDS participant lease (config/fastdds_sil.xml): a killed node must not stall the
-    # others for 20 s; a profile file of your own (FASTRTPS_DEFAULT_PROFILES_FILE) wins
-    fastdds = os.path.join(get_package_share_directory(PACKAGE), 'config', 'fastdds_sil.xml')
-    env = ([] if os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE') or not os.path.isfile(fastdds)
+    env = ([] if own_profile or not os.path.isfile(fastdds)
            else [SetEnvironmentVariable('FASTRTPS_DEFAULT_PROFILES_FILE', fastdds)])
 
     return LaunchDescription([*args, *env, recorder, controller, plant, stop_all])

@@ -197,7 +197,9 @@ def test_link_faults_keep_the_realtime_loop_bounded(tmp_path):
 
 def test_sigkilled_recorder_neither_stalls_the_realtime_loop_nor_loses_the_bag(tmp_path):
     """Recorder SIGKILLed 2 s into a realtime run: the loop does not stall (with Fast DDS's default
-    20 s participant lease, writers to the dead reader blocked for 2 s at a time: config/fastdds_sil.xml),
+    20 s participant lease, writers to the dead reader blocked for 2 s at a time: config/fastdds_sil.xml;
+    with the 2 s lease, once in 12-36 runs with a core busy, from its shared-memory port:
+    config/fastdds_recorder.xml),
     and the bag, recovered, opens in both readers with at most the last second lost."""
     from sim_node.commands import faults
 
@@ -210,6 +212,45 @@ def test_sigkilled_recorder_neither_stalls_the_realtime_loop_nor_loses_the_bag(t
     summary = json.loads((tmp_path / "recorder_SIGKILL" / "summary.json").read_text())
     # no 2 s stalls (what the default 20 s lease gave); how fast the loop runs is for the benchmarks
     assert summary["realtime"]["jitter_max_us"] < 1_000_000, summary["realtime"]
+
+
+def _shm_ports_of_a_lone_recorder(tmp_path: Path, env: dict[str, str]) -> set[str]:
+    """The Fast DDS shared-memory ports a recorder (recorder_spec's command and environment) maps
+    while it is the only participant of its domain: its own, if it opened any."""
+    import time
+
+    from conftest import stop_process, wait_for_text
+    from sim_node.rig.sil import recorder_spec
+
+    tmp_path.mkdir(parents=True)
+    spec = recorder_spec(tmp_path / "bag")
+    log = tmp_path / "recorder.log"
+    with open(log, "wb") as f:
+        p = subprocess.Popen(spec.argv, env={**env, **(spec.env or {})}, stdout=f, stderr=subprocess.STDOUT,
+                             stdin=subprocess.DEVNULL)
+    try:
+        wait_for_text(log, "recording to", 60)
+        time.sleep(0.5)
+        maps = Path(f"/proc/{p.pid}/maps").read_text()
+    finally:
+        stop_process(p)
+    return {line.split()[-1] for line in maps.splitlines() if "/dev/shm/fastrtps_port" in line}
+
+
+def test_the_recorder_offers_the_loop_no_shared_memory_port(tmp_path, monkeypatch):
+    """A reader SIGKILLed while the loop's writers push to its Fast DDS shared-memory port blocked
+    them about 2 s (plant and controller at once): 2 of 5 realtime runs with 8 such readers killed
+    and a core busy, 0 of 8 with UDP readers; 1 in 12-36 runs of the recorder SIGKILL test above.
+    So the recorder (config/fastdds_recorder.xml) opens no shared-memory port: its readers take
+    UDP.  The control, the nodes' profile (a profile of the user's own wins), opens one: the check
+    sees a port when there is one."""
+    env = _env()
+    assert not _shm_ports_of_a_lone_recorder(tmp_path / "recorder_profile", env)
+    own = tmp_path / "own_profile.xml"
+    own.write_text((REPO / "config" / "fastdds_sil.xml").read_text())
+    monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", str(own))
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(own)
+    assert _shm_ports_of_a_lone_recorder(tmp_path / "own_profile", env)
 
 
 @pytest.mark.parametrize("kill_after_s", [0.6, 1.3, 2.1])

@@ -147,6 +147,10 @@ def recorder_spec(output_dir: str | Path, profile_path: str | Path | None = None
     from sim_node.bag.recorder import recorder_process_spec
 
     argv, env = recorder_process_spec(output_dir, profile_path, run_info=dict(run_info or {}), extra_params=params)
+    recorder_profile = fastdds_profile("fastdds_recorder.xml")
+    if recorder_profile is not None and os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE",
+                                                       "") in ("", fastdds_profile()):
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = recorder_profile   # a profile of the user's own wins
     # SIGINT: the recorder drains what is already delivered (<= 2 s) and closes the bag
     return ProcessSpec("recorder", argv, odom_subscriber=True, node_name="recorder", env=env, stop_timeout=30.0)
 
@@ -170,12 +174,16 @@ def pick_domain_id(domain_id: int | None = None) -> int:
     return rng.randrange(*AUTO_DOMAIN_RANGE)
 
 
-def fastdds_profile() -> str | None:
-    """``config/fastdds_sil.xml`` (source tree or installed share/), or None if neither exists."""
+def fastdds_profile(name: str = "fastdds_sil.xml") -> str | None:
+    """``config/NAME`` (source tree or installed share/), or None if neither exists.
+
+    ``fastdds_sil.xml``: every participant of a run; ``fastdds_recorder.xml``: the recorder's
+    (readers over UDP only, so a dead recorder cannot block the loop's writers; see the XML).
+    """
     from quad_rbf_ipid.profile import config_dirs
 
     for d in config_dirs():
-        p = Path(d) / "fastdds_sil.xml"
+        p = Path(d) / name
         if p.is_file():
             return str(p)
     return None

@@ -96,12 +96,18 @@ $(VENV)/.installed: $(VENV)/.deps $(PKG_SOURCES)
 # suite's 5 minutes, one after the other they did not.  The DDS lane's output comes live, the other's
 # after it; either failing fails the target.
 test: venv
-	@pure_tmp=$$(mktemp -d); dds_tmp=$$(mktemp -d); pure_log=$$(mktemp); \
-	$(ROS_ENV) $(VENV_PY) -m pytest test -q -m "not dds" --basetemp="$$pure_tmp/t" > "$$pure_log" 2>&1 & pure=$$!; \
-	$(ROS_ENV) $(VENV_PY) -m pytest test -q -m dds --basetemp="$$dds_tmp/t"; dds=$$?; \
-	wait $$pure; rc=$$?; echo "--- pure tier (-m 'not dds') ---"; cat "$$pure_log"; \
-	rm -rf "$$pure_tmp" "$$dds_tmp" "$$pure_log"; \
-	echo "make test: DDS tier exit $$dds, pure tier exit $$rc"; [ $$dds -eq 0 ] && [ $$rc -eq 0 ]
+	@# two lanes side by side (test/conftest.py, LANE_MODULE_SECONDS): lane 0 = half the dds tier,
+	@# realtime modules first (output live); lane 1 = the pure tier, then the other half of the dds
+	@# tier on domain ids + 100 (output after)
+	@t=$$(mktemp -d); \
+	( $(ROS_ENV) $(VENV_PY) -m pytest test -q -m "not dds" --basetemp="$$t/pure"; p=$$?; \
+	  QUAD_TEST_LANE=1/2 QUAD_TEST_DOMAIN_OFFSET=100 $(ROS_ENV) $(VENV_PY) -m pytest test -q -m dds \
+	    --basetemp="$$t/dds1"; d=$$?; echo "$$p $$d" > "$$t/lane1.rc" ) > "$$t/lane1.log" 2>&1 & lane1=$$!; \
+	QUAD_TEST_LANE=0/2 $(ROS_ENV) $(VENV_PY) -m pytest test -q -m dds --basetemp="$$t/dds0"; d0=$$?; \
+	wait $$lane1; echo "--- lane 1: pure tier (-m 'not dds'), then dds tier, lane 1 ---"; cat "$$t/lane1.log"; \
+	read p d1 < "$$t/lane1.rc"; rm -rf "$$t"; \
+	echo "make test: pure tier exit $$p, dds tier exit $$d0 (lane 0) and $$d1 (lane 1)"; \
+	[ $$p -eq 0 ] && [ $$d0 -eq 0 ] && [ $$d1 -eq 0 ]
 
 # the pure tier: tests that start no DDS participant and no process (conftest.py enforces it)
 # and are not marked slow (seconds each)

@@ -50,6 +50,45 @@ _counter = itertools.count()
 DOMAIN_OFFSET = int(os.environ.get("QUAD_TEST_DOMAIN_OFFSET", "0"))
 
 
+#: ``make test`` runs the ``dds`` tier in two lanes side by side (``QUAD_TEST_LANE=i/2``): lane 0
+#: starts with the modules that run realtime loops (their timing then shares the machine with the
+#: pure tier only, never with a second DDS test), lane 1 runs the pure tier first, then its DDS
+#: modules with ``QUAD_TEST_DOMAIN_OFFSET=100``.  Modules go to the lane with less work so far, by
+#: their measured wall time [s] (``pytest -m dds --durations=0``, idle, one lane, 2026-12-15;
+#: a module not listed counts 5 s; lane 1 starts with the pure tier's ~80 s).
+LANE_MODULE_SECONDS = {
+    "test_faults.py": 77.4, "test_compare.py": 33.6, "test_nodes.py": 26.0, "test_soak.py": 22.4,
+    "test_bag_recorder.py": 20.8, "test_hostile_input.py": 18.8, "test_law_plugins.py": 18.1,
+    "test_replay_through.py": 17.7, "test_bag_e2e.py": 13.1, "test_views.py": 10.3, "test_sweep.py": 7.5,
+    "test_bag_replay.py": 6.6, "test_hostile_processes.py": 4.4, "test_tuning.py": 2.5,
+    "test_packaging.py": 2.5, "test_kernel.py": 1.9, "test_paths.py": 0.9,
+}
+#: modules whose tests run realtime loops and assert they stay bounded: lane 0, first
+REALTIME_MODULES = ("test_faults.py", "test_nodes.py", "test_soak.py")
+PURE_TIER_SECONDS = 80.0
+LANE = os.environ.get("QUAD_TEST_LANE", "").strip()
+#: where run_sil (in this process or a quadsil it starts) picks a fresh domain when a test gives
+#: none: per lane, apart from the lanes' fixed ids (10-99 and 110-199) and from each other
+if LANE:
+    os.environ["QUADSIL_DOMAIN_RANGE"] = {"0/2": "200-216", "1/2": "216-232"}[LANE]
+
+
+def lane_of(modules: list[str], lanes: int = 2) -> dict[str, int]:
+    """Module -> lane (see LANE_MODULE_SECONDS): realtime modules in lane 0, the rest greedily."""
+    load = [0.0] * lanes
+    if lanes > 1:
+        load[1] = PURE_TIER_SECONDS
+    out: dict[str, int] = {}
+    for m in (m for m in REALTIME_MODULES if m in modules):
+        out[m] = 0
+        load[0] += LANE_MODULE_SECONDS.get(m, 5.0)
+    for m in sorted((m for m in modules if m not in out), key=lambda m: (-LANE_MODULE_SECONDS.get(m, 5.0), m)):
+        i = min(range(lanes), key=lambda j: (load[j], j))
+        out[m] = i
+        load[i] += LANE_MODULE_SECONDS.get(m, 5.0)
+    return out
+
+
 def next_domain_id(lo: int = DOMAIN_RANGE[0], hi: int = DOMAIN_RANGE[1]) -> int:
     """A domain id in [lo, hi) + DOMAIN_OFFSET from a per-process counter mixed with the pid."""
     n = hi - lo
@@ -91,6 +130,19 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         defs = info.name2fixturedefs if info is not None else {}
         if any(getattr(d[-1].func, "starts_dds", False) for d in defs.values() if d):
             item.add_marker(pytest.mark.dds)
+    if LANE:                            # make test: this lane's DDS modules only, realtime ones first
+        lane, lanes = (int(v) for v in LANE.split("/"))
+        dds = [it for it in items if it.get_closest_marker("dds") is not None]
+        assign = lane_of(sorted({it.path.name for it in dds}), lanes)
+        keep = [it for it in dds if assign[it.path.name] == lane]
+        first = [it for it in keep if it.path.name in REALTIME_MODULES]
+        keep = sorted(first, key=lambda it: REALTIME_MODULES.index(it.path.name)) + [
+            it for it in keep if it.path.name not in REALTIME_MODULES]
+        kept = set(keep)
+        dropped = [it for it in items if it not in kept]
+        if dropped:
+            config.hook.pytest_deselected(items=dropped)
+        items[:] = keep
 
 
 #: the test being set up, run or torn down (a module fixture's processes count for the first user)

@@ -4,6 +4,7 @@ last valid command is held; the law's adaptive state is not touched by a bad sam
 from __future__ import annotations
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -300,21 +301,42 @@ def test_controller_killed_and_restarted_mid_run(tmp_path, kill_after_s):
     after = np.arange(gap[-1] + 1, k.size)
     assert after.size > 500
     assert np.mean(k[after] == after) > 0.98               # the restarted controller answers the steps
-    held = gap
     log2 = clog2.read_text()
     assert "controller ready" in log2 and "= the input the plant holds" in log2
     assert "no command for k" in plog.read_text()
-    # bumpless: the first thrust after the restart continues the held one (PD action on the error the
-    # gap built up aside); a law starting from u(-h) = 0 would command ~0 N (a drop of ~m g = 4.9 N)
-    b = 1.8e-4
+    # bumpless: the restarted law takes the held input as its u(t-h).  Replayed here: a fresh law
+    # stepped on the recorded samples from the one it joined at, with that u(t-h), gives the first
+    # command the plant applied, to 1e-6 rad/s.  (How far that command is from the held one is the
+    # law's answer to the drift during the gap, which grows with the gap, i.e. with how loaded the
+    # machine is: 1.33 N once, after 241 steps, where this test asked < 1 N.)  A law starting from
+    # u(-h) = 0 on its own memory commands something else entirely.
+    from quad_rbf_ipid import mixer as mix
+
+    cp = load(PAPER).controller()
+    k0 = int(after[0])
+    w_held = tuple(float(w) for w in z["rotor_speeds"][k0 - 1])
+    u_held = mix.forward(mix.MixerParams(cp.mixer_b, cp.mixer_l, cp.mixer_d), w_held)[:4]
+    k_join = int(re.search(r"joining at k = (\d+)", log2).group(1))
+    assert gap[0] <= k_join <= k0, (gap[0], k_join, k0)
+
+    def replay(u_prev: tuple | None) -> np.ndarray:   # the restarted law from the sample it joined at to k0
+        law = Controller(cp)
+        for k in range(k_join, k0 + 1):
+            w = law.step(k * cp.h, tuple(float(v) for v in z["state"][k]), u_prev=u_prev)
+        return np.array(w)
+
+    w_bumpless, w_cold = replay(u_held), replay(None)   # None: its own memory, from u(-h) = 0
+    b = cp.mixer_b
     thrust = b * np.sum(z["rotor_speeds"] ** 2, axis=1)
-    jump = abs(thrust[after[0]] - thrust[held[-1]])
-    print(f"kill at {kill_after_s} s: gap {held.size} steps, thrust held {thrust[held[-1]]:.3f} N, "
-          f"first after {thrust[after[0]]:.3f} N")
-    assert jump < 1.0, (thrust[held[-1]], thrust[after[0]])
-    # and the vehicle stays near its reference afterwards
+    print(f"kill at {kill_after_s} s: gap {gap.size} steps, thrust held {thrust[k0 - 1]:.3f} N, first after "
+          f"{thrust[k0]:.3f} N (replayed: {b * np.sum(w_bumpless ** 2):.3f} N; from u(-h) = 0: "
+          f"{b * np.sum(w_cold ** 2):.3f} N)")
+    np.testing.assert_allclose(z["rotor_speeds"][k0], w_bumpless, rtol=0, atol=1e-6)
+    assert abs(b * np.sum(w_cold ** 2) - thrust[k0]) > 2.0       # the replay tells the two starts apart
+    # and the restarted controller brings the vehicle back near its reference (within 5 cm over the
+    # run's last 0.2 s; the drift it inherits grows with the gap: 8 cm after a 241-step gap)
     ez = np.abs(z["state"][after, 2] - z["ref"][after, 2])
-    assert ez.max() < 0.2
+    assert ez[-200:].max() < 0.05, (ez[0], ez.max(), ez[-200:].max())
 
 
 def test_controller_says_when_the_plant_steps_at_another_period(tmp_path):

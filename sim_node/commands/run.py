@@ -26,7 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="lockstep: deterministic, one step per command (default); realtime: wall-clock 1 kHz")
     p.add_argument("--composed", action="store_true", help="both nodes in one process on one EventsExecutor")
     p.add_argument("--domain-id", type=number(int, 0, 232), default=None,
-                   help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one in 100-199)")
+                   help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one in 100-199, or in 'LO-HI' from "
+                        "$QUADSIL_DOMAIN_RANGE, e.g. 200-216 for a second rig on this machine)")
     p.add_argument("--real-time-factor", type=number(float, 0.0, 1e3), default=None,
                    help="lockstep pacing: 1.0 = real time, 0 = as fast as possible (default: the profile's)")
     p.add_argument("--cpu-priority", type=number(int, 0, 99), default=None, metavar="P",

@@ -163,15 +163,31 @@ def param_args(values: Mapping[str, Any]) -> list[str]:
     return out
 
 
+def auto_domain_range() -> tuple[int, int]:
+    """Where run_sil picks a fresh domain id: ``$QUADSIL_DOMAIN_RANGE`` (``LO-HI``, LO included, HI
+    not; e.g. two rigs or CI jobs on one machine, each its own range), else AUTO_DOMAIN_RANGE."""
+    text = os.environ.get("QUADSIL_DOMAIN_RANGE", "").strip()
+    if not text:
+        return AUTO_DOMAIN_RANGE
+    try:
+        lo, hi = (int(v) for v in text.split("-"))
+    except ValueError:
+        lo = hi = -1
+    if not 0 <= lo < hi <= 233:
+        raise ValueError(f"QUADSIL_DOMAIN_RANGE={text!r}: expected LO-HI with 0 <= LO < HI <= 233 "
+                         "(ROS domain ids LO..HI-1; Fast DDS accepts 0..232)")
+    return lo, hi
+
+
 def pick_domain_id(domain_id: int | None = None) -> int:
-    """The given id, else $ROS_DOMAIN_ID, else a random one in AUTO_DOMAIN_RANGE."""
+    """The given id, else $ROS_DOMAIN_ID, else a random one in :func:`auto_domain_range`."""
     if domain_id is not None:
         return int(domain_id)
     env = os.environ.get("ROS_DOMAIN_ID", "").strip()
     if env:
         return int(env)
     rng = random.Random(os.getpid() * 1_000_003 + time.monotonic_ns())
-    return rng.randrange(*AUTO_DOMAIN_RANGE)
+    return rng.randrange(*auto_domain_range())
 
 
 def fastdds_profile(name: str = "fastdds_sil.xml") -> str | None:

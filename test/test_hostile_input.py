@@ -197,7 +197,8 @@ def test_rejection_does_not_echo_a_huge_value():
     (["replay", "bag", "--rate", "1e-300"], "out of range"),
     (["replay", "bag", "--rate", "nan"], "not finite"),
     (["faults", "--duration", "-5"], "out of range"),
-    (["soak", "--runs", "0"], "out of range"),
+    (["soak", "--runs", "-1"], "out of range"),
+    (["soak", "--runs", "0", "--realtime-duration", "0"], "nothing to run"),
     (["sweep", "--runs", "-3"], "out of range"),
     (["tune", "--trials", "0"], "out of range"),
     (["demo", "--duration", "inf"], "not finite"),
@@ -228,6 +229,17 @@ def test_out_existing_file_or_unwritable_refused(tmp_path):
         ro.chmod(0o500)
         p = quadsil("sim", "--duration", "0.1", "--out", str(ro / "x"))
         assert_one_line_error(p, 2, "not writable")
+
+
+def test_soak_takes_zero_for_either_part():
+    """README's soak commands: lockstep runs only (--realtime-duration 0), or the realtime run only
+    (--runs 0); both zero is refused when the command runs (row above)."""
+    from sim_node.cli import build_parser
+
+    args = build_parser().parse_args(["soak", "--runs", "20", "--run-duration", "3", "--realtime-duration", "0"])
+    assert (args.runs, args.realtime_duration) == (20, 0.0)
+    args = build_parser().parse_args(["soak", "--runs", "0", "--realtime-duration", "300"])
+    assert (args.runs, args.realtime_duration) == (0, 300.0)
 
 
 def test_force_allows_a_long_duration():

@@ -16,8 +16,8 @@ import threading
 import time
 from pathlib import Path
 
-from quad_rbf_ipid.exit_codes import EXIT_FAIL, EXIT_OK
-from sim_node.commands.common import MAX_DURATION_S, add_force, duration, number, out_dir
+from quad_rbf_ipid.exit_codes import EXIT_FAIL, EXIT_OK, EXIT_USAGE
+from sim_node.commands.common import ABS_MAX_DURATION_S, MAX_DURATION_S, add_force, duration, number, out_dir
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,9 +25,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--profile", default="paper")
     p.add_argument("--controller", default="proposed")
-    p.add_argument("--runs", type=number(int, 1, 10_000), default=20, help="lockstep runs back to back (default 20)")
+    p.add_argument("--runs", type=number(int, 0, 10_000), default=20,
+                   help="lockstep runs back to back (default 20; 0 = none, only the realtime run)")
     p.add_argument("--run-duration", type=duration, default=3.0, help="sim seconds per lockstep run (default 3)")
-    p.add_argument("--realtime-duration", type=duration, default=300.0, help="realtime run length [s] (default 300)")
+    p.add_argument("--realtime-duration", type=number(float, 0.0, ABS_MAX_DURATION_S), default=300.0,
+                   help="realtime run length [s] (default 300; 0 = no realtime run)")
     p.add_argument("--out", type=out_dir, default=None,
                    help="folder for the runs and soak.json (default: a temp folder)")
     p.add_argument("--quiet", action="store_true", help="no progress line while a run goes")
@@ -94,8 +96,11 @@ def main(args: argparse.Namespace) -> int:
     from sim_node.rig.progress import showing
     from sim_node.rig.sil import SilConfig, run_sil
 
-    out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="quadsil-soak-"))
     say = lambda s: print(s, file=sys.stderr)  # noqa: E731
+    if args.runs == 0 and args.realtime_duration == 0:
+        say("quadsil soak: error: nothing to run (--runs 0 and --realtime-duration 0); give one of them a value")
+        return EXIT_USAGE
+    out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="quadsil-soak-"))
     result: dict = {"lockstep": [], "realtime": None}
     ok = True
     parent = __import__("psutil").Process()

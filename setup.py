@@ -59,6 +59,14 @@ LAWS = {
     'adrc': 'quad_rbf_ipid.laws.adrc:ADRC',
     'px4_cascade': 'quad_rbf_ipid.laws.px4_cascade:PX4Cascade',
 }
+# Reference trajectories, entry point group quad_rbf_ipid.trajectories
+# (the same list as quad_rbf_ipid.trajectory.TRAJECTORIES' source-tree table).
+TRAJECTORIES = {
+    'spiral': 'quad_rbf_ipid.trajectory:Spiral',
+    'hover': 'quad_rbf_ipid.trajectory:Hover',
+    'step': 'quad_rbf_ipid.trajectory:Step',
+    'figure_eight': 'quad_rbf_ipid.trajectory:FigureEight',
+}
 
 # A file that is both a POSIX sh script and a Python script (the same trick
 # pip uses for over-long shebangs).  sh reads line 2 as the no-op command `:`
@@ -160,6 +168,10 @@ setup(
         # control laws (quad_rbf_ipid.laws.registry; doc/laws.md): other packages add theirs here
         'quad_rbf_ipid.laws': [
             '%s = %s' % (name, target) for name, target in LAWS.items()
+        ],
+        # reference trajectories (quad_rbf_ipid.trajectory; doc/laws.md)
+        'quad_rbf_ipid.trajectories': [
+            '%s = %s' % (name, target) for name, target in TRAJECTORIES.items()
         ],
     },
 )

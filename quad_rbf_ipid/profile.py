@@ -35,7 +35,7 @@ from quad_rbf_ipid.laws.controller import MEMORIES, TDE_FEEDBACKS, ControllerPar
 from quad_rbf_ipid.laws.interface import declarations
 from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES
 from quad_rbf_ipid.messages import DEFAULT_ODOMETRY_LIMITS
-from quad_rbf_ipid.trajectory import TRAJECTORY_TYPES
+from quad_rbf_ipid.trajectory import TRAJECTORIES
 
 DOUBLE, DOUBLE_ARRAY, STRING, BOOL, INTEGER = "double", "double_array", "string", "bool", "integer"
 #: a list of strings (node-only parameters, e.g. the recorder's topics)
@@ -68,6 +68,7 @@ class ParamSpec:
     lo_open: bool = False            # lo itself is excluded (x > lo): a division needs it strictly positive
     law: str | None = None           # the plug-in law (prefix) that declared it (ControllerParams.law_params)
     law_choice: bool = False         # a law name: ``choices`` (registered) or any resolvable module:Class
+    plugins: Any = None              # likewise for another quad_rbf_ipid.plugins.Registry (trajectories)
 
     def expected(self) -> str:
         """Human description of what a valid value is."""
@@ -134,10 +135,11 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
         if not isinstance(value, str):
             raise bad("wrong type")
         if spec.choices and value not in spec.choices:
-            if spec.law_choice and ":" in value:
+            reg = spec.plugins if spec.plugins is not None else (registry.LAWS if spec.law_choice else None)
+            if reg is not None and ":" in value:
                 try:
-                    registry.resolve(value)
-                except registry.LawError as exc:
+                    reg.resolve(value)
+                except reg.error as exc:
                     raise bad(f"unknown value: {exc}") from None
                 return value
             raise bad("unknown value")
@@ -265,8 +267,9 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
        "robust to loop delay) | auto (applied in realtime mode, command otherwise)", choices=TDE_FEEDBACKS,
        read_only=True, field="tde_feedback"),
     _P("control_period", DOUBLE, _D.h, "control period h [s]", 1e-5, 0.1, read_only=True, field="h"),
-    _P("trajectory.type", STRING, _D.trajectory_type, "reference: spiral (Eq. 41) | hover | step | figure_eight",
-       choices=TRAJECTORY_TYPES, field="trajectory_type"),
+    _P("trajectory.type", STRING, _D.trajectory_type, "reference: spiral (Eq. 41) | hover | step | figure_eight, "
+       "another registered one or module:Class (entry point group quad_rbf_ipid.trajectories; doc/laws.md)",
+       choices=TRAJECTORIES.names(), field="trajectory_type", plugins=TRAJECTORIES),
     _P("trajectory.radius", DOUBLE, _D.trajectory_radius, "spiral/figure-eight radius [m]", 0.0, 100.0,
        field="trajectory_radius"),
     _P("trajectory.omega", DOUBLE, _D.trajectory_omega, "angular rate [rad/s]", 0.0, 100.0, field="trajectory_omega"),

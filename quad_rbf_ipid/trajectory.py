@@ -1,20 +1,35 @@
-"""Reference trajectories (Eq. 41 spiral, plus hover, step and figure-eight).
+"""Reference trajectories (Eq. 41 spiral, plus hover, step and figure-eight): one class each.
 
 Every reference returns, for a time t [s], the 12-tuple::
 
     (x, y, z, x_dot, y_dot, z_dot, x_dd, y_dd, z_dd, psi, psi_dot, psi_dd)
 
 in m, m/s, m/s², rad, rad/s, rad/s², with analytic derivatives (doc/equations.md §6).
+
+A trajectory is a frozen dataclass with a ``name`` and ``__call__(t) -> Ref``; its fields are
+taken, by name, from the shared ``trajectory.*`` parameters (:data:`SHARED_PARAMETERS`: radius,
+omega, decay, climb_rate, psi, center, step_time, step_size), so a new one is one class
+(template: :mod:`quad_rbf_ipid.trajectory_template`).  ``trajectory.type`` names a registered
+one (entry point group ``quad_rbf_ipid.trajectories``, as laws: :mod:`quad_rbf_ipid.plugins`)
+or ``module:Class``.  ``KERNEL_CODE``: the compiled kernel's number for the built-in ones;
+None (the default) runs headless on the pure-Python reference path, said once.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from quad_rbf_ipid.plugins import Registry
 
 Ref = tuple[float, float, float, float, float, float, float, float, float, float, float, float]
 
+#: the built-in trajectories (the compiled kernel implements these)
 TRAJECTORY_TYPES = ("spiral", "hover", "step", "figure_eight")
+#: the ``trajectory.*`` parameters a trajectory's fields may take (ControllerParams.trajectory_*)
+SHARED_PARAMETERS = ("radius", "omega", "decay", "climb_rate", "psi", "center", "step_time", "step_size")
 
 
 @dataclass(frozen=True)
@@ -23,6 +38,9 @@ class Spiral:
 
     radius R [m], omega w [rad/s], decay a [1/s], climb_rate c [m/s], psi [rad].
     """
+
+    name: ClassVar[str] = "spiral"
+    KERNEL_CODE: ClassVar[int | None] = 0
 
     radius: float = 1.0
     omega: float = 1.0
@@ -57,6 +75,9 @@ class Spiral:
 class Hover:
     """Hold a fixed point ``center`` [m] and yaw ``psi`` [rad]."""
 
+    name: ClassVar[str] = "hover"
+    KERNEL_CODE: ClassVar[int | None] = 1
+
     center: tuple[float, float, float] = (0.0, 0.0, 1.0)
     psi: float = 0.0
 
@@ -68,6 +89,9 @@ class Hover:
 @dataclass(frozen=True)
 class Step:
     """Hover at ``center``/``psi`` and jump by ``step_size`` = (dx, dy, dz, dpsi) at ``step_time`` [s]."""
+
+    name: ClassVar[str] = "step"
+    KERNEL_CODE: ClassVar[int | None] = 2
 
     center: tuple[float, float, float] = (0.0, 0.0, 0.0)
     psi: float = 0.0
@@ -86,6 +110,9 @@ class Step:
 @dataclass(frozen=True)
 class FigureEight:
     """Lemniscate: x = R sin(w t), y = (R/2) sin(2 w t), z = z0 + c t, psi fixed."""
+
+    name: ClassVar[str] = "figure_eight"
+    KERNEL_CODE: ClassVar[int | None] = 3
 
     radius: float = 1.0
     omega: float = 1.0
@@ -112,6 +139,36 @@ class FigureEight:
         )
 
 
+class TrajectoryError(ValueError):
+    """A trajectory name that does not resolve, or a class that is not a trajectory."""
+
+
+def check_trajectory_class(cls: Any, what: str = "trajectory") -> None:
+    """Raise :class:`TrajectoryError` unless ``cls`` is a dataclass with a ``name`` and ``__call__``
+    whose fields are all shared ``trajectory.*`` parameters."""
+    if not isinstance(cls, type) or not dataclasses.is_dataclass(cls):
+        raise TrajectoryError(f"{what}: {cls!r} is not a dataclass (see quad_rbf_ipid.trajectory_template)")
+    if not callable(getattr(cls, "__call__", None)) or not isinstance(getattr(cls, "name", None), str):
+        raise TrajectoryError(f"{what}: {cls.__qualname__} needs a name and __call__(t) -> 12-tuple")
+    unknown = [f.name for f in dataclasses.fields(cls) if f.name not in SHARED_PARAMETERS]
+    if unknown:
+        raise TrajectoryError(f"{what}: {cls.__qualname__} field(s) {', '.join(unknown)} are not trajectory.* "
+                              f"parameters ({', '.join(SHARED_PARAMETERS)})")
+
+
+TRAJECTORIES = Registry("trajectory", "quad_rbf_ipid.trajectories", {
+    "spiral": "quad_rbf_ipid.trajectory:Spiral",
+    "hover": "quad_rbf_ipid.trajectory:Hover",
+    "step": "quad_rbf_ipid.trajectory:Step",
+    "figure_eight": "quad_rbf_ipid.trajectory:FigureEight",
+}, check_trajectory_class, TrajectoryError)
+
+
+def kernel_code(kind: str) -> int | None:
+    """The compiled kernel's number for trajectory ``kind``, or None (reference path)."""
+    return getattr(TRAJECTORIES.resolve(kind), "KERNEL_CODE", None)
+
+
 def make_reference(
     kind: str,
     *,
@@ -124,14 +181,12 @@ def make_reference(
     step_time: float = 1.0,
     step_size: tuple[float, float, float, float] = (0.5, 0.5, 0.5, 0.5),
 ):
-    """Build a reference by name (``trajectory.type``); unused arguments are ignored."""
-    center = tuple(float(v) for v in center)
-    if kind == "spiral":
-        return Spiral(radius, omega, decay, climb_rate, psi, center)
-    if kind == "hover":
-        return Hover(center, psi)
-    if kind == "step":
-        return Step(center, psi, step_time, tuple(float(v) for v in step_size))
-    if kind == "figure_eight":
-        return FigureEight(radius, omega, climb_rate, psi, center)
-    raise ValueError(f"unknown trajectory type {kind!r}; expected one of {', '.join(TRAJECTORY_TYPES)}")
+    """Build the reference ``kind`` (``trajectory.type``) from the shared parameters its fields name."""
+    shared = {"radius": radius, "omega": omega, "decay": decay, "climb_rate": climb_rate, "psi": psi,
+              "center": tuple(float(v) for v in center), "step_time": step_time,
+              "step_size": tuple(float(v) for v in step_size)}
+    try:
+        cls = TRAJECTORIES.resolve(kind)
+    except TrajectoryError as exc:
+        raise ValueError(f"unknown trajectory type {kind!r}: {exc}") from None
+    return cls(**{f.name: shared[f.name] for f in dataclasses.fields(cls)})

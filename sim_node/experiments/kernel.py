@@ -71,6 +71,7 @@ from quad_rbf_ipid.laws.controller import ControllerParams
 from quad_rbf_ipid.laws.registry import resolve
 from quad_rbf_ipid.metrics import AFTER_S, INPUTS, TOLERANCE, after_window
 from quad_rbf_ipid.profile import Profile
+from quad_rbf_ipid.trajectory import kernel_code
 from quad_rbf_ipid import METRIC_AXES
 from sim_node.experiments import series as series_layout
 from sim_node.plant.config import PlantSetup
@@ -115,7 +116,6 @@ NP_FIXED = 139
 (I_PID, I_RBF, I_ROB, I_FILT, I_IPIDONLY, I_VD, I_PHYS, I_TRAJ, I_DELAY, I_NOISY, I_APPLIED, I_M,
  I_FGROUP, I_RGROUP) = range(14)
 NI = 14
-TRAJ_CODES = {"spiral": 0, "hover": 1, "step": 2, "figure_eight": 3}
 
 # loop state Z[r, :]
 S0_ = 0          # 12 state
@@ -949,7 +949,7 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     I[I_IPIDONLY] = cp.memory == "ipid_only"
     I[I_VD] = cp.accel_estimate == "velocity_difference"
     I[I_PHYS] = bool(cp.physical_rotors)
-    I[I_TRAJ] = TRAJ_CODES[cp.trajectory_type]
+    I[I_TRAJ] = kernel_code(cp.trajectory_type)
     I[I_DELAY] = int(var.delay_steps)
     I[I_NOISY] = var.has_noise
     I[I_APPLIED] = cp.tde_feedback == "applied"
@@ -964,23 +964,29 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def compiled_terms(cp: ControllerParams) -> tuple[bool, bool, bool, bool] | None:
     """The kernel's switches (pid, rbf, robust, filtered) of ``cp.variant``'s law (its ``KERNEL_TERMS``),
-    or None: the law has no compiled step and runs on the reference path."""
+    or None: the law, or the trajectory (no ``KERNEL_CODE``), has no compiled step and the run takes
+    the reference path."""
     terms = getattr(resolve(cp.variant), "KERNEL_TERMS", None)
-    return None if terms is None else tuple(bool(x) for x in terms)
+    if terms is None or kernel_code(cp.trajectory_type) is None:
+        return None
+    return tuple(bool(x) for x in terms)
 
 
-_TOLD_LAWS: set[str] = set()
+_TOLD: set[str] = set()
 
 
 def _uncompiled(cases: Sequence[Case]) -> list[int]:
-    """Indices of the cases whose law has no compiled step (said once per law)."""
+    """Indices of the cases whose law or trajectory has no compiled step (said once per name)."""
     out = []
     for r, c in enumerate(cases):
         if compiled_terms(c.cparams) is None:
             out.append(r)
-            if c.cparams.variant not in _TOLD_LAWS:
-                _TOLD_LAWS.add(c.cparams.variant)
-                print(f"quadsil: law {c.cparams.variant!r} has no compiled step: its headless runs take the "
+            cp = c.cparams
+            what = (f"law {cp.variant!r}" if getattr(resolve(cp.variant), "KERNEL_TERMS", None) is None
+                    else f"trajectory {cp.trajectory_type!r}")
+            if what not in _TOLD:
+                _TOLD.add(what)
+                print(f"quadsil: {what} has no compiled step: its headless runs take the "
                       "pure-Python reference path (sim_node.experiments.runner)", file=sys.stderr)
     return out
 

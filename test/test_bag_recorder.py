@@ -134,9 +134,12 @@ def test_profile_parameters_and_changes_are_in_the_bag(recorded):
     assert cfg["parameters"]["/fake_plant"]["gain"] == 1.0
     changes = [c for c in cfg["changes"] if c["name"] == "gain"]
     assert len(changes) == 1 and changes[0]["value"] == 2.0 and changes[0]["node"] == "/fake_plant"
-    # at full speed only roughly placed (see test_signal_mid_run_... for its timing at 1 kHz)
+    # at full speed only roughly placed (see test_signal_mid_run_... for its timing at 1 kHz): under
+    # load it landed before 0.5 s of the run's 1.5 s once, so the old value is asked for just before it
     assert 0 < changes[0]["stamp_ns"] < truth["steps"] * 1_000_000, changes
-    assert parameters_at(cfg, "/fake_plant", 0.5)["gain"] == 1.0
+    at = changes[0]["t"]                                     # [s] of sim time
+    assert parameters_at(cfg, "/fake_plant", at - 1e-6)["gain"] == 1.0
+    assert parameters_at(cfg, "/fake_plant", at + 1e-6)["gain"] == 2.0
     assert parameters_at(cfg, "/fake_plant")["gain"] == 2.0
     import yaml
 

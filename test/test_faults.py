@@ -264,9 +264,15 @@ def test_controller_killed_and_restarted_mid_run(tmp_path, kill_after_s):
     from conftest import start_module, stop_process, wait_for_text
 
     env = _env()
+    # the controllers' readers over UDP (config/fastdds_recorder.xml): a SIGKILLed shared-memory reader
+    # can block the plant's publishes ~2 s (test_the_recorder_offers_the_loop_no_shared_memory_port),
+    # which once shrank the gap to 3 steps; this test is about the plant's wait/hold and the bumpless
+    # pick-up, not about Fast DDS's shared-memory transport
+    env_ctl = {**env, "FASTRTPS_DEFAULT_PROFILES_FILE": str(REPO / "config" / "fastdds_recorder.xml")}
     plog, clog1, clog2 = tmp_path / "plant.log", tmp_path / "ctl1.log", tmp_path / "ctl2.log"
     summary, samples = tmp_path / "summary.json", tmp_path / "samples.npz"
-    ctl = start_module("quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER, env=env, log=clog1)
+    ctl = start_module("quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER, env=env_ctl,
+                       log=clog1)
     plant = start_module("sim_node.rig.plant_node", "--ros-args", "--params-file", PAPER, "-p", "duration:=4.0",
                          "-p", "real_time_factor:=1.0", "-p", "command_timeout:=0.02", "-p", f"summary_path:={summary}",
                          "-p", f"log_path:={samples}", env=env, log=plog)
@@ -277,7 +283,8 @@ def test_controller_killed_and_restarted_mid_run(tmp_path, kill_after_s):
         ctl.kill()                       # SIGKILL: no goodbye
         ctl.wait(10)
         time.sleep(0.3)
-        ctl2 = start_module("quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER, env=env, log=clog2)
+        ctl2 = start_module("quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER, env=env_ctl,
+                            log=clog2)
         assert plant.wait(90) == 0
     finally:
         stop_process(plant)
@@ -286,7 +293,8 @@ def test_controller_killed_and_restarted_mid_run(tmp_path, kill_after_s):
             stop_process(ctl2)
     s = json.loads(summary.read_text())
     assert s["steps"] == s["steps_planned"] and not s["diverged"]
-    assert s["missed_commands"] > 10                       # the gap, waited for and counted
+    logs = "\n".join(f"--- {p.name}\n{p.read_text()[-2500:]}" for p in (plog, clog1, clog2) if p.is_file())
+    assert s["missed_commands"] > 10, logs                 # the gap, waited for and counted
     z = np.load(samples)
     k = z["command_k"]
     held = np.nonzero(k != np.arange(k.size))[0]           # steps integrated with a held command
@@ -309,7 +317,7 @@ def test_controller_killed_and_restarted_mid_run(tmp_path, kill_after_s):
     # command the plant applied, to 1e-6 rad/s.  (How far that command is from the held one is the
     # law's answer to the drift during the gap, which grows with the gap, i.e. with how loaded the
     # machine is: 1.33 N once, after 241 steps, where this test asked < 1 N.)  A law starting from
-    # u(-h) = 0 on its own memory commands something else entirely.
+    # u(-h) = 0 on its own memory commands something else.
     from quad_rbf_ipid import mixer as mix
 
     cp = load(PAPER).controller()
@@ -329,10 +337,12 @@ def test_controller_killed_and_restarted_mid_run(tmp_path, kill_after_s):
     b = cp.mixer_b
     thrust = b * np.sum(z["rotor_speeds"] ** 2, axis=1)
     print(f"kill at {kill_after_s} s: gap {gap.size} steps, thrust held {thrust[k0 - 1]:.3f} N, first after "
-          f"{thrust[k0]:.3f} N (replayed: {b * np.sum(w_bumpless ** 2):.3f} N; from u(-h) = 0: "
+          f"{thrust[k0]:.3f} N (replayed: {b * np.sum(w_bumpless ** 2):.3f} N; from u(-h) = 0, k {k_join}..{k0}: "
           f"{b * np.sum(w_cold ** 2):.3f} N)")
     np.testing.assert_allclose(z["rotor_speeds"][k0], w_bumpless, rtol=0, atol=1e-6)
-    assert abs(b * np.sum(w_cold ** 2) - thrust[k0]) > 2.0       # the replay tells the two starts apart
+    # the replay tells the two starts apart (the cold start catches up within tens of steps, so by k0
+    # it may be close, never equal)
+    assert np.max(np.abs(w_cold - z["rotor_speeds"][k0])) > 1e-3
     # and the restarted controller brings the vehicle back near its reference (within 5 cm over the
     # run's last 0.2 s; the drift it inherits grows with the gap: 8 cm after a 241-step gap)
     ez = np.abs(z["state"][after, 2] - z["ref"][after, 2])

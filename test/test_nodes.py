@@ -304,7 +304,9 @@ def test_parameter_services_live_change_and_rejections(ros_env, tmp_path):
     assert res.exit_codes == {"plant": 0, "controller": 0}, res.exit_codes
     assert res.summary["steps"] == 3000 and res.summary["missed_commands"] == 0      # the loop kept running
     k = int(wait_for_text(res.logs["controller"], r"parameters applied at step k = (\d+)").group(1))
-    assert 500 < k < 3000
+    # while running (where depends on how fast the client's calls go against the loop: k = 398 once
+    # with a core busy, where this asked > 500), with 50 steps after it to see the change act
+    assert 0 < k < 2950
     assert len(re.findall("parameters applied", res.logs["controller"].read_text())) == 1
     sil = res.series["state"]
     same = headless_states(str(profile), 3.0)

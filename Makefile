@@ -91,14 +91,12 @@ $(VENV)/.installed: $(VENV)/.deps $(PKG_SOURCES)
 
 # pytest's own exit codes are passed through, including 5 (no tests
 # collected), so a run that collects nothing fails instead of passing.
-# Two lanes side by side: -m "not dds" (the pure tier and the headless commands, `cli`: CPU work of
-# about 100 s) and -m dds (mostly waiting on processes and the middleware).  Together they fit the
-# suite's 5 minutes, one after the other they did not.  The DDS lane's output comes live, the other's
-# after it; either failing fails the target.
+# Two lanes side by side (test/conftest.py, LANE_MODULE_SECONDS): lane 0 = half of -m dds, the
+# modules with realtime loops first (output live); lane 1 = -m "not dds" (the pure tier and the
+# headless commands, `cli`: CPU work of about 100 s), then the other half of -m dds on domain ids
+# + 100 (output after).  The dds tier alone took 286 s (2026-12-15); the two lanes 3.5 min.  Any
+# of the three failing fails the target.
 test: venv
-	@# two lanes side by side (test/conftest.py, LANE_MODULE_SECONDS): lane 0 = half the dds tier,
-	@# realtime modules first (output live); lane 1 = the pure tier, then the other half of the dds
-	@# tier on domain ids + 100 (output after)
 	@t=$$(mktemp -d); \
 	( $(ROS_ENV) $(VENV_PY) -m pytest test -q -m "not dds" --basetemp="$$t/pure"; p=$$?; \
 	  QUAD_TEST_LANE=1/2 QUAD_TEST_DOMAIN_OFFSET=100 $(ROS_ENV) $(VENV_PY) -m pytest test -q -m dds \

@@ -51,8 +51,8 @@ DOMAIN_OFFSET = int(os.environ.get("QUAD_TEST_DOMAIN_OFFSET", "0"))
 
 
 #: ``make test`` runs the ``dds`` tier in two lanes side by side (``QUAD_TEST_LANE=i/2``): lane 0
-#: starts with the modules that run realtime loops (their timing then shares the machine with the
-#: pure tier only, never with a second DDS test), lane 1 runs the pure tier first, then its DDS
+#: starts with the modules that run realtime loops (their timing then shares the machine mostly with
+#: the pure tier, not with a second DDS test), lane 1 runs the pure tier first, then its DDS
 #: modules with ``QUAD_TEST_DOMAIN_OFFSET=100``.  Modules go to the lane with less work so far, by
 #: their measured wall time [s] (``pytest -m dds --durations=0``, idle, one lane, 2026-12-15;
 #: a module not listed counts 5 s; lane 1 starts with the pure tier's ~80 s).

@@ -67,8 +67,8 @@ class ParamSpec:
     field: str | None = None         # ControllerParams field it feeds (None: node-only)
     lo_open: bool = False            # lo itself is excluded (x > lo): a division needs it strictly positive
     law: str | None = None           # the plug-in law (prefix) that declared it (ControllerParams.law_params)
-    law_choice: bool = False         # a law name: ``choices`` (registered) or any resolvable module:Class
-    plugins: Any = None              # likewise for another quad_rbf_ipid.plugins.Registry (trajectories)
+    plugins: Any = None              # a quad_rbf_ipid.plugins.Registry: ``choices`` (its registered names)
+                                     # or any module:Class it resolves (laws, trajectories)
 
     def expected(self) -> str:
         """Human description of what a valid value is."""
@@ -135,7 +135,7 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
         if not isinstance(value, str):
             raise bad("wrong type")
         if spec.choices and value not in spec.choices:
-            reg = spec.plugins if spec.plugins is not None else (registry.LAWS if spec.law_choice else None)
+            reg = spec.plugins
             if reg is not None and ":" in value:
                 try:
                     reg.resolve(value)
@@ -257,7 +257,7 @@ SCHEDULING_SPECS: tuple[ParamSpec, ...] = (
 #: Every controller parameter (ROS name → spec), with the ``paper`` defaults (doc/equations.md §7–§12).
 CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("variant", STRING, _D.variant, "control law: a registered law (" + " | ".join(_LAWS) + ") or module:Class "
-       "(entry point group quad_rbf_ipid.laws; doc/laws.md)", choices=_LAWS, field="variant", law_choice=True),
+       "(entry point group quad_rbf_ipid.laws; doc/laws.md)", choices=_LAWS, field="variant", plugins=registry.LAWS),
     _P("memory", STRING, _D.memory, "what u(t-h) holds: total (applied U) | ipid_only (U minus M_bar(dH+eps_f))",
        choices=MEMORIES, field="memory"),
     _P("accel_estimate", STRING, _D.accel_estimate, "TDE acceleration estimate", choices=ACCEL_ESTIMATES,

@@ -38,7 +38,7 @@ def constraints_text(spec: ParamSpec) -> str:
     parts = []
     if spec.choices:
         parts.append("one of: " + ", ".join(spec.choices)
-                     + (", or module:Class of a law on the path" if spec.law_choice else ""))
+                     + (f", or module:Class of a {spec.plugins.kind} on the path" if spec.plugins is not None else ""))
     if spec.type == DOUBLE_ARRAY:
         parts.append(f"length {spec.length}" if spec.length else "length >= 1")
         if spec.lo is not None or spec.hi is not None:

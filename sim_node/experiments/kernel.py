@@ -962,14 +962,23 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return P, I, Z
 
 
+def _not_compiled(cp: ControllerParams) -> str | None:
+    """What of ``cp`` has no compiled step ("law 'x'" without ``KERNEL_TERMS``, "trajectory 'y'" without
+    ``KERNEL_CODE``), or None: the kernel runs it."""
+    if getattr(resolve(cp.variant), "KERNEL_TERMS", None) is None:
+        return f"law {cp.variant!r}"
+    if kernel_code(cp.trajectory_type) is None:
+        return f"trajectory {cp.trajectory_type!r}"
+    return None
+
+
 def compiled_terms(cp: ControllerParams) -> tuple[bool, bool, bool, bool] | None:
     """The kernel's switches (pid, rbf, robust, filtered) of ``cp.variant``'s law (its ``KERNEL_TERMS``),
     or None: the law, or the trajectory (no ``KERNEL_CODE``), has no compiled step and the run takes
     the reference path."""
-    terms = getattr(resolve(cp.variant), "KERNEL_TERMS", None)
-    if terms is None or kernel_code(cp.trajectory_type) is None:
+    if _not_compiled(cp) is not None:
         return None
-    return tuple(bool(x) for x in terms)
+    return tuple(bool(x) for x in resolve(cp.variant).KERNEL_TERMS)
 
 
 _TOLD: set[str] = set()
@@ -979,11 +988,9 @@ def _uncompiled(cases: Sequence[Case]) -> list[int]:
     """Indices of the cases whose law or trajectory has no compiled step (said once per name)."""
     out = []
     for r, c in enumerate(cases):
-        if compiled_terms(c.cparams) is None:
+        what = _not_compiled(c.cparams)
+        if what is not None:
             out.append(r)
-            cp = c.cparams
-            what = (f"law {cp.variant!r}" if getattr(resolve(cp.variant), "KERNEL_TERMS", None) is None
-                    else f"trajectory {cp.trajectory_type!r}")
             if what not in _TOLD:
                 _TOLD.add(what)
                 print(f"quadsil: {what} has no compiled step: its headless runs take the "

@@ -31,8 +31,8 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from quad_rbf_ipid.laws import registry
-from quad_rbf_ipid.laws.controller import MEMORIES, TDE_FEEDBACKS, ControllerParams, law_params_of
-from quad_rbf_ipid.laws.interface import declarations
+from quad_rbf_ipid.laws.controller import MEMORIES, PARTS, TDE_FEEDBACKS, ControllerParams, law_params_of
+from quad_rbf_ipid.laws.interface import PER_AXIS, declarations
 from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES
 from quad_rbf_ipid.messages import DEFAULT_ODOMETRY_LIMITS
 from quad_rbf_ipid.trajectory import TRAJECTORIES
@@ -197,11 +197,15 @@ def make_schema(specs: Iterable[ParamSpec]) -> dict[str, ParamSpec]:
     return out
 
 
-def law_specs(law_cls: type) -> list[ParamSpec]:
-    """The ROS parameters a law declares (``{name}.{field}``), from its ``Params`` dataclass metadata."""
-    prefix = law_cls.name
+def declared_specs(prefix: str, params_cls: type | None, *, owner: str, law: str | None = None,
+                   part: str | None = None) -> list[ParamSpec]:
+    """The ROS parameters ``{prefix}.{field}`` declared by a dataclass of
+    :func:`quad_rbf_ipid.laws.interface.param` fields (a law's ``Params``, or a built-in part):
+    type from the default, description with unit, range, length, read-only.  ``owner`` names the
+    class in errors; ``law``: the plug-in law's prefix (its values go to ``ControllerParams.law_params``);
+    ``part``: the ``ControllerParams`` field the values build (the built-in parts, ``PARTS``)."""
     out = []
-    for fname, default, m in declarations(getattr(law_cls, "Params", None)):
+    for fname, default, m in declarations(params_cls):
         if isinstance(default, bool):
             t = BOOL
         elif isinstance(default, int):
@@ -213,14 +217,26 @@ def law_specs(law_cls: type) -> list[ParamSpec]:
         elif isinstance(default, tuple) and default and all(isinstance(x, float) for x in default):
             t = DOUBLE_ARRAY
         else:
-            raise TypeError(f"{law_cls.__qualname__}.Params.{fname}: default {default!r} is not a float, int, "
+            raise TypeError(f"{owner}.{fname}: default {default!r} is not a float, int, "
                             "bool, str or a non-empty tuple of floats")
         unit = f" [{m['unit']}]" if m.get("unit") else ""
+        length = len(default) if t == DOUBLE_ARRAY and not m.get("any_length") else None
         out.append(ParamSpec(
             f"{prefix}.{fname}", t, default, f"{m['description']}{unit}", m.get("lo"), m.get("hi"),
-            length=len(default) if t == DOUBLE_ARRAY else None, choices=tuple(m.get("choices") or ()),
-            read_only=not m.get("live", True), lo_open=bool(m.get("lo_open")), law=prefix))
+            length=length, choices=tuple(m.get("choices") or ()), read_only=not m.get("live", True),
+            lo_open=bool(m.get("lo_open")), law=law, field=f"{part}.{fname}" if part else None))
     return out
+
+
+def law_specs(law_cls: type) -> list[ParamSpec]:
+    """The ROS parameters a law declares (``{name}.{field}``), from its ``Params`` dataclass metadata."""
+    pc = getattr(law_cls, "Params", None)
+    return declared_specs(law_cls.name, pc, owner=f"{law_cls.__qualname__}.Params", law=law_cls.name)
+
+
+def part_specs() -> list[ParamSpec]:
+    """The built-in family's parameters (``ipid.*``, ``rbf.*``, ...), from the parts' declarations (``PARTS``)."""
+    return [s for name, cls in PARTS.items() for s in declared_specs(name, cls, owner=cls.__qualname__, part=name)]
 
 
 def _registered_law_specs() -> list[ParamSpec]:
@@ -240,7 +256,7 @@ def _registered_law_specs() -> list[ParamSpec]:
 _P = ParamSpec
 _D = ControllerParams()
 _LAWS = registry.names()
-_AX = "per axis (z, phi, theta, psi)"
+_AX = PER_AXIS
 
 #: How a node's threads are scheduled (:mod:`quad_rbf_ipid.scheduling`): declared by the controller and
 #: the plant alike (README: "Realtime loop").
@@ -291,40 +307,7 @@ CONTROLLER_SCHEMA: dict[str, ParamSpec] = make_schema([
     _P("gravity", DOUBLE, _D.gravity, "gravity used by the position loop and PID feed-forward [m/s²]; the "
        "position loop divides by min_thrust_ratio * gravity (and squares it), so it must be clearly positive: "
        "0 and tiny values (5e-324 underflows to a division by zero) are excluded", 1e-3, 100.0, field="gravity"),
-    _P("ipid.kp", DOUBLE_ARRAY, _D.ipid_kp, f"I-PID proportional gain [1/s²], {_AX} (Eq. 29)", 0.0, 1e6, length=4,
-       field="ipid_kp"),
-    _P("ipid.ki", DOUBLE_ARRAY, _D.ipid_ki, f"I-PID integral gain [1/s³], {_AX}", 0.0, 1e6, length=4, field="ipid_ki"),
-    _P("ipid.kd", DOUBLE_ARRAY, _D.ipid_kd, f"I-PID derivative gain [1/s], {_AX}", 0.0, 1e6, length=4, field="ipid_kd"),
-    _P("ipid.m_bar", DOUBLE_ARRAY, _D.m_bar, f"TDE input gain M_bar [kg on z, kg·m² on attitude], {_AX}", 1e-9, 100.0,
-       length=4, field="m_bar"),
-    _P("rbf.centers", DOUBLE_ARRAY, _D.rbf_centers, "RBF centres c_j, used for both inputs (Eq. 11)", -1e3, 1e3,
-       read_only=True, field="rbf_centers"),
-    _P("rbf.center_scale", DOUBLE_ARRAY, _D.rbf_center_scale, f"scale of the centres, {_AX}", 1e-6, 1e3, length=4,
-       field="rbf_center_scale"),
-    _P("rbf.width", DOUBLE_ARRAY, _D.rbf_width, f"Gaussian width b_w, {_AX} (Eq. 11)", 1e-6, 1e6, length=4,
-       field="rbf_width"),
-    _P("rbf.w0", DOUBLE_ARRAY, _D.rbf_w0, "initial RBF weights W(0), one per centre", -1e3, 1e3, read_only=True,
-       field="rbf_w0"),
-    _P("rbf.gamma", DOUBLE_ARRAY, _D.rbf_gamma, f"weight adaptation rate gamma, {_AX} (Eq. 27)", 0.0, 1e6, length=4,
-       field="rbf_gamma"),
-    _P("rbf.sigma", DOUBLE_ARRAY, _D.rbf_sigma, f"weight leakage sigma, {_AX} (Eq. 27)", 0.0, 1e6, length=4,
-       field="rbf_sigma"),
-    _P("robust.mu1", DOUBLE_ARRAY, _D.mu1, f"sliding variable gain on e, {_AX} (Eq. 18)", 0.0, 1e6, length=4,
-       field="mu1"),
-    _P("robust.mu2", DOUBLE_ARRAY, _D.mu2, f"sliding variable gain on e_dot, {_AX} (Eq. 18)", 0.0, 1e6, length=4,
-       field="mu2"),
-    _P("robust.kappa", DOUBLE_ARRAY, _D.kappa, f"rho adaptation rate kappa, {_AX} (Eq. 28)", 0.0, 1e6, length=4,
-       field="kappa"),
-    _P("robust.beta", DOUBLE_ARRAY, _D.beta, f"rho leakage beta, {_AX} (Eq. 28)", 0.0, 1e6, length=4, field="beta"),
-    _P("robust.threshold", DOUBLE_ARRAY, _D.threshold, f"reverse-saturation threshold N, {_AX} (Eq. 26)", 0.0, 1e6,
-       length=4, field="threshold"),
-    _P("robust.rho0", DOUBLE_ARRAY, _D.rho0, f"initial rho, {_AX}", -1e6, 1e6, length=4, read_only=True, field="rho0"),
-    _P("lyapunov.p12", DOUBLE, _D.p12, "P12 of the Lyapunov matrix in E^T P B (Eq. 27)", -1e6, 1e6, field="p12"),
-    _P("lyapunov.p22", DOUBLE, _D.p22, "P22 of the Lyapunov matrix in E^T P B (Eq. 27)", -1e6, 1e6, field="p22"),
-    _P("pid.kp", DOUBLE_ARRAY, _D.pid_kp, f"PID baseline proportional gain [N/m, N·m/rad], {_AX}", 0.0, 1e6, length=4,
-       field="pid_kp"),
-    _P("pid.ki", DOUBLE_ARRAY, _D.pid_ki, f"PID baseline integral gain, {_AX}", 0.0, 1e6, length=4, field="pid_ki"),
-    _P("pid.kd", DOUBLE_ARRAY, _D.pid_kd, f"PID baseline derivative gain, {_AX}", 0.0, 1e6, length=4, field="pid_kd"),
+    *part_specs(),
     _P("model.mass", DOUBLE, _D.mass, "nominal mass for the PID hover feed-forward [kg]", 1e-6, 1e3, field="mass"),
     _P("model.m_bar", DOUBLE_ARRAY, _D.model_m_bar, f"nominal input gain the plug-in laws share (ADRC b0 = "
        f"b0_scale / m_bar, PX4 cascade torque scale) [kg on z, kg·m² on attitude], {_AX}; the paper profile's "
@@ -385,6 +368,7 @@ def controller_params(values: Mapping[str, Any]) -> ControllerParams:
     """Build :class:`ControllerParams` from validated ROS parameter values (defaults fill gaps)."""
     kw: dict[str, Any] = {}
     law: dict[str, Any] = {}
+    parts: dict[str, dict[str, Any]] = {name: {} for name in PARTS}
     variant = values.get("variant", CONTROLLER_SCHEMA["variant"].default)
     for name, spec in controller_schema(variant).items():
         if spec.law is not None:
@@ -393,7 +377,17 @@ def controller_params(values: Mapping[str, Any]) -> ControllerParams:
         if spec.field is None:
             continue
         v = values.get(name, spec.default)
-        kw[spec.field] = tuple(v) if isinstance(v, list) else v
+        v = tuple(v) if isinstance(v, list) else v
+        part, _, fname = spec.field.rpartition(".")
+        if part:
+            parts[part][fname] = v
+        else:
+            kw[spec.field] = v
+    for name, cls in PARTS.items():
+        try:
+            kw[name] = cls(**parts[name])
+        except ValueError as exc:          # the part's cross-field rules (its __post_init__)
+            raise ProfileError(f"invalid {name} parameters: {exc}", key=name) from None
     try:
         p = ControllerParams(**kw, law_params=law)
     except ValueError as exc:
@@ -404,8 +398,6 @@ def controller_params(values: Mapping[str, Any]) -> ControllerParams:
 
 def check_controller_consistency(p: ControllerParams) -> None:
     """Cross-field rules that a single parameter cannot express."""
-    if len(p.rbf_w0) != len(p.rbf_centers):
-        raise ProfileError(f"expected one weight per centre ({len(p.rbf_centers)}), got {len(p.rbf_w0)}", key="rbf.w0")
     if p.u_z_min >= p.u_z_max:
         raise ProfileError(f"expected u_z_min < u_z_max, got {p.u_z_min} >= {p.u_z_max}", key="saturation.u_z_min")
     cls = registry.resolve(p.variant)

@@ -169,14 +169,14 @@ def test_the_paper_rbf_precision_profile_reads_b_as_a_precision():
 
     c = load("paper_rbf_precision").controller()
     p = load("paper").controller()
-    assert c.rbf_width == (1 / math.sqrt(30),) * 4
+    assert c.rbf.width == (1 / math.sqrt(30),) * 4
     # exp(-(d²) / (2 width²)) = exp(-15 d²): the rbf module's -0.5 / width² is -15
-    from quad_rbf_ipid.laws.rbf import RBFNetworks
+    from quad_rbf_ipid.laws.rbf import RBFNetworks, RBFParams
 
-    assert RBFNetworks(width=c.rbf_width)._k[0] == pytest.approx(-15.0, rel=1e-12)
+    assert RBFNetworks(RBFParams(width=c.rbf.width))._k[0] == pytest.approx(-15.0, rel=1e-12)
     from dataclasses import replace
 
-    assert replace(c, rbf_width=p.rbf_width) == p          # nothing else differs from `paper`
+    assert replace(c, rbf=replace(c.rbf, width=p.rbf.width)) == p          # nothing else differs from `paper`
 
 
 # --------------------------------------------------------------------------- end to end

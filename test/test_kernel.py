@@ -15,6 +15,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from quad_rbf_ipid.laws.controller import updated
 from sim_node.experiments import kernel as K
 from sim_node.plant.config import load, plant_from_profile
 from sim_node.experiments.runner import simulate as reference
@@ -78,7 +79,7 @@ OPTIONS = {
     "ipid_only": {"memory": "ipid_only"},
     "second_difference": {"accel_estimate": "position_second_difference"},
     "physical_rotors": {"physical_rotors": True},
-    "centre_scale": {"rbf_center_scale": (0.5, 0.2, 0.2, 0.3), "rbf_width": (0.8, 0.3, 0.3, 0.5)},
+    "centre_scale": {"rbf.center_scale": (0.5, 0.2, 0.2, 0.3), "rbf.width": (0.8, 0.3, 0.3, 0.5)},
 }
 
 
@@ -86,7 +87,7 @@ OPTIONS = {
 @pytest.mark.parametrize("option", list(OPTIONS))
 def test_kernel_equals_reference_options(profiles, variant, option):
     plant, cp = profiles["paper"]
-    cp = replace(cp, variant=variant, **OPTIONS[option])
+    cp = updated(cp, {"variant": variant, **OPTIONS[option]})
     a = reference(plant, cp, steps=500)
     b = K.simulate(plant, cp, steps=500)
     assert_same(a.series, b.series)
@@ -290,12 +291,13 @@ def _random_cases(paper, seed):
     variants = ["proposed", "pid", "ipid_rbf", "robust_unfiltered", "proposed"]
     for i, var in enumerate(variants):
         f = rng.uniform(0.5, 2.0, 4)
-        c = replace(cp, variant=var,
-                    ipid_kp=tuple(float(x) for x in 40.0 * f), ipid_kd=tuple(float(x) for x in 12.0 * f),
-                    m_bar=tuple(float(m * 0.6 / 0.8) for m in cp.m_bar),
-                    rbf_center_scale=tuple(float(x) for x in rng.uniform(0.05, 1.0, 4)),
-                    rbf_width=tuple(float(x) for x in rng.uniform(0.1, 5.0, 4)),
-                    pid_kp=tuple(float(x) for x in 8.0 * f), kappa=tuple(float(x) for x in rng.uniform(0, 1, 4)))
+        c = updated(cp, {
+            "variant": var,
+            "ipid.kp": tuple(float(x) for x in 40.0 * f), "ipid.kd": tuple(float(x) for x in 12.0 * f),
+            "ipid.m_bar": tuple(float(m * 0.6 / 0.8) for m in cp.ipid.m_bar),
+            "rbf.center_scale": tuple(float(x) for x in rng.uniform(0.05, 1.0, 4)),
+            "rbf.width": tuple(float(x) for x in rng.uniform(0.1, 5.0, 4)),
+            "pid.kp": tuple(float(x) for x in 8.0 * f), "robust.kappa": tuple(float(x) for x in rng.uniform(0, 1, 4))})
         if i == 4:
             c = replace(c, memory="ipid_only", accel_estimate="position_second_difference")
         cases.append(K.Case(plant, c, draw_variation(spec, seed, i)))

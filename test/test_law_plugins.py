@@ -364,7 +364,7 @@ def test_a_laws_nominal_model_is_not_another_laws_tuned_parameter():
 
     _, cp, plant = profile_setup("paper", "adrc", 0.5)
     a = simulate(plant, cp)
-    b = simulate(plant, replace(cp, m_bar=(0.066, 0.0007, 0.0007, 0.0012)))
+    b = simulate(plant, replace(cp, ipid=replace(cp.ipid, m_bar=(0.066, 0.0007, 0.0007, 0.0012))))
     c = simulate(plant, replace(cp, model_m_bar=(0.2, 0.001, 0.001, 0.002)))
     assert np.array_equal(a.series["state"], b.series["state"])
     assert not np.array_equal(a.series["state"], c.series["state"])

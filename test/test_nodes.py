@@ -41,7 +41,7 @@ def headless_states(profile: str, duration: float, variant: str | None = None,
                     change_at: int | None = None, change: dict | None = None) -> np.ndarray:
     """The runner's loop (doc/equations.md §13), optionally with Controller.set_params(change) before step change_at."""
     from quad_rbf_ipid import mixer as mix
-    from quad_rbf_ipid.laws.controller import Controller
+    from quad_rbf_ipid.laws.controller import Controller, updated
     from sim_node.plant.config import load, plant_from_profile
 
     prof = load(profile)
@@ -53,7 +53,7 @@ def headless_states(profile: str, duration: float, variant: str | None = None,
     rows = []
     for k in range(plant.steps):
         if k == change_at:
-            ctl.set_params(replace(ctl.params, **change))
+            ctl.set_params(updated(ctl.params, change))
         s = dyn.state
         rows.append(s)
         w = ctl.step(k * h, s)
@@ -310,7 +310,7 @@ def test_parameter_services_live_change_and_rejections(ros_env, tmp_path):
     assert len(re.findall("parameters applied", res.logs["controller"].read_text())) == 1
     sil = res.series["state"]
     same = headless_states(str(profile), 3.0)
-    changed = headless_states(str(profile), 3.0, change_at=k, change={"ipid_kp": (12.0, 8.0, 8.0, 8.0)})
+    changed = headless_states(str(profile), 3.0, change_at=k, change={"ipid.kp": (12.0, 8.0, 8.0, 8.0)})
     d_changed = float(np.max(np.abs(sil - changed)))
     print(f"live change at k = {k}: max |SIL - headless with the same change| = {d_changed:.3e}")
     assert d_changed < TOL

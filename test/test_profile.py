@@ -11,16 +11,17 @@ def test_paper_profile_matches_spec_table_2():
     p = load("paper")
     c = p.controller()
     assert c.variant == "proposed"
-    assert c.ipid_kp == (8.0,) * 4 and c.ipid_ki == (0.002,) * 4 and c.ipid_kd == (1.6,) * 4
-    assert c.m_bar == (0.4, 0.002, 0.002, 0.004)
-    assert c.rbf_centers == (-1.0, -0.5, 0.0, 0.5, 1.0) and c.rbf_width == (15.0,) * 4
-    assert c.rbf_w0 == (0.1, 0.01, 0.1, 0.01, 0.1)
-    assert (c.rbf_gamma[0], c.rbf_sigma[0], c.mu1[0], c.mu2[0]) == (0.7, 0.2, 0.5, 0.2)
-    assert (c.kappa[0], c.beta[0], c.threshold[0]) == (0.01, 0.001, 0.1)
+    assert c.ipid.kp == (8.0,) * 4 and c.ipid.ki == (0.002,) * 4 and c.ipid.kd == (1.6,) * 4
+    assert c.ipid.m_bar == (0.4, 0.002, 0.002, 0.004)
+    assert c.rbf.centers == (-1.0, -0.5, 0.0, 0.5, 1.0) and c.rbf.width == (15.0,) * 4
+    assert c.rbf.w0 == (0.1, 0.01, 0.1, 0.01, 0.1)
+    assert (c.rbf.gamma[0], c.rbf.sigma[0], c.robust.mu1[0], c.robust.mu2[0]) == (0.7, 0.2, 0.5, 0.2)
+    assert (c.robust.kappa[0], c.robust.beta[0], c.robust.threshold[0]) == (0.01, 0.001, 0.1)
+    assert (c.lyapunov.p12, c.lyapunov.p22) == (0.5, 28.5) and c.pid.kp == (8.0,) * 4
     assert c.mixer_d == pytest.approx(0.024 * 1.8e-4)
     pl = plant_from_profile(p)
     assert pl.steps == 20000 and pl.initial_state[:6] == (0.3, 0.2, 0.0, 0.05, 0.035, 0.0)
-    assert load("paper_literal").controller().m_bar == (0.02,) * 4
+    assert load("paper_literal").controller().ipid.m_bar == (0.02,) * 4
 
 
 def test_profile_files_only_use_known_keys_and_defaults_agree():
@@ -47,6 +48,7 @@ def _write(tmp_path, data):
         ({"ipid": {"m_bar": [0.0, 0.1, 0.1, 0.1]}}, "controller.ipid.m_bar", "out of range"),
         ({"gravity": ".nan"}, "controller.gravity", "wrong type"),
         ({"saturation": {"u_z_min": 11.0}}, "saturation.u_z_min", "u_z_min < u_z_max"),
+        ({"rbf": {"centers": [0.0, 1.0], "w0": [0.1]}}, "rbf", "one weight per centre (2), got 1"),
     ],
 )
 def test_bad_controller_values_name_file_key_expected_actual(tmp_path, params, key, fragment):
@@ -79,3 +81,26 @@ def test_unknown_profile_name_lists_known():
 def test_schema_defaults_are_the_paper_values():
     assert controller_params({}) == load("paper").controller()
     assert set(SCHEMAS) == {"controller", "plant"}
+
+
+def test_the_built_in_parts_are_declared_once_and_the_schema_follows():
+    """Each built-in parameter is one field of its part's dataclass (ipid.py, rbf.py, robust_term.py,
+    lyapunov.py, pid.py); the ROS schema's name, default, range and read-only flag come from it."""
+    from dataclasses import fields
+
+    from quad_rbf_ipid.laws.controller import PARTS, ControllerParams, updated
+
+    names = set()
+    for part, cls in PARTS.items():
+        for f in fields(cls):
+            meta = f.metadata["quad_rbf_ipid"]
+            spec = CONTROLLER_SCHEMA[f"{part}.{f.name}"]
+            names.add(spec.name)
+            assert spec.default == f.default and spec.read_only == (not meta["live"]), spec.name
+            assert (spec.lo, spec.hi) == (meta["lo"], meta["hi"]) and meta["description"] in spec.description
+    assert {"ipid.kp", "rbf.w0", "robust.threshold", "lyapunov.p22", "pid.kd"} <= names
+    assert CONTROLLER_SCHEMA["rbf.centers"].length is None and CONTROLLER_SCHEMA["robust.mu1"].length == 4
+    # a ROS-named change reaches the part
+    p = updated(ControllerParams(), {"robust.threshold": (0.2,) * 4, "variant": "pid"})
+    assert p.robust.threshold == (0.2,) * 4 and p.variant == "pid" and p.ipid == ControllerParams().ipid
+    assert controller_params({"robust.threshold": [0.2] * 4}).robust.threshold == (0.2,) * 4

@@ -79,9 +79,9 @@ def test_tune_writes_loadable_profiles_and_resumes(tmp_path, quick_space, capsys
     best_pid = load(str(out / "best_pid.yaml"))
     best_prop = load(str(out / "best_proposed.yaml"))
     assert merged.controller().variant == "proposed" and best_pid.controller().variant == "pid"
-    assert merged.controller().pid_kp == best_pid.controller().pid_kp
-    assert merged.controller().ipid_kp == best_prop.controller().ipid_kp
-    assert merged.controller().rbf_width == best_prop.controller().rbf_width
+    assert merged.controller().pid == best_pid.controller().pid
+    assert merged.controller().ipid == best_prop.controller().ipid
+    assert merged.controller().rbf == best_prop.controller().rbf
     text = (out / "tuned.yaml").read_text()
     assert "M_bar relative to the true" in text and "RBF width" in text
     # resume: the same storage gets 3 more trials per study
@@ -142,7 +142,7 @@ def test_committed_tuned_profile_loads():
     assert cp.variant == "proposed"
     paper = load("paper").controller()
     # each controller's own tuned set differs from the paper values; shared outer loop unchanged
-    assert cp.ipid_kp != paper.ipid_kp and cp.pid_kp != paper.pid_kp
+    assert cp.ipid.kp != paper.ipid.kp and cp.pid.kp != paper.pid.kp
     assert (cp.pos_kp, cp.pos_kd) == (paper.pos_kp, paper.pos_kd)
 
 

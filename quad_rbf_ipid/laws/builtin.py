@@ -12,10 +12,16 @@ PID); the five registered classes only say which parts act:
 ``robust_unfiltered``  I-PID + RBF + robust term, no Eq. 26 filter
 =====================  ===========================================
 
-Their parameters are the rig's shared table (``ipid.*``, ``rbf.*``,
-``robust.*``, ``lyapunov.*``, ``pid.*``, ``memory``, ``accel_estimate``,
-``model.mass``; :class:`~quad_rbf_ipid.laws.controller.ControllerParams`),
-shared by all five, and the compiled kernel (``sim_node.experiments.kernel``) implements
+Their parameters are shared by all five: the parts' declared dataclasses
+(:class:`~quad_rbf_ipid.laws.ipid.IPIDParams` ``ipid.*``,
+:class:`~quad_rbf_ipid.laws.rbf.RBFParams` ``rbf.*``,
+:class:`~quad_rbf_ipid.laws.robust_term.RobustParams` ``robust.*``,
+:class:`~quad_rbf_ipid.laws.lyapunov.LyapunovParams` ``lyapunov.*``,
+:class:`~quad_rbf_ipid.laws.pid.PIDParams` ``pid.*``; each parameter written
+once, in the module of the code that uses it), held by
+:class:`~quad_rbf_ipid.laws.controller.ControllerParams` (``PARTS``) with the
+family's switches ``memory``, ``accel_estimate`` and ``model.mass``; the
+compiled kernel (``sim_node.experiments.kernel``) implements
 them (``KERNEL_TERMS``).  Switching between them live keeps the adaptive
 state (:meth:`BuiltinLaw.take_state_from`), as one composed controller did.
 
@@ -31,6 +37,7 @@ from typing import Any, Sequence
 
 from quad_rbf_ipid.laws.interface import Law, Rig, Signal
 from quad_rbf_ipid.laws.ipid import IPID, AccelerationEstimator
+from quad_rbf_ipid.laws.lyapunov import etpb
 from quad_rbf_ipid.laws.pid import PID
 from quad_rbf_ipid.laws.rbf import RBFNetworks
 from quad_rbf_ipid.laws.robust_term import AdaptiveRobustTerms
@@ -52,10 +59,10 @@ class BuiltinLaw(Law):
     def __init__(self, params: Any, rig: Rig) -> None:
         p = rig.controller
         h = p.h
-        self.ipid = IPID(4, h=h)
-        self.pid = PID(4, h=h)
-        self.rbf = RBFNetworks(4, centers=p.rbf_centers, w0=p.rbf_w0, h=h)
-        self.robust = AdaptiveRobustTerms(4, h=h)
+        self.ipid = IPID(p.ipid, h=h)
+        self.pid = PID(p.pid, h=h)
+        self.rbf = RBFNetworks(p.rbf, h=h)
+        self.robust = AdaptiveRobustTerms(p.robust, h=h)
         self.accel = AccelerationEstimator(4, p.accel_estimate, h)
         self.configure(params, rig)
         self.reset()
@@ -64,19 +71,19 @@ class BuiltinLaw(Law):
         """Push the shared gains into the parts without touching their adaptive state."""
         p = rig.controller
         self.params, self.rig = params, rig
-        self.ipid.configure(p.ipid_kp, p.ipid_ki, p.ipid_kd, p.m_bar)
-        self.pid.configure(p.pid_kp, p.pid_ki, p.pid_kd)
-        self.rbf.configure(p.rbf_centers, p.rbf_width, p.rbf_w0, p.rbf_gamma, p.rbf_sigma, p.rbf_center_scale)
+        self.ipid.configure(p.ipid)
+        self.pid.configure(p.pid)
+        self.rbf.configure(p.rbf)
         is_pid, use_rbf, use_robust, filtered = self.KERNEL_TERMS
-        self.robust.configure(p.mu1, p.mu2, p.kappa, p.beta, p.threshold, p.rho0, filtered)
+        self.robust.configure(p.robust, filtered)
         if self.accel.method != p.accel_estimate:
             self.accel = AccelerationEstimator(4, p.accel_estimate, p.h)
         self._pid, self._use_rbf, self._use_robust = is_pid, use_rbf, use_robust
         self._ipid_only = p.memory == "ipid_only"
         self._mg = p.mass * p.gravity
-        self._p12, self._p22 = p.p12, p.p22
+        self._lyapunov = p.lyapunov
         self._signals = self.SIGNALS_PER_AXIS + (
-            Signal("W", "-", "RBF weights after this step's update (Eq. 27)", len(p.rbf_centers)),)
+            Signal("W", "-", "RBF weights after this step's update (Eq. 27)", len(p.rbf.centers)),)
 
     def reset(self) -> None:
         for part in (self.ipid, self.pid, self.rbf, self.robust, self.accel):
@@ -133,9 +140,7 @@ class BuiltinLaw(Law):
             dh = eps = epsf = extra = zero
         else:
             if self._use_rbf or self._use_robust:
-                p12, p22 = self._p12, self._p22
-                epb = [p12 * e[0] + p22 * ed[0], p12 * e[1] + p22 * ed[1],
-                       p12 * e[2] + p22 * ed[2], p12 * e[3] + p22 * ed[3]]
+                epb = etpb(self._lyapunov, e, ed)
             dh = self.rbf.step(e, ed, epb) if self._use_rbf else zero
             if self._use_robust:
                 epsf = self.robust.step(e, ed, epb)

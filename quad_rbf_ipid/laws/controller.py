@@ -32,12 +32,16 @@ signals on ``law``) so nodes, the headless runner and tests log the same values.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, Mapping, Sequence
 
 from quad_rbf_ipid import mixer as mix
 from quad_rbf_ipid.laws.interface import Rig, Signal, signal_labels
-from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES
+from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES, IPIDParams
+from quad_rbf_ipid.laws.lyapunov import LyapunovParams
+from quad_rbf_ipid.laws.pid import PIDParams
+from quad_rbf_ipid.laws.rbf import RBFParams
+from quad_rbf_ipid.laws.robust_term import RobustParams
 from quad_rbf_ipid.laws.registry import LawError, resolve
 from quad_rbf_ipid.position_loop import PositionLoop
 from quad_rbf_ipid.trajectory import make_reference
@@ -52,6 +56,10 @@ MEMORIES = ("total", "ipid_only")
 TDE_FEEDBACKS = ("auto", "command", "applied")
 
 Vec4 = tuple[float, float, float, float]
+
+#: The built-in family's parameter parts: ControllerParams field (= ROS prefix) → its declared dataclass.
+PARTS: dict[str, type] = {"ipid": IPIDParams, "rbf": RBFParams, "robust": RobustParams,
+                          "lyapunov": LyapunovParams, "pid": PIDParams}
 
 
 @dataclass(frozen=True)
@@ -78,32 +86,14 @@ class ControllerParams:
     pos_kd: float = 6.0
     pos_min_thrust_ratio: float = 0.2
     gravity: float = 9.81
-    # I-PID (Table 2, doc/equations.md §8)
-    ipid_kp: Vec4 = (8.0, 8.0, 8.0, 8.0)
-    ipid_ki: Vec4 = (0.002, 0.002, 0.002, 0.002)
-    ipid_kd: Vec4 = (1.6, 1.6, 1.6, 1.6)
-    m_bar: Vec4 = (0.4, 0.002, 0.002, 0.004)
-    # RBF (Eqs. 11, 27)
-    rbf_centers: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0)
-    rbf_center_scale: Vec4 = (1.0, 1.0, 1.0, 1.0)
-    rbf_width: Vec4 = (15.0, 15.0, 15.0, 15.0)
-    rbf_w0: tuple[float, ...] = (0.1, 0.01, 0.1, 0.01, 0.1)
-    rbf_gamma: Vec4 = (0.7, 0.7, 0.7, 0.7)
-    rbf_sigma: Vec4 = (0.2, 0.2, 0.2, 0.2)
-    # robust term (Eqs. 18–20, 26, 28)
-    mu1: Vec4 = (0.5, 0.5, 0.5, 0.5)
-    mu2: Vec4 = (0.2, 0.2, 0.2, 0.2)
-    kappa: Vec4 = (0.01, 0.01, 0.01, 0.01)
-    beta: Vec4 = (0.001, 0.001, 0.001, 0.001)
-    threshold: Vec4 = (0.1, 0.1, 0.1, 0.1)
-    rho0: Vec4 = (0.0, 0.0, 0.0, 0.0)
-    # Lyapunov matrix entries used in E^T P B (P = [[P11, P12], [P12, P22]])
-    p12: float = 0.5
-    p22: float = 28.5
-    # PID baseline (doc/equations.md §12)
-    pid_kp: Vec4 = (8.0, 8.0, 8.0, 8.0)
-    pid_ki: Vec4 = (0.002, 0.002, 0.002, 0.002)
-    pid_kd: Vec4 = (1.6, 1.6, 1.6, 1.6)
+    # the built-in I-PID family's parts, each declared once in its own module (field metadata: description,
+    # unit, range, live): I-PID (Eq. 29), RBF (Eqs. 11, 27), robust term (Eqs. 18-20, 26, 28), E^T P B
+    # (Eqs. 27-28), PID baseline (doc/equations.md §12).  ROS names: {part}.{field} (PARTS).
+    ipid: IPIDParams = IPIDParams()
+    rbf: RBFParams = RBFParams()
+    robust: RobustParams = RobustParams()
+    lyapunov: LyapunovParams = LyapunovParams()
+    pid: PIDParams = PIDParams()
     mass: float = 0.5                                  # kg, PID hover feed-forward only
     #: nominal input gain the plug-in laws share (Rig.m_bar): the paper profile's M_bar, kept out of
     #: the I-PID's tunable ipid.m_bar so that tuning one law never changes another's model
@@ -133,6 +123,24 @@ class ControllerParams:
         if self.accel_estimate not in ACCEL_ESTIMATES:
             raise ValueError(f"unknown accel_estimate {self.accel_estimate!r}; "
                              f"expected one of {', '.join(ACCEL_ESTIMATES)}")
+
+
+def updated(p: ControllerParams, changes: Mapping[str, Any]) -> ControllerParams:
+    """``p`` with ``changes``: keys are fields (``variant``) or ``part.field`` of a built-in part
+    (``ipid.kp``, ``rbf.width``; ``PARTS``), values as the fields take them."""
+    top: dict[str, Any] = {}
+    parts: dict[str, dict[str, Any]] = {}
+    for key, v in changes.items():
+        part, _, name = key.rpartition(".")
+        if part:
+            if part not in PARTS:
+                raise KeyError(f"{key}: no part {part!r} (parts: {', '.join(PARTS)})")
+            parts.setdefault(part, {})[name] = v
+        else:
+            top[key] = v
+    for part, kw in parts.items():
+        top[part] = replace(getattr(p, part), **kw)
+    return replace(p, **top)
 
 
 def rig_of(p: ControllerParams) -> Rig:
@@ -199,12 +207,12 @@ class Controller:
     def set_params(self, params: ControllerParams) -> None:
         """Apply new parameters between steps; adaptive state and memories are kept.
 
-        ``h``, ``rbf_w0``, ``rho0`` and the number of centres only matter at
+        ``h``, ``rbf.w0``, ``robust.rho0`` and the number of centres only matter at
         :meth:`reset` (read-only on the node).  A new ``variant`` makes a new
         law, which may adopt the old one's state (``take_state_from``; the
         built-in variants keep theirs, as one composed controller).
         """
-        if len(params.rbf_centers) != len(self.params.rbf_centers):
+        if len(params.rbf.centers) != len(self.params.rbf.centers):
             raise ValueError("the number of RBF centres cannot change while running")
         if params.h != self.params.h:
             raise ValueError("the control period h cannot change while running")

@@ -51,23 +51,26 @@ from typing import Any, ClassVar, Sequence
 
 #: The four controlled axes, in the order of every per-axis tuple.
 AXES: tuple[str, ...] = ("z", "phi", "theta", "psi")
+#: how a description says "one value per axis, in that order"
+PER_AXIS = "per axis (z, phi, theta, psi)"
 
 Vec4 = tuple[float, float, float, float]
 
 
 def param(default: Any, description: str, *, unit: str = "", lo: float | None = None, hi: float | None = None,
-          live: bool = True, choices: tuple[str, ...] = (), lo_open: bool = False) -> Any:
+          live: bool = True, choices: tuple[str, ...] = (), lo_open: bool = False, any_length: bool = False) -> Any:
     """A law parameter: a dataclass field carrying its declaration in the field metadata.
 
     ``default``: float, int, bool, str, or a tuple of floats (per axis: 4 values in (z, phi, theta, psi)
     order; the length of the default is the required length).  ``lo``/``hi``: inclusive bounds (each
     element for tuples; ``lo_open`` excludes ``lo``).  ``live=False``: read-only on the node (applies at
-    reset only).  Written once; the ROS parameter, the profile key and the tuner's name derive from it.
+    reset only).  ``any_length``: a tuple of any length >= 1 (e.g. one value per RBF centre) instead of
+    the default's.  Written once; the ROS parameter, the profile key and the tuner's name derive from it.
     """
     if isinstance(default, list):
         default = tuple(default)
     meta = {"description": description, "unit": unit, "lo": lo, "hi": hi, "live": live,
-            "choices": tuple(choices), "lo_open": lo_open}
+            "choices": tuple(choices), "lo_open": lo_open, "any_length": any_length}
     return field(default=default, metadata={"quad_rbf_ipid": meta})
 
 

@@ -14,11 +14,28 @@ z, kg·m² on attitude.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Sequence
 
 from quad_rbf_ipid.laws.axes import per_axis, second_difference
+from quad_rbf_ipid.laws.interface import PER_AXIS, param
 
 ACCEL_ESTIMATES = ("velocity_difference", "position_second_difference")
+_AX = PER_AXIS
+
+
+@dataclass(frozen=True)
+class IPIDParams:
+    """The I-PID's parameters (ROS ``ipid.*``), Table 2 of the paper; declared once here."""
+
+    kp: tuple[float, ...] = param((8.0, 8.0, 8.0, 8.0), f"I-PID proportional gain, {_AX} (Eq. 29)", unit="1/s²",
+                                  lo=0.0, hi=1e6)
+    ki: tuple[float, ...] = param((0.002, 0.002, 0.002, 0.002), f"I-PID integral gain, {_AX} (Eq. 29)",
+                                  unit="1/s³", lo=0.0, hi=1e6)
+    kd: tuple[float, ...] = param((1.6, 1.6, 1.6, 1.6), f"I-PID derivative gain, {_AX} (Eq. 29)", unit="1/s",
+                                  lo=0.0, hi=1e6)
+    m_bar: tuple[float, ...] = param((0.4, 0.002, 0.002, 0.004), f"TDE input gain M_bar, {_AX} (Eq. 29)",
+                                     unit="kg on z, kg·m² on attitude", lo=1e-9, hi=100.0)
 
 
 
@@ -71,24 +88,17 @@ class AccelerationEstimator:
 class IPID:
     """Eq. 29 on every axis; ``step()`` then ``commit()`` once per sample."""
 
-    def __init__(
-        self,
-        n_axes: int = 4,
-        kp: Sequence[float] | float = 8.0,
-        ki: Sequence[float] | float = 0.002,
-        kd: Sequence[float] | float = 1.6,
-        m_bar: Sequence[float] | float = 0.02,
-        h: float = 0.001,
-    ) -> None:
+    def __init__(self, params: IPIDParams | None = None, n_axes: int = 4, h: float = 0.001) -> None:
         self.n, self.h = n_axes, h
-        self.configure(kp, ki, kd, m_bar)
+        self.configure(params or IPIDParams())
         self.reset()
 
-    def configure(self, kp, ki, kd, m_bar) -> None:
-        """Set gains and M_bar; integrals and memory are kept."""
+    def configure(self, params: IPIDParams) -> None:
+        """Set gains and M_bar (a field may be a scalar for every axis); integrals and memory are kept."""
         n = self.n
-        self.kp, self.ki, self.kd = per_axis(kp, n), per_axis(ki, n), per_axis(kd, n)
-        self.m_bar = per_axis(m_bar, n)
+        self.params = params
+        self.kp, self.ki, self.kd = per_axis(params.kp, n), per_axis(params.ki, n), per_axis(params.kd, n)
+        self.m_bar = per_axis(params.m_bar, n)
 
     def reset(self) -> None:
         self.integral = [0.0] * self.n       # ∫e dt (rectangle, current sample included)

@@ -17,47 +17,54 @@ call per step instead of one per axis keeps the 1 kHz loop cheap in Python.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Sequence
 
 from quad_rbf_ipid.laws.axes import per_axis
+from quad_rbf_ipid.laws.interface import PER_AXIS, param
+
+_AX = PER_AXIS
+
+
+@dataclass(frozen=True)
+class RBFParams:
+    """The RBF networks' parameters (ROS ``rbf.*``); declared once here.  ``w0`` has one weight per centre."""
+
+    centers: tuple[float, ...] = param((-1.0, -0.5, 0.0, 0.5, 1.0), "RBF centres c_j, used for both inputs "
+                                       "(Eq. 11)", lo=-1e3, hi=1e3, live=False, any_length=True)
+    center_scale: tuple[float, ...] = param((1.0, 1.0, 1.0, 1.0), f"scale of the centres, {_AX}", lo=1e-6, hi=1e3)
+    width: tuple[float, ...] = param((15.0, 15.0, 15.0, 15.0), f"Gaussian width b_w, {_AX} (Eq. 11)",
+                                     lo=1e-6, hi=1e6)
+    w0: tuple[float, ...] = param((0.1, 0.01, 0.1, 0.01, 0.1), "initial RBF weights W(0), one per centre",
+                                  lo=-1e3, hi=1e3, live=False, any_length=True)
+    gamma: tuple[float, ...] = param((0.7, 0.7, 0.7, 0.7), f"weight adaptation rate gamma, {_AX} (Eq. 27)",
+                                     lo=0.0, hi=1e6)
+    sigma: tuple[float, ...] = param((0.2, 0.2, 0.2, 0.2), f"weight leakage sigma, {_AX} (Eq. 27)", lo=0.0, hi=1e6)
+
+    def __post_init__(self) -> None:
+        if len(self.w0) != len(self.centers):
+            raise ValueError(f"w0: expected one weight per centre ({len(self.centers)}), got {len(self.w0)}")
 
 
 class RBFNetworks:
     """Independent RBF networks, one per axis; :meth:`step` gives dH (Eqs. 11-12) and adapts W (Eq. 27)."""
 
-    def __init__(
-        self,
-        n_axes: int = 4,
-        centers: Sequence[float] = (-1.0, -0.5, 0.0, 0.5, 1.0),
-        width: Sequence[float] | float = 15.0,
-        w0: Sequence[float] = (0.1, 0.01, 0.1, 0.01, 0.1),
-        gamma: Sequence[float] | float = 0.7,
-        sigma: Sequence[float] | float = 0.2,
-        center_scale: Sequence[float] | float = 1.0,
-        h: float = 0.001,
-    ) -> None:
+    def __init__(self, params: RBFParams | None = None, n_axes: int = 4, h: float = 0.001) -> None:
         self.n = n_axes
         self.h = h
-        self.configure(centers, width, w0, gamma, sigma, center_scale)
+        self.configure(params or RBFParams())
         self.reset()
 
-    def configure(
-        self,
-        centers: Sequence[float],
-        width: Sequence[float] | float,
-        w0: Sequence[float],
-        gamma: Sequence[float] | float,
-        sigma: Sequence[float] | float,
-        center_scale: Sequence[float] | float = 1.0,
-    ) -> None:
-        """Set the design and adaptation gains; weights are kept (see :meth:`reset`)."""
+    def configure(self, params: RBFParams) -> None:
+        """Set the design and adaptation gains (a per-axis field may be a scalar for every axis); weights are
+        kept (see :meth:`reset`)."""
         n = self.n
-        if len(w0) != len(centers):
-            raise ValueError(f"w0 has {len(w0)} weights for {len(centers)} centres")
+        centers, w0 = params.centers, params.w0
         if hasattr(self, "W") and len(centers) != len(self.W[0]):
             raise ValueError("the number of centres cannot change without a reset")
-        width, gamma, sigma = per_axis(width, n), per_axis(gamma, n), per_axis(sigma, n)
-        scale = per_axis(center_scale, n)
+        width, gamma, sigma = per_axis(params.width, n), per_axis(params.gamma, n), per_axis(params.sigma, n)
+        scale = per_axis(params.center_scale, n)
+        self.params = params
         self.base_centers = tuple(float(c) for c in centers)
         #: centres per axis (base centres times the axis' scale)
         self.centers = [tuple(c * scale[i] for c in self.base_centers) for i in range(n)]

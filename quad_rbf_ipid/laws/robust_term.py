@@ -12,11 +12,31 @@ eps is in the units of the I-PID bracket (m/s² on z, rad/s² on attitude).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Sequence
 
 from quad_rbf_ipid.laws.axes import per_axis
-
+from quad_rbf_ipid.laws.interface import PER_AXIS, param
 from quad_rbf_ipid.laws.reverse_saturation import reverse_saturation
+
+_AX = PER_AXIS
+
+
+@dataclass(frozen=True)
+class RobustParams:
+    """The adaptive robust term's parameters (ROS ``robust.*``); declared once here."""
+
+    mu1: tuple[float, ...] = param((0.5, 0.5, 0.5, 0.5), f"sliding variable gain on e, {_AX} (Eq. 18)",
+                                   unit="1/s", lo=0.0, hi=1e6)
+    mu2: tuple[float, ...] = param((0.2, 0.2, 0.2, 0.2), f"sliding variable gain on e_dot, {_AX} (Eq. 18)",
+                                   unit="-", lo=0.0, hi=1e6)
+    kappa: tuple[float, ...] = param((0.01, 0.01, 0.01, 0.01), f"rho adaptation rate kappa, {_AX} (Eq. 28)",
+                                     lo=0.0, hi=1e6)
+    beta: tuple[float, ...] = param((0.001, 0.001, 0.001, 0.001), f"rho leakage beta, {_AX} (Eq. 28)",
+                                    lo=0.0, hi=1e6)
+    threshold: tuple[float, ...] = param((0.1, 0.1, 0.1, 0.1), f"reverse-saturation threshold N, {_AX} (Eq. 26)",
+                                         unit="m/s² on z, rad/s² on attitude", lo=0.0, hi=1e6)
+    rho0: tuple[float, ...] = param((0.0, 0.0, 0.0, 0.0), f"initial rho, {_AX}", lo=-1e6, hi=1e6, live=False)
 
 
 
@@ -24,29 +44,21 @@ class AdaptiveRobustTerms:
     """One adaptive robust term per axis; :meth:`step` gives the term (Eqs. 18, 28) and adapts rho
     (Eqs. 19-20)."""
 
-    def __init__(
-        self,
-        n_axes: int = 4,
-        mu1: Sequence[float] | float = 0.5,
-        mu2: Sequence[float] | float = 0.2,
-        kappa: Sequence[float] | float = 0.01,
-        beta: Sequence[float] | float = 0.001,
-        threshold: Sequence[float] | float = 0.1,
-        rho0: Sequence[float] | float = 0.0,
-        filtered: bool = True,
-        h: float = 0.001,
-    ) -> None:
+    def __init__(self, params: RobustParams | None = None, filtered: bool = True, n_axes: int = 4,
+                 h: float = 0.001) -> None:
         self.n = n_axes
         self.h = h
-        self.configure(mu1, mu2, kappa, beta, threshold, rho0, filtered)
+        self.configure(params or RobustParams(), filtered)
         self.reset()
 
-    def configure(self, mu1, mu2, kappa, beta, threshold, rho0, filtered: bool) -> None:
-        """Set gains; rho is kept (``rho0`` applies at :meth:`reset`)."""
+    def configure(self, params: RobustParams, filtered: bool) -> None:
+        """Set gains (a field may be a scalar for every axis); rho is kept (``rho0`` applies at :meth:`reset`).
+        ``filtered``: Eq. 26's reverse saturation on (False: the unfiltered ablation)."""
         n = self.n
-        self.mu1, self.mu2 = per_axis(mu1, n), per_axis(mu2, n)
-        self.kappa, self.beta = per_axis(kappa, n), per_axis(beta, n)
-        self.threshold, self.rho0 = per_axis(threshold, n), per_axis(rho0, n)
+        self.params = params
+        self.mu1, self.mu2 = per_axis(params.mu1, n), per_axis(params.mu2, n)
+        self.kappa, self.beta = per_axis(params.kappa, n), per_axis(params.beta, n)
+        self.threshold, self.rho0 = per_axis(params.threshold, n), per_axis(params.rho0, n)
         self.filtered = bool(filtered)
 
     def reset(self) -> None:

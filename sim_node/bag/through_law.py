@@ -262,7 +262,7 @@ def replay_through(bag: str | Path, law: str | None = None, overrides: Mapping[s
         notes.append("live parameter changes applied at samples " + ", ".join(
             f"k = {k} ({', '.join(ch)})" for k, ch in sorted(schedule.items())))
     codec, rcodec = OdometryCodec(), RotorSpeedsCodec()
-    icodec = LabelledCodec(internals_labels(len(params.rbf_centers)))
+    icodec = LabelledCodec(internals_labels(len(params.rbf.centers)))
     ks, w_rec, w_rep, u_rec, u_rep = [], [], [], [], []
     psi, last_k, malformed = None, None, 0
     for raw in odom_raw:

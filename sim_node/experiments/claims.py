@@ -208,12 +208,12 @@ class RunFacts:
     def from_params(profile: str, cparams: Any, plant: Any) -> "RunFacts":
         t2 = lambda kp, ki, kd: all(  # noqa: E731
             math.isclose(a, 8.0) and math.isclose(b, 0.002) and math.isclose(c, 1.6) for a, b, c in zip(kp, ki, kd))
-        half = max(abs(c) for c in cparams.rbf_centers) if cparams.rbf_centers else 0.0
-        glob = tuple(bool(half) and w / (half * s) > 3.0 for w, s in zip(cparams.rbf_width, cparams.rbf_center_scale))
+        half = max(abs(c) for c in cparams.rbf.centers) if cparams.rbf.centers else 0.0
+        glob = tuple(bool(half) and w / (half * s) > 3.0 for w, s in zip(cparams.rbf.width, cparams.rbf.center_scale))
         pp = plant.params
-        ratio = tuple(mb / x for mb, x in zip(cparams.m_bar, (pp.m, pp.Ix, pp.Iy, pp.Iz)))
-        return RunFacts(profile=profile, ipid_gains_table2=t2(cparams.ipid_kp, cparams.ipid_ki, cparams.ipid_kd),
-                        pid_gains_table2=t2(cparams.pid_kp, cparams.pid_ki, cparams.pid_kd),
+        ratio = tuple(mb / x for mb, x in zip(cparams.ipid.m_bar, (pp.m, pp.Ix, pp.Iy, pp.Iz)))
+        return RunFacts(profile=profile, ipid_gains_table2=t2(cparams.ipid.kp, cparams.ipid.ki, cparams.ipid.kd),
+                        pid_gains_table2=t2(cparams.pid.kp, cparams.pid.ki, cparams.pid.kd),
                         rbf_global=glob, mbar_ratio=ratio)
 
 

@@ -892,7 +892,7 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     pl = var.apply(c.plant)
     if abs(pl.h - cp.h) > 1e-15:
         raise ValueError(f"plant step_size {pl.h} s differs from controller control_period {cp.h} s")
-    if len(cp.rbf_centers) != M:
+    if len(cp.rbf.centers) != M:
         raise ValueError("all runs of one call need the same number of RBF centres")
     P = np.zeros(NP_FIXED + 5 * M)
     pp, dp = pl.params, pl.disturbance
@@ -918,16 +918,16 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     P[TSS:TSS + 4] = [float(v) for v in cp.trajectory_step_size]
     P[POS_KP], P[POS_KD], P[POS_G] = cp.pos_kp, cp.pos_kd, cp.gravity
     P[POS_FLOOR] = cp.pos_min_thrust_ratio * cp.gravity
-    P[KP:KP + 4], P[KI:KI + 4], P[KDD:KDD + 4], P[MB:MB + 4] = cp.ipid_kp, cp.ipid_ki, cp.ipid_kd, cp.m_bar
-    P[PKP:PKP + 4], P[PKI:PKI + 4], P[PKD:PKD + 4] = cp.pid_kp, cp.pid_ki, cp.pid_kd
+    P[KP:KP + 4], P[KI:KI + 4], P[KDD:KDD + 4], P[MB:MB + 4] = cp.ipid.kp, cp.ipid.ki, cp.ipid.kd, cp.ipid.m_bar
+    P[PKP:PKP + 4], P[PKI:PKI + 4], P[PKD:PKD + 4] = cp.pid.kp, cp.pid.ki, cp.pid.kd
     P[MG] = cp.mass * cp.gravity
-    P[RK:RK + 4] = [-0.5 / (b * b) for b in cp.rbf_width]
-    P[HG:HG + 4] = [h * x for x in cp.rbf_gamma]
-    P[SG:SG + 4] = cp.rbf_sigma
-    P[MU1:MU1 + 4], P[MU2:MU2 + 4] = cp.mu1, cp.mu2
-    P[HK:HK + 4] = [h * x for x in cp.kappa]
-    P[BETA:BETA + 4], P[THR:THR + 4], P[RHO0:RHO0 + 4] = cp.beta, cp.threshold, cp.rho0
-    P[P12], P[P22] = cp.p12, cp.p22
+    P[RK:RK + 4] = [-0.5 / (b * b) for b in cp.rbf.width]
+    P[HG:HG + 4] = [h * x for x in cp.rbf.gamma]
+    P[SG:SG + 4] = cp.rbf.sigma
+    P[MU1:MU1 + 4], P[MU2:MU2 + 4] = cp.robust.mu1, cp.robust.mu2
+    P[HK:HK + 4] = [h * x for x in cp.robust.kappa]
+    P[BETA:BETA + 4], P[THR:THR + 4], P[RHO0:RHO0 + 4] = cp.robust.beta, cp.robust.threshold, cp.robust.rho0
+    P[P12], P[P22] = cp.lyapunov.p12, cp.lyapunov.p22
     P[CB], P[CL], P[CD] = cp.mixer_b, cp.mixer_l, cp.mixer_d
     P[UZLO], P[UZHI] = cp.u_z_min, cp.u_z_max
     P[TQ:TQ + 3] = tuple(cp.torque_max)
@@ -936,9 +936,9 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     P[TOP] = w_max * w_max
     P[AFTER_T] = AFTER_S - 1e-9 * max(1.0, AFTER_S)          # quad_rbf_ipid.metrics.after_window
     P[TOL] = TOLERANCE
-    P[NP_FIXED:NP_FIXED + M] = cp.rbf_w0
+    P[NP_FIXED:NP_FIXED + M] = cp.rbf.w0
     for i in range(4):
-        P[NP_FIXED + M + i * M:NP_FIXED + M + (i + 1) * M] = [c * cp.rbf_center_scale[i] for c in cp.rbf_centers]
+        P[NP_FIXED + M + i * M:NP_FIXED + M + (i + 1) * M] = [c * cp.rbf.center_scale[i] for c in cp.rbf.centers]
     I = np.zeros(NI, dtype=np.int64)
     terms = compiled_terms(cp)
     if terms is None:
@@ -956,9 +956,9 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     I[I_M] = M
     Z = np.zeros(NZ_FIXED + 4 * M)
     Z[0:12] = pl.initial_state
-    Z[ZRHO:ZRHO + 4] = cp.rho0
+    Z[ZRHO:ZRHO + 4] = cp.robust.rho0
     for i in range(4):
-        Z[NZ_FIXED + i * M:NZ_FIXED + (i + 1) * M] = cp.rbf_w0
+        Z[NZ_FIXED + i * M:NZ_FIXED + (i + 1) * M] = cp.rbf.w0
     return P, I, Z
 
 
@@ -1192,7 +1192,7 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) ->
     whole run when nothing happens between blocks, else :data:`BLOCK`).
     ``blocks``: force block-wise stepping (a monitor).
     """
-    M = len(cases[0].cparams.rbf_centers)
+    M = len(cases[0].cparams.rbf.centers)
     R = len(cases)
     packed = [_pack(c, M) for c in cases]
     Iv = np.ascontiguousarray(np.stack([x[1] for x in packed]))

@@ -710,6 +710,11 @@ class LabelledCodec(JointStateCodec):
         ns, names, pos, _, _ = self.decode(buf)
         return ns, dict(zip(names, pos))
 
+    def same_layout(self, buf: bytes | memoryview) -> bool:
+        """``buf`` carries this codec's labels (and frame), in little-endian CDR: the fast path applies."""
+        pre = self._prefix
+        return len(buf) > 12 and buf[1] == 1 and buf[12:12 + len(pre)] == pre
+
     def decode_list(self, buf: bytes | memoryview) -> tuple[int, list[float]]:
         """Labelled vector -> (stamp [ns], values in this codec's label order; missing = NaN)."""
         pre = self._prefix

@@ -317,10 +317,12 @@ class ParamSetter:
             self.ex.spin_once(timeout_sec=0.01)
         return self.now_ns
 
-    def set(self, name: str, value: list[float], timeout_s: float = 10.0):  # noqa: ANN201
-        """Set a double-array parameter; the SetParametersResult list, or None without an answer."""
+    def set(self, name: str, value: list[float] | str, timeout_s: float = 10.0):  # noqa: ANN201
+        """Set a double-array (a list) or string parameter; the SetParametersResult list, or None without
+        an answer."""
         from rclpy.parameter import Parameter
 
-        fut = self.client.set_parameters([Parameter(name, Parameter.Type.DOUBLE_ARRAY, value)])
+        kind = Parameter.Type.STRING if isinstance(value, str) else Parameter.Type.DOUBLE_ARRAY
+        fut = self.client.set_parameters([Parameter(name, kind, value)])
         self.ex.spin_until_future_complete(fut, timeout_sec=timeout_s)
         return fut.result().results if fut.done() else None

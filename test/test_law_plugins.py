@@ -317,6 +317,50 @@ def test_the_example_law_over_dds_with_a_live_parameter_set(example_path, tmp_pa
         (out / "report" / "metrics.json").read_text())
 
 
+@pytest.mark.dds
+@pytest.mark.timeout(240)
+def test_a_live_switch_to_another_law_keeps_both_laws_signals(tmp_path):
+    """`ros2 param set /controller variant adrc` at 0.3 s of a lockstep `quadsil run` of `proposed`:
+    from then on controller/internals carries ADRC's signals instead of the RBF/robust ones. The
+    plant's sample log and the bag both keep every label (each NaN where its law was not running),
+    agree with each other, count nothing as malformed, and `quadsil report` reads the bag."""
+    dom = next_domain_id()
+    result: dict = {}
+    out = tmp_path / "run"
+
+    def setter():
+        with ParamSetter(dom) as ps:
+            if not ps.wait_for_services(90.0):
+                return
+            ps.wait_sim_time(300_000_000, 90.0)
+            res = ps.set("variant", "adrc")
+            result["ok"] = (res[0].successful, res[0].reason) if res else None
+
+    th = threading.Thread(target=setter, daemon=True)
+    th.start()
+    r = subprocess.run([sys.executable, "-m", "sim_node.cli", "run", "--controller", "proposed", "--duration", "1",
+                        "--real-time-factor", "1.0", "--out", str(out), "--domain-id", str(dom)],
+                       capture_output=True, text=True, timeout=220, env=make_ros_env(dom))
+    th.join(30)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert result.get("ok") == (True, "")
+    assert json.loads((out / "summary.json").read_text())["malformed_signals"] == 0      # the plant's count
+    from sim_node.bag.reader import read_run
+
+    run = read_run(out / "bag")
+    with np.load(out / "samples.npz") as z:
+        log = {k: z[k] for k in z.files}
+    on_adrc = np.isfinite(log["eso_f"][:, 0])
+    k = int(np.argmax(on_adrc))                                  # the first step ADRC answered
+    assert 290 <= k < 1000 and on_adrc[k:].all() and not on_adrc[:k].any()
+    assert np.isfinite(log["dH"][:k]).all() and np.isnan(log["dH"][k:]).all()
+    assert np.isfinite(log["W"][:k]).all() and np.isnan(log["W"][k:]).all()
+    assert np.isfinite(log["u"]).all()                           # the rig's own signals throughout
+    for key in ("u", "u_raw", "e", "dH", "W", "eso_y", "eso_v", "eso_f"):
+        assert np.array_equal(run.series[key], log[key], equal_nan=True), key
+    assert (out / "report" / "report.md").is_file()
+
+
 # -- fair tuning of the peer baselines ----------------------------------------------------
 
 def test_search_spaces_of_the_peer_baselines_map_onto_their_declared_parameters():

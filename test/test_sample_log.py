@@ -55,3 +55,22 @@ def test_no_controller_signals_means_no_signal_series():
     log.add_step((0.0,) * 12, (1.0,) * 4, 0)
     a = log.arrays(0.001)
     assert set(a) == {"t", "state", "rotor_speeds", "command_k"} and log.missing_internals() is None
+
+
+def test_a_live_law_switch_keeps_both_label_sets():
+    """Steps 0-9 labelled by one law (dH, W), 10-19 by another (eso_f): every signal keeps its values
+    on its own law's steps and is NaN on the other's; the rig's U never has a gap."""
+    log = SampleLog(20, len(REFERENCE_LABELS))
+    first = internals_labels(2)
+    rig = tuple(first[:16])                                   # U, u_raw, e, e_dot
+    other = rig + tuple(f"eso_f_{a}" for a in ("z", "phi", "theta", "psi"))
+    for k in range(20):
+        log.add_step((0.0,) * 12, (0.0,) * 4, k - 1)
+        labels = first if k < 10 else other
+        log.add_internals(k, [float(k)] * len(labels), labels)
+    a = log.arrays(0.001)
+    assert a["u"][:, 0].tolist() == [float(k) for k in range(20)]
+    assert np.all(a["dH"][:10] == np.arange(10.0)[:, None]) and np.isnan(a["dH"][10:]).all()
+    assert a["W"].shape == (20, 4, 2) and np.isnan(a["W"][10:]).all()
+    assert np.isnan(a["eso_f"][:10]).all() and np.all(a["eso_f"][10:] == np.arange(10.0, 20.0)[:, None])
+    assert log.missing_internals() == 0

@@ -27,7 +27,7 @@ import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -308,34 +308,59 @@ def _jointstate_velocity(raw, pos_end: int) -> np.ndarray:
 
 
 class _JointStates:
-    """stamp -> position (or velocity) array of a JointState topic, and the labels of its first message.
+    """stamp -> position (or velocity) array of a JointState topic, and its labels.
 
     The first message per stamp is kept: on ``rotor_speeds`` that is the law's answer to the sample;
     a later one with the same stamp is a re-answer (a repeated sample, the realtime watchdog's safe
-    output), not what the law computed."""
+    output), not what the law computed.  The labels may change during a run (a live switch to
+    another law puts other signals on ``controller/internals``): ``labels`` is then the union in
+    order of first appearance, and :meth:`matrix` places each message's values under its own labels
+    (NaN where a message had no such label)."""
 
     def __init__(self, r, field_name: str = "position") -> None:
         self.r, self.field = r, field_name
         self.labels: list[str] | None = None
         self.out: dict[int, np.ndarray] = {}
-        self.prefix: bytes | None = None
-        self.layout: tuple[int, int, int, int] | None = None
+        #: binary layouts seen (layout, the bytes before the values, labels): the fast path
+        self.layouts: list[tuple[tuple[int, int, int, int], bytes, tuple[str, ...]]] = []
+        #: stamps whose message had other labels than the first message: stamp -> those labels
+        self.other_labels: dict[int, tuple[str, ...]] = {}
+        self._first: tuple[str, ...] = ()
+        self._known: set[tuple[str, ...]] = set()
+
+    def matrix(self, stamps: Sequence[int]) -> np.ndarray:
+        """Rows for ``stamps`` under :attr:`labels` (the union, NaN where a row's message lacked a label)."""
+        n = len(stamps)
+        if not self.other_labels:
+            return np.asarray([self.out[s] for s in stamps], dtype=float).reshape(n, -1)
+        col = {lab: i for i, lab in enumerate(self.labels or [])}
+        first = [col[lab] for lab in (self.labels or [])[:len(self._first)]]
+        M = np.full((n, len(col)), np.nan)
+        for i, s in enumerate(stamps):
+            labs = self.other_labels.get(s)
+            M[i, first if labs is None else [col[lab] for lab in labs]] = self.out[s]
+        return M
 
     def feed(self, c, raw) -> None:
-        lay = self.layout
-        if lay is not None and raw[1] == 1 and raw[12:lay[0]] == self.prefix:
-            ns = decode_stamp(raw)
-            if ns not in self.out:
-                self.out[ns] = (np.frombuffer(raw, "<f8", lay[1], lay[2]).astype(float) if self.field == "position"
-                                else _jointstate_velocity(raw, lay[3]))
-            return
+        if raw[1] == 1:                        # little-endian CDR: try the layouts seen so far (one per label set)
+            for lay, prefix, names in self.layouts:
+                if raw[12:lay[0]] == prefix:
+                    ns = decode_stamp(raw)
+                    if ns not in self.out:
+                        self._keep(ns, names, np.frombuffer(raw, "<f8", lay[1], lay[2]).astype(float)
+                                   if self.field == "position" else _jointstate_velocity(raw, lay[3]))
+                    return
         m = self.r.deserialize(raw, c.msgtype)
-        if self.labels is None:
-            self.labels = list(m.name)
+        names = tuple(m.name)
         st = m.header.stamp
+        ns = st.sec * 1_000_000_000 + st.nanosec
         vals = np.asarray(getattr(m, self.field), dtype=float)
-        self.out.setdefault(st.sec * 1_000_000_000 + st.nanosec, vals)
-        if self.prefix is None and raw[1] == 1:
+        if ns in self.out:
+            return
+        if self.labels is not None and names != self._first and len(names) != len(vals):
+            return                             # a malformed message: no labels for its values
+        self._keep(ns, names, vals)
+        if raw[1] == 1 and len(self.layouts) < 8:
             try:
                 lay = _jointstate_layout(raw)
                 fast = (np.frombuffer(raw, "<f8", lay[1], lay[2]) if self.field == "position"
@@ -343,7 +368,18 @@ class _JointStates:
             except (ValueError, IndexError):
                 return
             if fast.shape == vals.shape and np.array_equal(fast, vals, equal_nan=True):
-                self.layout, self.prefix = lay, raw[12:lay[0]]
+                self.layouts.append((lay, raw[12:lay[0]], names))
+
+    def _keep(self, ns: int, names: tuple[str, ...], vals: np.ndarray) -> None:
+        if self.labels is None:
+            self.labels, self._first = list(names), names
+        elif names != self._first:             # another law's signals (a live switch)
+            self.other_labels[ns] = names
+            if names not in self._known:
+                self._known.add(names)
+                have = set(self.labels)
+                self.labels.extend(lab for lab in names if lab not in have)
+        self.out[ns] = vals
 
 
 def _odom_layout(raw) -> tuple[int, int]:
@@ -452,8 +488,8 @@ def _read_run(bag: Path, recover: bool) -> BagRun:
     if refs and ints:
         ri = {k: i for i, k in enumerate(ref_labels or [])}
         ii = {k: i for i, k in enumerate(int_labels or [])}
-        R = np.asarray([refs[s] for s in stamps], dtype=float).reshape(n, -1)
-        I = np.asarray([ints[s] for s in stamps], dtype=float).reshape(n, -1)
+        R = h_ref.matrix(stamps)
+        I = h_int.matrix(stamps)
 
         def cols(M, index, labels):
             if all(x in index for x in labels):

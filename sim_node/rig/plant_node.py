@@ -128,6 +128,7 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
         if self.log_path:   # created before rotor_speeds, so the controller discovers them first
             self._ref_codec = LabelledCodec(REFERENCE_LABELS)
             self._int_codec: LabelledCodec | None = None
+            self._int_codecs: dict[tuple[str, ...], LabelledCodec] = {}     # one per label set seen
             self._signal_subs = [
                 self.create_subscription(JointState, "controller/reference", self._on_reference, qos, raw=True),
                 self.create_subscription(JointState, "controller/internals", self._on_internals, qos, raw=True)]
@@ -236,15 +237,22 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
 
     def _on_internals(self, data: bytes) -> None:
         try:
-            if self._int_codec is None:              # the law's signals: learn the labels from the first one
+            codec = self._int_codec
+            if codec is None or not codec.same_layout(data):
+                # the law's signals: learn the labels from the first message, and again when they change
+                # (a live switch to another law publishes other signals)
                 from quad_rbf_ipid.messages import JointStateCodec
 
-                names = JointStateCodec.decode(data)[1]
-                if tuple(names[:4]) != internals_labels(0)[:4]:
+                names = tuple(JointStateCodec.decode(data)[1])
+                if names[:4] != internals_labels(0)[:4]:
                     raise ValueError(f"expected labels starting U_z, U_phi, U_theta, U_psi, got {names[:4]}")
-                self._int_codec = LabelledCodec(names)
-                self._n_centers = sum(1 for n in names if n.startswith("W_z_"))
-            ns, v = self._int_codec.decode_list(data)
+                codec = self._int_codecs.get(names)
+                if codec is None and len(self._int_codecs) < 16:
+                    codec = self._int_codecs[names] = LabelledCodec(names)
+                elif codec is None:
+                    raise ValueError("more than 16 label sets in one run")
+                self._int_codec = codec
+            ns, v = codec.decode_list(data)
         except (ValueError, struct.error, UnicodeDecodeError, IndexError, OverflowError) as exc:
             self._skip_signal("controller/internals", exc)
             return

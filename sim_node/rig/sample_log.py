@@ -61,6 +61,8 @@ class SampleLog:
         self.reference = _Rows(n_steps, reference_width)
         self.internals: _Rows | None = None
         self.labels: tuple[str, ...] = ()
+        #: rows under other labels than the first sample's (a live switch to another law): labels -> rows
+        self._other: dict[tuple[str, ...], _Rows] = {}
 
     def add_step(self, state: Sequence[float], w: Sequence[float], command_k: int) -> None:
         """The state before an integration [SI, see dynamics], the rotor speeds applied [rad/s] and
@@ -79,20 +81,50 @@ class SampleLog:
         """``controller/reference`` values of step k."""
         self.reference.set(k, values)
 
-    def add_internals(self, k: int, values: Sequence[float], labels: Sequence[str]) -> None:
-        """``controller/internals`` values of step k, labelled ``labels`` (the law's declared signals,
-        the same labels for every step: the first sample's)."""
+    def add_internals(self, k: int, values: Sequence[float], labels: tuple[str, ...]) -> None:
+        """``controller/internals`` values of step k, labelled ``labels`` (the law's declared signals;
+        another law's after a live switch: each label set gets its own rows, joined in :meth:`arrays`)."""
         if self.internals is None:
             self.internals = _Rows(self._n_steps, len(values))
             self.labels = tuple(labels)
-        self.internals.set(k, values)
+        if labels is self.labels or labels == self.labels:
+            self.internals.set(k, values)
+            return
+        rows = self._other.get(labels)
+        if rows is None:
+            rows = self._other[labels] = _Rows(self._n_steps, len(labels))
+        rows.set(k, values)
 
     def missing_internals(self) -> int | None:
         """Logged steps without controller signals (None if none ever came)."""
         if self.internals is None:
             return None
-        seen = self.internals.seen[:self.n]
+        seen = self.internals.seen[:self.n].copy()
+        for rows in self._other.values():
+            m = min(len(seen), len(rows.seen))
+            seen[:m] |= rows.seen[:m]
         return int(self.n - seen.sum()) + max(0, self.n - len(seen))
+
+    def _internals_rows(self, n: int) -> tuple[tuple[str, ...], np.ndarray]:
+        """All labels (the first sample's, then new ones in order of appearance) and the first n rows
+        under them (NaN where a step's law had no such signal)."""
+        first = _rows_for(self.internals, n)
+        if not self._other:
+            return self.labels, first
+        labels = list(self.labels)
+        for labs in self._other:
+            labels.extend(lab for lab in labs if lab not in set(labels))
+        col = {lab: i for i, lab in enumerate(labels)}
+        out = np.full((n, len(labels)), np.nan)
+        out[:, :len(self.labels)] = first
+        for labs, rows in self._other.items():
+            r = _rows_for(rows, n)
+            seen = np.zeros(n, dtype=bool)
+            m = min(n, len(rows.seen))
+            seen[:m] = rows.seen[:m]
+            out[:, :len(self.labels)][seen] = np.nan     # that step's law was this one
+            out[np.ix_(seen, [col[lab] for lab in labs])] = r[seen]
+        return tuple(labels), out
 
     def arrays(self, h: float) -> dict[str, Any]:
         """The runner's time-series layout; h: step [s]."""
@@ -110,8 +142,8 @@ class SampleLog:
                 b = a + layout.COLUMNS[key]
                 out[key] = np.ascontiguousarray(r[:, a:b])
                 a = b
-        if self.internals is not None and self.internals.count:
-            for key, a in split_labelled(self.labels, _rows_for(self.internals, n)).items():
+        if self.internals is not None and (self.internals.count or self._other):
+            for key, a in split_labelled(*self._internals_rows(n)).items():
                 out[key] = np.ascontiguousarray(a)
         return out
 

@@ -78,6 +78,32 @@ def test_replay_command_same_law_exits_0_and_another_law_differs_from_sample_0(l
     assert "identical" in r.stdout
 
 
+@pytest.mark.dds
+@pytest.mark.timeout(180)
+def test_over_dds_the_controller_node_reproduces_the_bag_and_a_changed_gain_differs_where_headless_says(
+        lockstep_bag, tmp_path):
+    """--over-dds: the law runs in a controller node process (Fast DDS, lockstep, this process playing
+    the plant with the recorded odometry bytes). Same law and parameters: the recorded commands exactly;
+    a lowered robust threshold: the same first difference, to the bit, as the headless replay."""
+    dom = str(DOMAIN_OFFSET + 54)
+    r = _quadsil("replay", str(lockstep_bag), "--through", "proposed", "--over-dds", "--domain-id", dom,
+                 "--out", str(tmp_path / "same"), "--no-plot", env=make_ros_env(int(dom)))
+    assert "identical: every command within 0 rad/s" in r.stdout and "over DDS" in r.stdout
+    doc = json.loads((tmp_path / "same" / "replay.json").read_text())
+    assert doc["compared"] == 300 and set(doc["max_abs_u"].values()) == {0.0}   # U from controller/internals
+    assert (tmp_path / "same" / "controller.log").is_file()
+    change = ["--set", "robust.threshold=[0.001, 0.001, 0.001, 0.001]", "--no-plot"]
+    r = _quadsil("replay", str(lockstep_bag), "--through", "proposed", *change, "--over-dds", "--domain-id", dom,
+                 "--out", str(tmp_path / "dds"), env=make_ros_env(int(dom)), check=False)
+    assert r.returncode == 1, r.stderr[-2000:]
+    r = _quadsil("replay", str(lockstep_bag), "--through", "proposed", *change, "--out", str(tmp_path / "headless"),
+                 check=False)
+    assert r.returncode == 1
+    dds, headless = (json.loads((tmp_path / d / "replay.json").read_text()) for d in ("dds", "headless"))
+    assert dds["first_difference"] == headless["first_difference"] is not None
+    assert dds["max_abs_rotor_speeds"] == headless["max_abs_rotor_speeds"]
+
+
 def test_replay_through_refuses_bad_input(lockstep_bag, tmp_path):
     r = _quadsil("replay", str(lockstep_bag), "--through", "adrc_typo", check=False)
     assert r.returncode == 2 and "unknown law 'adrc_typo'; known: proposed, pid" in r.stderr
@@ -140,6 +166,11 @@ def test_a_live_parameter_change_is_replayed_at_the_step_the_node_applied_it(tmp
     d = replay_through(res["bag"], "proposed")
     assert any("robust.threshold" in n for n in d.notes), d.notes        # the change was found and scheduled
     assert d.identical, d.format()
+    # over DDS the recorded change is set on the node (its parameter service) before that sample
+    from sim_node.rig.through_node import replay_over_dds
+
+    d_dds = replay_over_dds(res["bag"], "proposed", domain_id=DOMAIN_OFFSET + 55, log_dir=tmp_path / "dds")
+    assert d_dds.identical and d_dds.compared == d.compared, d_dds.format()
     # without the change the commands differ from the step the node applied it at
     import sim_node.bag.through_law as tl
 

@@ -222,13 +222,28 @@ def _read(bag: Path):
     return odom_raw, rot_raw, int_raw, rosout
 
 
-def replay_through(bag: str | Path, law: str | None = None, overrides: Mapping[str, Any] | None = None,
-                   *, tolerance: float = 0.0) -> ReplayDiff:
-    """Replay ``bag``'s odometry through ``law`` (default: the recorded one) with ``overrides``
-    (validated controller parameters) and diff the commands (see the module docstring)."""
-    from quad_rbf_ipid.laws.controller import Controller
-    from quad_rbf_ipid.messages import (LabelledCodec, MalformedMessage, OdometryCodec, RotorSpeedsCodec,
-                                        internals_labels, step_index, step_ns)
+@dataclass
+class Prepared:
+    """What a replay needs from the bag: the law's parameters, the samples to feed, the recorded answers."""
+
+    bag: Path
+    law: str
+    recorded_law: str
+    overrides: dict[str, Any]
+    values: dict[str, Any]                       # validated controller parameters (ROS names), law included
+    h: float
+    schedule: dict[int, dict[str, Any]]          # live changes: sample k -> {name: value}, applied before k
+    samples: list[tuple[int, int, tuple[float, ...], bytes]]   # (k, stamp [ns], state, raw odom) to step
+    rot_raw: dict[int, bytes]
+    int_raw: dict[int, bytes]
+    notes: list[str]
+
+
+def prepare(bag: str | Path, law: str | None = None, overrides: Mapping[str, Any] | None = None) -> Prepared:
+    """Read ``bag``: the controller's recorded parameters with ``law`` and ``overrides``, the live-change
+    schedule, and the odometry samples the node stepped (decoded as the node does, re-sent and
+    malformed ones left out as the node leaves them out)."""
+    from quad_rbf_ipid.messages import MalformedMessage, OdometryCodec, step_index, step_ns
     from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, controller_params, validate_section
     from sim_node.bag.reader import bag_errors, run_config
     from sim_node.experiments.compare import resolve_law
@@ -248,9 +263,7 @@ def replay_through(bag: str | Path, law: str | None = None, overrides: Mapping[s
     law = resolve_law(law) if law else recorded_law
     values.update(overrides)
     values[LAW_KEY] = law
-    params = controller_params(values)
-    ctl = Controller(params)
-    h = params.h
+    h = controller_params(values).h                # validates the whole set (ProfileError)
     h_ns = step_ns(h)
     notes = []
     fb, mode = values.get("tde_feedback", "auto"), config["parameters"][node].get("mode", "lockstep")
@@ -261,9 +274,8 @@ def replay_through(bag: str | Path, law: str | None = None, overrides: Mapping[s
     if schedule:
         notes.append("live parameter changes applied at samples " + ", ".join(
             f"k = {k} ({', '.join(ch)})" for k, ch in sorted(schedule.items())))
-    codec, rcodec = OdometryCodec(), RotorSpeedsCodec()
-    icodec = LabelledCodec(internals_labels(len(params.rbf.centers)))
-    ks, w_rec, w_rep, u_rec, u_rep = [], [], [], [], []
+    codec = OdometryCodec()
+    samples = []
     psi, last_k, malformed = None, None, 0
     for raw in odom_raw:
         try:
@@ -274,32 +286,62 @@ def replay_through(bag: str | Path, law: str | None = None, overrides: Mapping[s
         k = step_index(ns, h_ns, strict=False)
         if last_k is not None and k <= last_k:
             continue                                   # a re-sent sample (or one behind): not stepped again
-        for kc in [kc for kc in schedule if kc <= k and (last_k is None or kc > last_k)]:
-            values.update(schedule[kc])
-            ctl.set_params(controller_params(values))
-        samples = 1 if last_k is None else k - last_k
-        psi = state[5]
-        w = ctl.step(k * h, state, None, samples)
-        last_k = k
-        ks.append(k)
-        w_rep.append(w)
-        u_rep.append(ctl.u)
-        rr = rot_raw.get(ns)
-        w_rec.append(rcodec.decode_speeds(rr)[1] if rr is not None else (np.nan,) * 4)
-        ir = int_raw.get(ns)
-        u_rec.append(icodec.decode_list(ir)[1][:4] if ir is not None else [np.nan] * 4)
+        psi, last_k = state[5], k
+        samples.append((k, ns, state, raw))
     if malformed:
         notes.append(f"{malformed} malformed odometry message(s) skipped, as the node does")
-    if ks and ks[0] > 0:
-        notes.append(f"the bag starts at sample k = {ks[0]}: a controller joining a running plant takes its first "
-                     "u(t-h) from the plant's report, this replay from its own (zero) memory")
-    n = len(ks)
+    if samples and samples[0][0] > 0:
+        notes.append(f"the bag starts at sample k = {samples[0][0]}: a controller joining a running plant takes "
+                     "its first u(t-h) from the plant's report, this replay from its own (zero) memory")
+    return Prepared(bag=bag, law=law, recorded_law=recorded_law, overrides=overrides, values=values, h=h,
+                    schedule=schedule, samples=samples, rot_raw=rot_raw, int_raw=int_raw, notes=notes)
+
+
+def diff(prep: Prepared, replayed_w: Sequence[Sequence[float]], replayed_u: Sequence[Sequence[float]], *,
+         tolerance: float = 0.0) -> ReplayDiff:
+    """The replayed commands (one row per sample of ``prep.samples``) against the recorded ones."""
+    from quad_rbf_ipid.messages import LabelledCodec, RotorSpeedsCodec
+
+    rcodec = RotorSpeedsCodec()
+    icodec = LabelledCodec(U_NAMES)
+    w_rec, u_rec = [], []
+    for _k, ns, _state, _raw in prep.samples:
+        rr = prep.rot_raw.get(ns)
+        w_rec.append(rcodec.decode_speeds(rr)[1] if rr is not None else (np.nan,) * 4)
+        ir = prep.int_raw.get(ns)
+        u_rec.append(icodec.decode_list(ir)[1][:4] if ir is not None else [np.nan] * 4)
+    n = len(prep.samples)
     return ReplayDiff(
-        bag=bag, law=law, recorded_law=recorded_law, overrides=overrides, h=h, k=np.asarray(ks, dtype=np.int64),
+        bag=prep.bag, law=prep.law, recorded_law=prep.recorded_law, overrides=prep.overrides, h=prep.h,
+        k=np.asarray([s[0] for s in prep.samples], dtype=np.int64),
         recorded_w=np.asarray(w_rec, dtype=float).reshape(n, 4),
-        replayed_w=np.asarray(w_rep, dtype=float).reshape(n, 4),
-        recorded_u=np.asarray(u_rec, dtype=float).reshape(n, 4) if int_raw else None,
-        replayed_u=np.asarray(u_rep, dtype=float).reshape(n, 4), tolerance=float(tolerance), notes=notes)
+        replayed_w=np.asarray(replayed_w, dtype=float).reshape(n, 4),
+        recorded_u=np.asarray(u_rec, dtype=float).reshape(n, 4) if prep.int_raw else None,
+        replayed_u=np.asarray(replayed_u, dtype=float).reshape(n, 4), tolerance=float(tolerance),
+        notes=list(prep.notes))
+
+
+def replay_through(bag: str | Path, law: str | None = None, overrides: Mapping[str, Any] | None = None,
+                   *, tolerance: float = 0.0) -> ReplayDiff:
+    """Replay ``bag``'s odometry through ``law`` (default: the recorded one) with ``overrides``
+    (validated controller parameters), headless, and diff the commands (see the module docstring)."""
+    from quad_rbf_ipid.laws.controller import Controller
+    from quad_rbf_ipid.profile import controller_params
+
+    prep = prepare(bag, law, overrides)
+    values = dict(prep.values)
+    ctl = Controller(controller_params(values))
+    h = prep.h
+    w_rep, u_rep = [], []
+    last_k = None
+    for k, _ns, state, _raw in prep.samples:
+        for kc in [kc for kc in prep.schedule if kc <= k and (last_k is None or kc > last_k)]:
+            values.update(prep.schedule[kc])
+            ctl.set_params(controller_params(values))
+        w_rep.append(ctl.step(k * h, state, None, 1 if last_k is None else k - last_k))
+        u_rep.append(ctl.u)
+        last_k = k
+    return diff(prep, w_rep, u_rep, tolerance=tolerance)
 
 
 # --------------------------------------------------------------------------- output

@@ -22,8 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "fed, sample by sample and at its recorded sim time, to LAW (headless, the controller node's own "
         "steps) with the controller parameters recorded in the bag (and --set changes), and its rotor-speed "
         "commands are diffed against the recorded ones: max difference per rotor and per U axis, the first "
-        "sample that differs, replay.json and replay.png in --out.  Exit code 0 when every command agrees "
-        "within --tolerance, 1 when one differs, 2 for bad input.")
+        "sample that differs, replay.json and replay.png in --out; --over-dds runs LAW in a controller node "
+        "process over Fast DDS instead.  Exit code 0 when every command agrees within --tolerance, 1 when "
+        "one differs, 2 for bad input, 3 when the node over DDS did not start or answer.")
     add_arguments(p)
     p.add_argument("--through", default=None, metavar="LAW",
                    help="replay the odometry through this law headless and diff its commands (e.g. the "
@@ -36,14 +37,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, metavar="DIR",
                    help="with --through: write replay.json and replay.png here (default: BAG/../replay-<LAW>)")
     p.add_argument("--no-plot", action="store_true", help="with --through: no replay.png")
+    p.add_argument("--over-dds", action="store_true",
+                   help="with --through: run the law in a controller node process over Fast DDS (this process "
+                   "plays the plant in lockstep: the recorded odometry bytes in, the node's rotor_speeds out) "
+                   "instead of headless in this process (sim_node.rig.through_node)")
+    p.add_argument("--domain-id", type=number(int, 0, 232), default=None,
+                   help="with --over-dds: ROS domain id for the node (default: a free one, as quadsil run picks)")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
     if args.through is None:
-        if args.set_params or args.out or args.tolerance or args.no_plot:
-            print("quadsil replay: error: --set, --tolerance, --out and --no-plot go with --through LAW",
-                  file=sys.stderr)
+        if args.set_params or args.out or args.tolerance or args.no_plot or args.over_dds or \
+                args.domain_id is not None:
+            print("quadsil replay: error: --set, --tolerance, --out, --no-plot, --over-dds and --domain-id go "
+                  "with --through LAW", file=sys.stderr)
             return 2
         from sim_node.bag.replay import run
 
@@ -65,7 +73,21 @@ def through(args: argparse.Namespace) -> int:
     try:
         overrides = parse_overrides(args.set_params)
         out = Path(out_dir(args.out)) if args.out else bag.resolve().parent / f"replay-{args.through.strip()}"
-        d = replay_through(bag, args.through, overrides, tolerance=args.tolerance)
+        if args.over_dds:
+            from sim_node.rig.through_node import ReplayError, replay_over_dds
+
+            def progress(done: int, total: int) -> None:
+                if not args.quiet:
+                    print(f"replay over DDS: {done}/{total} samples", file=sys.stderr)
+
+            try:
+                d = replay_over_dds(bag, args.through, overrides, tolerance=args.tolerance,
+                                    domain_id=args.domain_id, log_dir=out, progress=progress)
+            except ReplayError as exc:
+                print(f"quadsil replay: error: {exc}", file=sys.stderr)
+                return 3
+        else:
+            d = replay_through(bag, args.through, overrides, tolerance=args.tolerance)
     except (ProfileError, ValueError, argparse.ArgumentTypeError) as exc:   # BagError included: one line
         print(f"quadsil replay: error: {exc}", file=sys.stderr)
         return 2

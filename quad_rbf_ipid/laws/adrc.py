@@ -79,6 +79,7 @@ class ADRC(Law):
     name = "adrc"
     description = "linear ADRC per axis: ESO + PD on the estimated state (Gao 2003, Han 2009)"
     Params = ADRCParams
+    KERNEL_STEP = "adrc"            # the compiled kernel's _adrc_step performs this step's operations
     SIGNALS = (
         Signal("eso_y", "m (z), rad (attitude)", "ESO estimate z1 of the axis' value"),
         Signal("eso_v", "m/s (z), rad/s (attitude)", "ESO estimate z2 of the axis' rate"),

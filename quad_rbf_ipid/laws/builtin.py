@@ -41,6 +41,7 @@ class BuiltinLaw(Law):
 
     name = "builtin"
     Params = None
+    KERNEL_STEP = "ipid_family"
     KERNEL_TERMS: tuple[bool, bool, bool, bool] = (False, True, True, True)
     SIGNALS_PER_AXIS = (
         Signal("dH", "m/s² (z), rad/s² (attitude)", "RBF network output (Eq. 12)"),

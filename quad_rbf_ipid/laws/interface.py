@@ -138,8 +138,13 @@ class Law:
     Params: ClassVar[type | None] = None
     #: internal signals, in ``controller/internals`` order
     SIGNALS: ClassVar[tuple[Signal, ...]] = ()
-    #: ``sim_node.experiments.kernel`` switches (pid, rbf, robust, filtered) when the compiled kernel implements
-    #: this law; None: headless runs take the pure-Python reference path (said once)
+    #: the compiled step the headless kernel (``sim_node.experiments.kernel``, its ``LAW_STEPS`` table) has
+    #: for this law: ``"ipid_family"`` (the built-in variants, with their ``KERNEL_TERMS``), ``"adrc"``,
+    #: ``"px4_cascade"``; None, or a name the kernel does not know: headless runs take the pure-Python
+    #: reference path (said once).  The kernel performs the class's own floating-point operations in
+    #: the same order, so a subclass that changes ``step`` must set it back to None.
+    KERNEL_STEP: ClassVar[str | None] = None
+    #: ``sim_node.experiments.kernel`` switches (pid, rbf, robust, filtered) of the ``"ipid_family"`` step
     KERNEL_TERMS: ClassVar[tuple[bool, bool, bool, bool] | None] = None
 
     def __init__(self, params: Any, rig: Rig) -> None:

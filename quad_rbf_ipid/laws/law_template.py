@@ -55,7 +55,7 @@ class TemplateLaw(Law):
     #    the headless series (series["acc_cmd"], N x 4), the bag and the plant's sample log.
     #    Signal(name, unit, description, columns=M) declares a 4 x M matrix (labels acc_cmd_z_0 ...).
     SIGNALS = (Signal("acc_cmd", "m/s² (z), rad/s² (attitude)", "commanded acceleration"),)
-    # 4. KERNEL_TERMS stays None: headless runs of this law take the pure-Python reference loop.
+    # 4. KERNEL_STEP stays None: headless runs of this law take the pure-Python reference loop.
 
     def __init__(self, params: TemplateParams, rig: Rig) -> None:
         # `rig` tells the nominal model every law shares: h [s], gravity [m/s²], mass [kg] (model.mass),

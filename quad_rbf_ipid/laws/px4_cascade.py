@@ -77,6 +77,7 @@ class PX4Cascade(Law):
     name = "px4_cascade"
     description = "PX4-style cascade: angle P -> rate PID + FF; altitude P -> velocity PID + hover thrust"
     Params = PX4CascadeParams
+    KERNEL_STEP = "px4_cascade"     # the compiled kernel's _px4_step performs this step's operations
     SIGNALS = (
         Signal("rate_sp", "m/s (z), rad/s (attitude)", "velocity setpoint on z, Euler-rate setpoint on attitude"),
         Signal("integral", "m/s² (z), rad/s² (attitude)", "integrator output K_I ∫e (after the limit)"),

@@ -16,10 +16,14 @@ What one kernel step does (doc/equations.md §13, one run ``r``, sample ``k``, `
 2. reference (Eq. 41 spiral, hover, step, figure-eight; doc/equations.md §6) and the
    position loop (Eqs. 43–44, doc/equations.md §7) → ``X_d``, ``X_d_dot``, ``X_d_dd``;
 3. per axis ``e``, ``e_dot``, ``∫e``, the acceleration estimate (velocity
-   difference or position second difference, doc/equations.md §8), then the law: PID
-   (§7) or I-PID/TDE (Eq. 29) with the RBF term (Eqs. 11–12) and the
-   adaptive robust term (Eqs. 18–19) with or without the reverse-saturation
-   filter (Eq. 26);
+   difference or position second difference, doc/equations.md §8), then the law's
+   compiled step (the law's ``KERNEL_STEP``, an integer per run through
+   :data:`LAW_STEPS`): the I-PID family — PID (§7) or I-PID/TDE (Eq. 29) with
+   the RBF term (Eqs. 11–12) and the adaptive robust term (Eqs. 18–19) with or
+   without the reverse-saturation filter (Eq. 26), per its ``KERNEL_TERMS`` —,
+   linear ADRC (ESO + PD on the estimated state, Gao 2003; :func:`_adrc_step`)
+   or the PX4-style cascade (angle P → rate PID, altitude P → velocity PID;
+   :func:`_px4_step`);
 4. saturation (§2) → applied U; the TDE memory (``total`` / ``ipid_only``);
 5. adaptation (Eqs. 27–28, explicit Euler);
 6. inverse mixer (Eq. 40) → rotor speeds; actuation delay (a FIFO of
@@ -29,7 +33,7 @@ What one kernel step does (doc/equations.md §13, one run ``r``, sample ``k``, `
    disturbances in every stage; divergence check (doc/equations.md §14) of the new state.
 
 Every numeric parameter (plant, controller, variation) and every structural
-switch (variant, memory, estimate, trajectory type, delay, noise) is per run,
+switch (law, variant, memory, estimate, trajectory type, delay, noise) is per run,
 so any set of runs can share one call.  Runs go in parallel over the cores
 (``prange``); nothing mixes runs, so a run's numbers never depend on its
 neighbours.  The loop is resumable: it advances every run over a block of
@@ -62,12 +66,13 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 
 from quad_rbf_ipid import mixer as mix
-from quad_rbf_ipid.laws.controller import ControllerParams
+from quad_rbf_ipid.laws.controller import ControllerParams, make_law
+from quad_rbf_ipid.laws.interface import Signal
 from quad_rbf_ipid.laws.registry import resolve
 from quad_rbf_ipid.metrics import AFTER_S, INPUTS, TOLERANCE, after_window
 from quad_rbf_ipid.profile import Profile
@@ -109,20 +114,40 @@ CB, CL, CD = 128, 129, 130           # controller mixer b, l, d
 UZLO, UZHI, TQ = 131, 132, 133       # saturation (TQ: 3)
 TOP = 136                            # w_max² (physical_rotors)
 AFTER_T, TOL = 137, 138              # metric window start [s] and band
-NP_FIXED = 139
+# ADRC (quad_rbf_ipid.laws.adrc, ADRC.configure), 4 each: kp = w_c² [1/s²], kd = 2 w_c [1/s],
+# ESO gains beta1..3 = 3 w_o [1/s], 3 w_o² [1/s²], w_o³ [1/s³], b0 = b0_scale / M_bar [1/kg, 1/(kg m²)];
+# then z3(0) on z [m/s²] (-g with hover_init, else 0)
+AKP, AKD, AB1, AB2, AB3, AB0 = 139, 143, 147, 151, 155, 159
+AZ30 = 163
+# PX4 cascade (quad_rbf_ipid.laws.px4_cascade, PX4Cascade.configure), 4 each in (z, phi, theta, psi):
+# outer P [1/s], inner P [1/s], I [1/s²], D [-, s on z], rate feed-forward [1/s], integrator limit
+# [m/s², rad/s²], output gain (mass [kg] on z, M_bar [kg m²] on attitude); then g [m/s²] and the D-term
+# filter's time constant tau [s] (0: unfiltered)
+XKANG, XKP, XKI, XKD, XKFF, XILIM, XGAIN = 164, 168, 172, 176, 180, 184, 188
+XG, XTAU = 192, 193
+NP_FIXED = 194
 # then W0 (M) and the centres per axis (4 M) start at NP_FIXED
 
 # integer switches I[r, :]
 (I_PID, I_RBF, I_ROB, I_FILT, I_IPIDONLY, I_VD, I_PHYS, I_TRAJ, I_DELAY, I_NOISY, I_APPLIED, I_M,
  I_FGROUP, I_RGROUP) = range(14)
-NI = 14
+I_LAW = 14       # the law's compiled step (LAW_STEPS)
+NI = 15
+
+#: The compiled law steps of :func:`_run_block` by the name a law declares (``Law.KERNEL_STEP``): the
+#: one place a law's name meets the kernel's integer code (like a trajectory's ``KERNEL_CODE``).  A law
+#: whose ``KERNEL_STEP`` is None or not in this table takes the reference path (said once).
+LAW_IPID, LAW_ADRC, LAW_PX4 = 0, 1, 2
+LAW_STEPS: dict[str, int] = {"ipid_family": LAW_IPID, "adrc": LAW_ADRC, "px4_cascade": LAW_PX4}
 
 # loop state Z[r, :]
 S0_ = 0          # 12 state
 ZIG, ZIGP, ZUP, ZRHO, ZV1, ZX1, ZX2 = 12, 16, 20, 24, 28, 32, 36
 ZPHI1, ZPHI2, ZTH1, ZTH2 = 40, 41, 42, 43
 ZEXTRA, ZULAST = 44, 48
-NZ_FIXED = 52    # then W (4 M)
+ZESO1, ZESO2, ZESO3 = 52, 56, 60     # ADRC: ESO estimates z1 ≈ y, z2 ≈ y_dot, z3 ≈ f (4 each)
+ZPACC, ZPRATE1, ZPDRATE = 64, 68, 72  # PX4 cascade: ∫e dt, previous measured rate, filtered D term (4 each)
+NZ_FIXED = 76    # then W (4 M)
 
 # metric accumulators A[r, :]
 A_SS, A_SSA, A_MAXA, A_LASTBAD, A_FIRSTGOOD = 0, 6, 12, 18, 24
@@ -139,6 +164,11 @@ R_STATE, R_REF, R_XD, R_XD1, R_XD2, R_E, R_ED, R_U, R_URAW, R_W, R_DH, R_EPS, R_
     0, 12, 24, 28, 32, 36, 40, 44, 48, 52, 56, 60, 64, 68)
 R_WTS = 72       # then W (4 M), axis-major
 NREC_FIXED = 72
+#: a law other than the I-PID family records its declared signals (``SIGNALS``, in order) from here on,
+#: in the columns the I-PID family's dH ... W take (16 + 4 M; :data:`LAW_SIGNAL_WIDTH` of them)
+R_LAW = R_DH
+LAW_SIGNAL_WIDTH = 12
+assert R_LAW + LAW_SIGNAL_WIDTH <= NREC_FIXED, "a law's signals must fit in the I-PID family's signal columns"
 assert [R_STATE, R_REF, R_XD, R_XD1, R_XD2, R_E, R_ED, R_U, R_URAW, R_W, R_DH, R_EPS, R_EPSF, R_RHO, NREC_FIXED] == \
     [sum(w for _, w in REC_COLS[:i]) for i in range(len(REC_COLS) + 1)], "REC offsets out of step with REC_COLS"
 
@@ -328,6 +358,90 @@ def fill_refs(REFT, TRAJ, TP, h, k0):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _adrc_step(p, z, k, h, samples, x, v, xd, xd1, xd2, ur, sig):
+    """:meth:`quad_rbf_ipid.laws.adrc.ADRC.step`, the same operations in the same order.
+
+    Linear ADRC per axis y in (z, phi, theta, psi) (Gao 2003, bandwidth parameterisation; Han 2009):
+    the third-order ESO (z1, z2, z3) ≈ (y, y_dot, f) in ``z[ZESO1/2/3 + i]`` starts at k = 0 at the
+    measured ``x`` [m, rad], ``v`` [m/s, rad/s] and ``p[AZ30]`` (f = -g on z with hover_init, 0 on
+    attitude); afterwards an explicit Euler prediction over d = h·``samples`` [s] with the applied
+    u(t - h) = ``z[ZUP + i]`` [N, N·m], then the correction with y(t) (a "current" estimator;
+    Miklosovic, Radke & Gao, ACC 2006).  The PD on the estimated state with the reference's second
+    derivative fed forward, u0 = y_d_dd + kp (y_d - z1) + kd (y_d_dot - z2), cancels z3:
+    ``ur[i]`` = (u0 - z3) / b0 [N on z, N·m on attitude].  ``sig``: eso_y, eso_v, eso_f (ADRC.SIGNALS).
+    """
+    if k == 0:
+        for i in range(4):
+            z[ZESO1 + i] = x[i]
+            z[ZESO2 + i] = v[i]
+            z[ZESO3 + i] = 0.0
+        z[ZESO3] = p[AZ30]
+    else:
+        d = h * samples
+        for i in range(4):
+            z1 = z[ZESO1 + i]
+            z2 = z[ZESO2 + i]
+            z3 = z[ZESO3 + i]
+            p1 = z1 + d * z2                                           # prediction over [t-h, t]
+            p2 = z2 + d * (z3 + p[AB0 + i] * z[ZUP + i])
+            p3 = z3
+            eo = x[i] - p1                                             # correction with y(t)
+            z[ZESO1 + i] = p1 + d * p[AB1 + i] * eo
+            z[ZESO2 + i] = p2 + d * p[AB2 + i] * eo
+            z[ZESO3 + i] = p3 + d * p[AB3 + i] * eo
+    for i in range(4):
+        z1 = z[ZESO1 + i]
+        z2 = z[ZESO2 + i]
+        z3 = z[ZESO3 + i]
+        u0 = xd2[i] + p[AKP + i] * (xd[i] - z1) + p[AKD + i] * (xd1[i] - z2)
+        ur[i] = (u0 - z3) / p[AB0 + i]
+        sig[i] = z1
+        sig[4 + i] = z2
+        sig[8 + i] = z3
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _px4_step(p, z, k, h, samples, sm, e, xd1, xd2, ur, sig):
+    """:meth:`quad_rbf_ipid.laws.px4_cascade.PX4Cascade.step`, the same operations in the same order.
+
+    PX4's multicopter cascade (PX4 User Guide, "Controller Diagrams"), per axis i in (z, phi, theta,
+    psi) on the measured state ``sm``: the outer P gives the rate setpoint r_sp = K_ang e + x_d_dot
+    (velocity [m/s] on z, Euler rate [rad/s] on attitude); the rate PID on e_r = r_sp - rate, with a
+    rectangle integral over dt = h·``samples`` [s] clamped to ±int_lim / K_I (``z[ZPACC + i]``), the D
+    term on the measured rate, a backward difference low-passed with a = dt / (dt + tau)
+    (``z[ZPDRATE + i]``, 0 at k = 0; ``z[ZPRATE1 + i]``: the previous rate), and the rate feed-forward
+    K_FF r_sp plus x_d_dd gives an acceleration, times the gain (mass on z, M_bar on attitude);
+    on z the hover thrust m g is added and the sum divided by cos(phi) cos(theta).  ``ur`` [N, N·m];
+    ``sig``: rate_sp, integral (PX4Cascade.SIGNALS).
+    """
+    dt = h * samples
+    a = dt / (dt + p[XTAU])
+    for i in range(4):
+        rate = sm[8 + i]
+        r_sp = p[XKANG + i] * e[i] + xd1[i]
+        er = r_sp - rate
+        ki = p[XKI + i]
+        if ki > 0.0:
+            lim = p[XILIM + i] / ki
+            acc = z[ZPACC + i] + er * dt                   # min(max(acc, -lim), lim), as Python's min/max
+            if -lim > acc:
+                acc = -lim
+            if lim < acc:
+                acc = lim
+            z[ZPACC + i] = acc
+        integ = ki * z[ZPACC + i]
+        if k > 0:
+            z[ZPDRATE + i] += a * ((rate - z[ZPRATE1 + i]) / dt - z[ZPDRATE + i])
+        z[ZPRATE1 + i] = rate
+        accel = p[XKP + i] * er + integ - p[XKD + i] * z[ZPDRATE + i] + p[XKFF + i] * r_sp + xd2[i]
+        sig[i] = r_sp
+        sig[4 + i] = integ
+        ur[i] = p[XGAIN + i] * accel
+    c = math.cos(sm[3]) * math.cos(sm[4])
+    ur[0] = (p[XGAIN] * p[XG] + ur[0]) / c
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record):  # noqa: C901 - one loop on purpose
     """Advance run ``r`` over samples ``k0 <= k < min(k1, n)`` (doc/equations.md §13); see the module docstring.
 
@@ -344,11 +458,13 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
         return
     a = A[r]
     M = I[r, I_M]
+    law = I[r, I_LAW]                      # the law's compiled step (LAW_STEPS)
     is_pid = I[r, I_PID] != 0
     use_rbf = I[r, I_RBF] != 0
     use_rob = I[r, I_ROB] != 0
     filtered = I[r, I_FILT] != 0
-    ipid_only = I[r, I_IPIDONLY] != 0
+    ipid_only = I[r, I_IPIDONLY] != 0 and law == LAW_IPID    # the I-PID family's TDE memory only
+    samples = 1                            # periods since the previous stepped sample: none is missed headless
     vd = I[r, I_VD] != 0
     phys = I[r, I_PHYS] != 0
     dsteps = I[r, I_DELAY]
@@ -413,6 +529,7 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
     epsf = np.zeros(4)
     extra = np.zeros(4)
     epb = np.zeros(4)
+    sig = np.zeros(LAW_SIGNAL_WIDTH)       # a law's declared signals of this step (not the I-PID family)
     w = np.empty(4)
     sm = np.empty(12)
     ref = np.empty(12)
@@ -491,7 +608,11 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
             z[ZV1 + i] = v[i]
             z[ZX2 + i] = z[ZX1 + i]
             z[ZX1 + i] = x[i]
-        if is_pid:
+        if law == LAW_ADRC:                                       # linear ADRC (Gao 2003)
+            _adrc_step(p, z, k, h, samples, x, v, xd, xd1, xd2, ur, sig)
+        elif law == LAW_PX4:                                      # PX4 cascade (Controller Diagrams)
+            _px4_step(p, z, k, h, samples, sm, e, xd1, xd2, ur, sig)
+        elif is_pid:                                              # the I-PID family: PID (doc/equations.md §12)
             for i in range(4):
                 z[ZIGP + i] += e[i] * h
                 ur[i] = p[PKP + i] * e[i] + p[PKI + i] * z[ZIGP + i] + p[PKD + i] * ed[i]
@@ -500,7 +621,7 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
                 epsf[i] = 0.0
                 extra[i] = 0.0
             ur[0] = (p[MG] + ur[0]) / (math.cos(sm[3]) * math.cos(sm[4]))
-        else:
+        else:                                                     # I-PID/TDE (+ RBF, + robust term)
             if use_rbf or use_rob:
                 for i in range(4):
                     epb[i] = p[P12] * e[i] + p[P22] * ed[i]
@@ -642,12 +763,17 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
                 REC[r, k, R_U + i] = u[i]
                 REC[r, k, R_URAW + i] = ur[i]
                 REC[r, k, R_W + i] = w[i]
-                REC[r, k, R_DH + i] = dh[i]
-                REC[r, k, R_EPS + i] = eps[i]
-                REC[r, k, R_EPSF + i] = epsf[i]
-                REC[r, k, R_RHO + i] = z[ZRHO + i]
-            for i in range(4 * M):
-                REC[r, k, R_WTS + i] = z[zw + i]
+            if law == LAW_IPID:                # the I-PID family's signals: dH, eps, eps_f, rho, W
+                for i in range(4):
+                    REC[r, k, R_DH + i] = dh[i]
+                    REC[r, k, R_EPS + i] = eps[i]
+                    REC[r, k, R_EPSF + i] = epsf[i]
+                    REC[r, k, R_RHO + i] = z[ZRHO + i]
+                for i in range(4 * M):
+                    REC[r, k, R_WTS + i] = z[zw + i]
+            else:                              # another law's declared signals, in order
+                for i in range(LAW_SIGNAL_WIDTH):
+                    REC[r, k, R_LAW + i] = sig[i]
         T[r, T_DONE] = k + 1
         # actuation delay: the command of step k reaches the plant at step k + d
         if dsteps > 0:
@@ -672,6 +798,7 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
         ups = pd * (-b1 + b2 - b3 + b4)
         om = w1 - w2 + w3 - w4
         if applied and not is_pid:     # u(t-h) := what the controller's mixer makes of the applied speeds
+            # (PID and the PX4 cascade do not read it; ADRC's ESO and the I-PID's TDE do)
             clb = cl * cb
             fb = (cb * (b1 + b2 + b3 + b4), clb * (b1 - b3), clb * (b4 - b2), cd * (-b1 + b2 - b3 + b4))
             for i in range(4):
@@ -940,12 +1067,12 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for i in range(4):
         P[NP_FIXED + M + i * M:NP_FIXED + M + (i + 1) * M] = [c * cp.rbf_center_scale[i] for c in cp.rbf_centers]
     I = np.zeros(NI, dtype=np.int64)
-    terms = compiled_terms(cp)
-    if terms is None:
+    law = compiled_terms(cp)
+    if law is None:
         raise ValueError(f"law {cp.variant!r} has no compiled step (simulate_many runs it on the reference path)")
-    is_pid, use_rbf, use_rob, filtered = terms
-    I[I_PID] = is_pid
-    I[I_RBF], I[I_ROB], I[I_FILT] = use_rbf, use_rob, filtered
+    I[I_LAW] = law.step
+    I[I_PID] = law.pid
+    I[I_RBF], I[I_ROB], I[I_FILT] = law.rbf, law.robust, law.filtered
     I[I_IPIDONLY] = cp.memory == "ipid_only"
     I[I_VD] = cp.accel_estimate == "velocity_difference"
     I[I_PHYS] = bool(cp.physical_rotors)
@@ -959,26 +1086,98 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     Z[ZRHO:ZRHO + 4] = cp.rho0
     for i in range(4):
         Z[NZ_FIXED + i * M:NZ_FIXED + (i + 1) * M] = cp.rbf_w0
+    pack_law = _LAW_PACKERS.get(law.step)          # a law with a step of its own: its configured numbers
+    if pack_law is not None:
+        pack_law(make_law(cp), P)
     return P, I, Z
 
 
+def _pack_adrc(law: Any, P: np.ndarray) -> None:
+    """:class:`quad_rbf_ipid.laws.adrc.ADRC`'s numbers as its ``configure`` made them (Gao 2003's
+    bandwidth parameterisation: kp = w_c², kd = 2 w_c, beta = (3 w_o, 3 w_o², w_o³); b0 = b0_scale /
+    M_bar) and the z observer's initial disturbance estimate (-g with ``hover_init``) → ``P``."""
+    P[AKP:AKP + 4] = law.kp
+    P[AKD:AKD + 4] = law.kd
+    P[AB1:AB1 + 4] = [b[0] for b in law.beta]
+    P[AB2:AB2 + 4] = [b[1] for b in law.beta]
+    P[AB3:AB3 + 4] = [b[2] for b in law.beta]
+    P[AB0:AB0 + 4] = law.b0
+    P[AZ30] = -law.gravity if law.params.hover_init else 0.0
+
+
+def _pack_px4(law: Any, P: np.ndarray) -> None:
+    """:class:`quad_rbf_ipid.laws.px4_cascade.PX4Cascade`'s gains per axis (z, phi, theta, psi) as its
+    ``configure`` made them (PX4 parameter names in its Params), g and the D-term filter's tau [s] → ``P``."""
+    P[XKANG:XKANG + 4] = law.kang
+    P[XKP:XKP + 4] = law.kp
+    P[XKI:XKI + 4] = law.ki
+    P[XKD:XKD + 4] = law.kd
+    P[XKFF:XKFF + 4] = law.kff
+    P[XILIM:XILIM + 4] = law.ilim
+    P[XGAIN:XGAIN + 4] = law.gain
+    P[XG] = law.g
+    P[XTAU] = law.tau
+
+
+#: packers of the laws whose compiled step has parameters outside the fixed built-in slots, by code
+_LAW_PACKERS: dict[int, Callable[[Any, np.ndarray], None]] = {LAW_ADRC: _pack_adrc, LAW_PX4: _pack_px4}
+
+
+class KernelLaw(NamedTuple):
+    """What the kernel runs for a law: its step's code (:data:`LAW_STEPS`) and, for the I-PID family,
+    the ``KERNEL_TERMS`` switches (all False for another step)."""
+
+    step: int
+    pid: bool = False
+    rbf: bool = False
+    robust: bool = False
+    filtered: bool = False
+
+
+def _law_step(law_cls: type) -> int | None:
+    """The kernel's code of a law class's ``KERNEL_STEP`` (:data:`LAW_STEPS`), or None: not compiled
+    (None, a name this kernel does not have, or the I-PID family without ``KERNEL_TERMS``)."""
+    name = getattr(law_cls, "KERNEL_STEP", None)
+    code = LAW_STEPS.get(name) if isinstance(name, str) else None
+    if code == LAW_IPID and getattr(law_cls, "KERNEL_TERMS", None) is None:
+        return None
+    return code
+
+
 def _not_compiled(cp: ControllerParams) -> str | None:
-    """What of ``cp`` has no compiled step ("law 'x'" without ``KERNEL_TERMS``, "trajectory 'y'" without
-    ``KERNEL_CODE``), or None: the kernel runs it."""
-    if getattr(resolve(cp.variant), "KERNEL_TERMS", None) is None:
-        return f"law {cp.variant!r}"
+    """What of ``cp`` has no compiled step ("law 'x'" whose ``KERNEL_STEP`` is None or unknown to
+    :data:`LAW_STEPS`, "trajectory 'y'" without ``KERNEL_CODE``), or None: the kernel runs it."""
+    cls = resolve(cp.variant)
+    if _law_step(cls) is None:
+        name = getattr(cls, "KERNEL_STEP", None)
+        return f"law {cp.variant!r}" if name is None else f"law {cp.variant!r} (KERNEL_STEP {name!r})"
     if kernel_code(cp.trajectory_type) is None:
         return f"trajectory {cp.trajectory_type!r}"
     return None
 
 
-def compiled_terms(cp: ControllerParams) -> tuple[bool, bool, bool, bool] | None:
-    """The kernel's switches (pid, rbf, robust, filtered) of ``cp.variant``'s law (its ``KERNEL_TERMS``),
-    or None: the law, or the trajectory (no ``KERNEL_CODE``), has no compiled step and the run takes
-    the reference path."""
+def compiled_terms(cp: ControllerParams) -> KernelLaw | None:
+    """What the kernel runs for ``cp.variant``'s law (:class:`KernelLaw`: its ``KERNEL_STEP``'s code and,
+    for the I-PID family, its ``KERNEL_TERMS``), or None: the law, or the trajectory (no ``KERNEL_CODE``),
+    has no compiled step and the run takes the reference path."""
     if _not_compiled(cp) is not None:
         return None
-    return tuple(bool(x) for x in resolve(cp.variant).KERNEL_TERMS)
+    cls = resolve(cp.variant)
+    step = _law_step(cls)
+    if step == LAW_IPID:
+        return KernelLaw(step, *(bool(x) for x in cls.KERNEL_TERMS))
+    return KernelLaw(step)
+
+
+def _recorded_signals(cp: ControllerParams) -> tuple[Signal, ...] | None:
+    """The signals a compiled run of ``cp`` records from :data:`R_LAW` on (the law's own, in order), or
+    None for the I-PID family (its dH, eps, eps_f, rho and W columns)."""
+    if compiled_terms(cp).step == LAW_IPID:
+        return None
+    signals = tuple(make_law(cp).signals())
+    if sum(s.width for s in signals) > LAW_SIGNAL_WIDTH:
+        raise ValueError(f"law {cp.variant!r}: its signals exceed the kernel's {LAW_SIGNAL_WIDTH} columns")
+    return signals
 
 
 _TOLD: set[str] = set()
@@ -1053,16 +1252,29 @@ def _metrics(a: np.ndarray, h: float, *, controller: str, profile: str, duration
     return out
 
 
-def _series(rec: np.ndarray, k_done: int, h: float, M: int) -> dict[str, np.ndarray]:
-    """One run's recorded columns in the layout of :class:`sim_node.experiments.runner.RunResult` series."""
+def _series(rec: np.ndarray, k_done: int, h: float, M: int,
+            signals: Sequence[Signal] | None = None) -> dict[str, np.ndarray]:
+    """One run's recorded columns in the layout of :class:`sim_node.experiments.runner.RunResult` series.
+
+    ``signals``: the law's declared signals, recorded from :data:`R_LAW` on (a law other than the I-PID
+    family, :func:`_recorded_signals`); None: the I-PID family's dH, eps, eps_f, rho and W."""
     rec = rec[:k_done]
     out = {"t": np.arange(k_done, dtype=float) * h}
     for name, width in REC_COLS:
         at = {"state": R_STATE, "ref": R_REF, "x_d": R_XD, "x_d_dot": R_XD1, "x_d_dd": R_XD2, "e": R_E,
               "e_dot": R_ED, "u": R_U, "u_raw": R_URAW, "rotor_speeds": R_W, "dH": R_DH, "eps": R_EPS,
               "eps_f": R_EPSF, "rho": R_RHO}[name]
+        if signals is not None and at >= R_LAW:
+            continue
         out[name] = np.ascontiguousarray(rec[:, at:at + width])
-    out["W"] = np.ascontiguousarray(rec[:, R_WTS:R_WTS + 4 * M]).reshape(k_done, 4, M)
+    if signals is None:
+        out["W"] = np.ascontiguousarray(rec[:, R_WTS:R_WTS + 4 * M]).reshape(k_done, 4, M)
+        return out
+    at = R_LAW
+    for sg in signals:
+        block = np.ascontiguousarray(rec[:, at:at + sg.width])
+        out[sg.name] = block.reshape(k_done, 4, sg.columns) if sg.columns else block
+        at += sg.width
     return out
 
 
@@ -1171,7 +1383,7 @@ def simulate_many(
         reason = divergence_reason(tuple(Z[r, 0:12].tolist())) if diverged else None
         t_div = (k_done * h) if diverged else None
         name = c.name or c.cparams.variant
-        series = _series(REC[r], k_done, h, M) if record else None
+        series = _series(REC[r], k_done, h, M, _recorded_signals(c.cparams)) if record else None
         m = _metrics(A[r], h, controller=name, profile="", duration_s=n * h, diverged=diverged,
                      divergence=(f"{reason} at t = {t_div:.3f} s" if diverged else None))
         if stopped[r] is not None:
@@ -1237,7 +1449,7 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) ->
 
 def state_bytes(cases: Sequence[Case], *, steps: int, record: bool = False) -> int:
     """Bytes of the arrays :func:`simulate_many` allocates for ``cases`` (memory budget of a sweep chunk)."""
-    cases = [c for c in cases if compiled_terms(c.cparams) is not None]     # the others run on the reference path
+    cases = [c for c in cases if _not_compiled(c.cparams) is None]     # the others run on the reference path
     if not cases:
         return 0
     return int(sum(a.nbytes for a in _alloc(cases, int(steps), record).values()))

@@ -1,7 +1,8 @@
 """The compiled kernel (sim_node.experiments.kernel) held to the pure-Python reference (runner / variations).
 
 Equality is asserted at 1e-9 on the state and the applied U at every step
-(and on every other logged signal), for every variant × profile × trajectory
+(and on every other logged signal), for every law with a compiled step (the
+five built-in variants, ``adrc``, ``px4_cascade``) × profile × trajectory
 type and for the sweep's variations.  Runs are short (0.6–1 s of sim time)
 to keep the suite quick; paper_literal diverges at ~0.8 s, so its cases also
 check that both paths stop at the same sample with the same reason.
@@ -19,12 +20,15 @@ from sim_node.experiments import kernel as K
 from sim_node.plant.config import load, plant_from_profile
 from sim_node.experiments.runner import simulate as reference
 from sim_node.experiments.variations import Variation, VariationSpec, draw_variation, simulate_variation
-from quad_rbf_ipid.laws.controller import VARIANTS
+from quad_rbf_ipid.laws.controller import VARIANTS, Controller
 
 pytestmark = [pytest.mark.timeout(300),
               pytest.mark.skipif(not K.kernel_available(), reason=f"kernel unavailable: {K._STATE['error']}")]
 
 TOL = 1e-9
+#: the peer baselines with a compiled step of their own (KERNEL_STEP "adrc", "px4_cascade")
+PEER_LAWS = ("adrc", "px4_cascade")
+COMPILED_LAWS = (*VARIANTS, *PEER_LAWS)
 TRAJECTORIES = {
     "spiral": {},
     "hover": {"trajectory_center": (0.2, -0.1, 0.5), "trajectory_psi": 0.3},
@@ -43,8 +47,11 @@ def profiles():
 
 
 def assert_same(ref_series, k_series, *, keys=None):
-    """Every logged signal (state and applied U first) equal at every step to TOL; same length."""
+    """Every logged signal (state and applied U first) equal at every step to TOL; same length, same keys
+    (the law's declared signals under their names)."""
     assert ref_series["t"].shape == k_series["t"].shape
+    if keys is None:
+        assert set(ref_series) == set(k_series)
     for key in keys or ("state", "u", *[k for k in ref_series if k not in ("state", "u")]):
         a, b = np.asarray(ref_series[key]), np.asarray(k_series[key])
         assert a.shape == b.shape, key
@@ -56,7 +63,7 @@ def assert_same(ref_series, k_series, *, keys=None):
 
 @pytest.mark.parametrize("trajectory", list(TRAJECTORIES))
 @pytest.mark.parametrize("profile", ["paper", "paper_literal", "tuned"])
-@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("variant", COMPILED_LAWS)
 def test_kernel_equals_reference(profiles, variant, profile, trajectory):
     plant, cp = profiles[profile]
     cp = replace(cp, variant=variant, trajectory_type=trajectory, **TRAJECTORIES[trajectory])
@@ -82,7 +89,7 @@ OPTIONS = {
 }
 
 
-@pytest.mark.parametrize("variant", ["proposed", "pid", "robust_unfiltered"])
+@pytest.mark.parametrize("variant", ["proposed", "pid", "robust_unfiltered", *PEER_LAWS])
 @pytest.mark.parametrize("option", list(OPTIONS))
 def test_kernel_equals_reference_options(profiles, variant, option):
     plant, cp = profiles["paper"]
@@ -90,6 +97,66 @@ def test_kernel_equals_reference_options(profiles, variant, option):
     a = reference(plant, cp, steps=500)
     b = K.simulate(plant, cp, steps=500)
     assert_same(a.series, b.series)
+
+
+#: the peer laws' own options: ADRC without hover initialisation, other b0 and bandwidths; the PX4
+#: cascade unfiltered (tau = 0), with rate feed-forward, vertical D, and a rate axis without I (ki = 0)
+LAW_OPTIONS = {
+    "adrc_no_hover_init": {"adrc.hover_init": False, "adrc.b0_scale": (0.7, 1.3, 0.8, 1.1),
+                           "adrc.omega_c": (3.0, 15.0, 10.0, 6.0), "adrc.omega_o": (20.0, 90.0, 150.0, 50.0)},
+    "px4_unfiltered_ff": {"px4_cascade.dterm_cutoff": 0.0, "px4_cascade.rate_ff": (0.1, 0.2, 0.05),
+                          "px4_cascade.z_vel_d": 0.05, "px4_cascade.rate_i": (40.0, 0.0, 10.0)},
+    "px4_tight_limits": {"px4_cascade.rate_int_lim": (0.01, 0.02, 0.005), "px4_cascade.z_int_lim": 0.05,
+                         "px4_cascade.z_vel_i": 20.0, "px4_cascade.dterm_cutoff": 5.0},
+}
+
+
+@pytest.mark.parametrize("option", list(LAW_OPTIONS))
+def test_kernel_equals_reference_law_options(profiles, option):
+    plant, cp = profiles["paper"]
+    values = LAW_OPTIONS[option]
+    cp = replace(cp, variant=next(iter(values)).split(".")[0], law_params=values)
+    a = reference(plant, cp, steps=1500)
+    b = K.simulate(plant, cp, steps=1500)
+    assert_same(a.series, b.series)
+    assert a.metrics == b.metrics
+
+
+@pytest.mark.parametrize("law", PEER_LAWS)
+@pytest.mark.parametrize("samples", [1, 2, 3])
+def test_peer_law_steps_keep_the_samples_formula(profiles, law, samples):
+    """The compiled steps against the Python class with ``samples`` > 1 (a missed sample: never headless,
+    so only here): the same U and the same law state every step, on a recorded closed-loop trajectory."""
+    plant, cp = profiles["paper"]
+    cp = replace(cp, variant=law)
+    run = reference(plant, cp, steps=400)
+    ctl = Controller(cp)
+    py = ctl.law
+    case = K.Case(plant, cp)
+    P, _, Z = K._pack(case, len(cp.rbf_centers))
+    ur, sig = np.zeros(4), np.zeros(K.LAW_SIGNAL_WIDTH)
+    h = cp.h
+    rng = np.random.default_rng(samples)
+    s = run.series
+    for k in range(0, 400, samples):
+        st = s["state"][k]
+        xd, xd1, xd2, e = s["x_d"][k], s["x_d_dot"][k], s["x_d_dd"][k], s["e"][k]
+        u_prev = s["u"][k - 1] + rng.normal(0.0, 0.01, 4) if k else np.zeros(4)
+        Z[K.ZUP:K.ZUP + 4] = u_prev
+        want = py.step(k * h, tuple(st), tuple(xd), tuple(xd1), tuple(xd2), tuple(e), tuple(s["e_dot"][k]),
+                       tuple(u_prev), samples)
+        if law == "adrc":
+            K._adrc_step(P, Z, k, h, samples, st[2:6].copy(), st[8:12].copy(), xd, xd1, xd2, ur, sig)
+            state = Z[K.ZESO1:K.ZESO1 + 12]
+        else:
+            K._px4_step(P, Z, k, h, samples, st, e, xd1, xd2, ur, sig)
+            state = Z[K.ZPACC:K.ZPACC + 12]          # ∫e, previous rate, filtered D (contiguous)
+        assert np.max(np.abs(np.asarray(want) - ur)) <= TOL, k
+        assert np.max(np.abs(np.asarray(py.signal_values()) - sig[:len(py.signal_values())])) <= TOL, k
+        if law == "adrc":
+            assert np.max(np.abs(np.asarray(py.eso_y + py.eso_v + py.eso_f) - state)) <= TOL, k
+        else:
+            assert np.max(np.abs(np.asarray(py._acc + py._rate1 + py._drate) - state)) <= TOL, k
 
 
 def test_attitude_disturbance_as_torque(profiles):
@@ -110,7 +177,7 @@ VARIATIONS = {
 }
 
 
-@pytest.mark.parametrize("variant", ["proposed", "pid"])
+@pytest.mark.parametrize("variant", ["proposed", "pid", *PEER_LAWS])
 @pytest.mark.parametrize("name", list(VARIATIONS))
 def test_kernel_equals_reference_variations(profiles, variant, name):
     plant, cp = profiles["paper"]
@@ -123,10 +190,13 @@ def test_kernel_equals_reference_variations(profiles, variant, name):
     assert a.metrics == b.metrics
 
 
+@pytest.mark.parametrize("variant", ["proposed", *PEER_LAWS])
 @pytest.mark.parametrize("memory", ["total", "ipid_only"])
-def test_applied_feedback_under_delay(profiles, memory):
+def test_applied_feedback_under_delay(profiles, variant, memory):
+    """tde_feedback applied: u(t-h) is what the plant applied (the I-PID's TDE and ADRC's ESO read it);
+    the ipid_only memory belongs to the I-PID family alone."""
     plant, cp = profiles["paper"]
-    cp = replace(cp, tde_feedback="applied", memory=memory)
+    cp = replace(cp, variant=variant, tde_feedback="applied", memory=memory)
     v = Variation(delay_steps=2)
     a = simulate_variation(plant, cp, v, steps=600)
     b = K.simulate(plant, cp, v, steps=600)
@@ -139,7 +209,7 @@ def sweep_cases(profiles):
     spec = VariationSpec()
     cases = []
     for i in range(6):
-        for variant in ("proposed", "pid"):
+        for variant in ("proposed", "pid", *PEER_LAWS):
             cases.append(K.Case(plant, replace(cp, variant=variant), draw_variation(spec, 5, i)))
     return cases
 
@@ -287,7 +357,7 @@ def _random_cases(paper, seed):
     rng = np.random.default_rng(seed)
     spec = VariationSpec(delays=(0, 1, 2))
     cases = []
-    variants = ["proposed", "pid", "ipid_rbf", "robust_unfiltered", "proposed"]
+    variants = ["proposed", "pid", "ipid_rbf", "robust_unfiltered", "proposed", *PEER_LAWS]
     for i, var in enumerate(variants):
         f = rng.uniform(0.5, 2.0, 4)
         c = replace(cp, variant=var,
@@ -298,6 +368,16 @@ def _random_cases(paper, seed):
                     pid_kp=tuple(float(x) for x in 8.0 * f), kappa=tuple(float(x) for x in rng.uniform(0, 1, 4)))
         if i == 4:
             c = replace(c, memory="ipid_only", accel_estimate="position_second_difference")
+        if var == "adrc":
+            wc = tuple(float(x) for x in np.array([4.0, 12.0, 12.0, 8.0]) * f)
+            c = replace(c, law_params={"adrc.omega_c": wc, "adrc.omega_o": tuple(float(x) for x in
+                                                                               rng.uniform(3.0, 12.0, 4) * wc),
+                                       "adrc.b0_scale": tuple(float(x) for x in rng.uniform(0.6, 1.5, 4))})
+        if var == "px4_cascade":
+            c = replace(c, law_params={"px4_cascade.rate_p": tuple(float(x) for x in 30.0 * f[1:]),
+                                       "px4_cascade.rate_d": tuple(float(x) for x in rng.uniform(0.0, 0.5, 3)),
+                                       "px4_cascade.z_vel_p": float(4.0 * f[0]),
+                                       "px4_cascade.dterm_cutoff": float(rng.uniform(5.0, 60.0))})
         cases.append(K.Case(plant, c, draw_variation(spec, seed, i)))
     return cases
 

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from conftest import ParamSetter, make_ros_env, next_domain_id, starts_dds
+from quad_rbf_ipid.laws.law_template import TemplateLaw
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "quad_law_example"
@@ -200,17 +201,49 @@ def test_peer_baselines_fly_the_paper_spiral(law):
     assert "rate_sp" in r.series if law == "px4_cascade" else r.series["eso_f"].shape == (6000, 4)
 
 
-def test_an_uncompiled_law_runs_headless_on_the_reference_path(capfd):
+TEMPLATE = "quad_rbf_ipid.laws.law_template:TemplateLaw"
+
+
+class UnknownStep(TemplateLaw):
+    """A law naming a compiled step the kernel does not have: the reference path, as without one."""
+
+    KERNEL_STEP = "no_such_step"
+
+
+@pytest.mark.parametrize("law, said", [
+    (TEMPLATE, f"law {TEMPLATE!r} has no compiled step"),
+    (f"{__name__}:UnknownStep", "(KERNEL_STEP 'no_such_step') has no compiled step"),
+])
+def test_an_uncompiled_law_runs_headless_on_the_reference_path(capfd, monkeypatch, law, said):
+    """A law without a compiled step (KERNEL_STEP None, or a name not in the kernel's LAW_STEPS): headless
+    runs take the reference loop, said once per process; a batch mixing it with compiled laws keeps
+    the order."""
     from sim_node.experiments import kernel
     from sim_node.experiments.runner import run_profile
 
-    k = kernel.run_profile("paper", "adrc", 0.5)
-    ref = run_profile("paper", "adrc", 0.5)
+    monkeypatch.setattr(kernel, "_TOLD", set())
+    capfd.readouterr()
+    assert kernel.compiled_terms(_plant_and(law)[1]) is None
+    k = kernel.run_profile("paper", law, 0.5)
+    ref = run_profile("paper", law, 0.5)
     assert np.array_equal(k.series["state"], ref.series["state"])
-    assert "no compiled step" in capfd.readouterr().err
-    prof_cases = kernel.simulate_many([kernel.Case(*_plant_and(v), name=v) for v in ("proposed", "adrc", "pid")],
-                                      steps=300)
-    assert [b.metrics["controller"] for b in prof_cases] == ["proposed", "adrc", "pid"]
+    names = ("proposed", "adrc", law, "px4_cascade", "pid")
+    prof_cases = kernel.simulate_many([kernel.Case(*_plant_and(v), name=v) for v in names], steps=300)
+    assert [b.metrics["controller"] for b in prof_cases] == list(names)
+    err = capfd.readouterr().err
+    assert err.count("no compiled step") == 1 and said in err, err       # once, and only for this law
+
+
+def test_the_peer_baselines_declare_their_compiled_step():
+    from quad_rbf_ipid.laws.registry import resolve
+    from sim_node.experiments import kernel
+
+    for name, step in (("adrc", "adrc"), ("px4_cascade", "px4_cascade"), ("proposed", "ipid_family"),
+                       ("pid", "ipid_family")):
+        assert resolve(name).KERNEL_STEP == step
+        assert kernel.compiled_terms(_plant_and(name)[1]).step == kernel.LAW_STEPS[step]
+    if kernel.engine() == "kernel":
+        assert kernel.engine_for(_plant_and("adrc")[1]) == "kernel"
 
 
 def _plant_and(variant):

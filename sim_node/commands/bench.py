@@ -17,9 +17,10 @@ Figures (bench.json keys):
   recorded ten-run version);
 * ``controller_step_us``: per variant, the pure :class:`Controller` step;
 * ``*_ratio_to_headless``: each rate divided by ``headless_steps_per_s``;
-* ``kernel_steps_per_s.<variant>`` / ``kernel_ratio_to_reference.<variant>``:
-  the compiled kernel's loop per variant and its ratio to the reference loop
-  (:func:`kernel_figures`).
+* ``kernel_steps_per_s.<law>`` / ``kernel_ratio_to_reference.<law>``:
+  the compiled kernel's loop per registered law with a compiled step (the
+  built-in variants, ``adrc``, ``px4_cascade``) and its ratio to the
+  reference loop (:func:`kernel_figures`).
 
 Rates are steps per wall second of the stepping loop (start-up, discovery and
 shutdown excluded).  The machine may be shared: figures are noisy.
@@ -91,16 +92,19 @@ def controller_step_us(profile: str, steps: int) -> dict[str, float]:
 
 
 def kernel_figures(profile: str, steps: int) -> dict[str, float]:
-    """Compiled kernel (sim_node.experiments.kernel) against the reference loop, per variant.
+    """Compiled kernel (sim_node.experiments.kernel) against the reference loop, per law with a compiled step.
 
-    ``kernel_steps_per_s.<variant>``: one run's loop (law + Eq. 5 plant, no
-    series kept), best of 3; ``kernel_ratio_to_reference.<variant>``: that
-    divided by :func:`sim_node.experiments.runner.simulate` on the same run.  Empty when
-    the kernel is unavailable (the reference path is then all there is).
+    ``kernel_steps_per_s.<law>``: one run's loop (law + Eq. 5 plant, no
+    series kept), best of 3; ``kernel_ratio_to_reference.<law>``: that
+    divided by :func:`sim_node.experiments.runner.simulate` on the same run.  Laws: the
+    built-in variants, then every other registered law whose ``KERNEL_STEP`` the kernel
+    has (``adrc``, ``px4_cascade``).  Empty when the kernel is unavailable (the
+    reference path is then all there is).
     """
     from dataclasses import replace
 
     from quad_rbf_ipid.laws.controller import VARIANTS
+    from quad_rbf_ipid.laws.registry import names
     from sim_node.experiments import kernel
     from sim_node.plant.config import load, plant_from_profile
     from sim_node.experiments.runner import simulate
@@ -110,7 +114,10 @@ def kernel_figures(profile: str, steps: int) -> dict[str, float]:
     prof = load(profile)
     plant, base = plant_from_profile(prof), prof.controller()
     out: dict[str, float] = {}
-    for v in VARIANTS:
+    laws = [*VARIANTS, *(n for n in names() if n not in VARIANTS)]
+    for v in laws:
+        if kernel.compiled_terms(replace(base, variant=v)) is None:      # reference path only: no kernel row
+            continue
         case = kernel.Case(plant, replace(base, variant=v))
         best = 0.0
         for _ in range(3):

@@ -188,3 +188,10 @@ def test_committed_tuned_robust_profile_loads():
     assert cp.variant == "proposed"
     text = T.search_spaces_path().parent.joinpath("tuned_robust.yaml").read_text()
     assert "--robust 16" in text and "held-out sweep" in text
+    # all four laws tuned with the same command, the peer baselines' own values in it
+    assert "--controller proposed,pid,adrc,px4_cascade" in text
+    from quad_rbf_ipid.laws.adrc import ADRCParams
+    from quad_rbf_ipid.laws.px4_cascade import PX4CascadeParams
+
+    assert tuple(cp.law_params["adrc.omega_c"]) != ADRCParams().omega_c
+    assert tuple(cp.law_params["px4_cascade.rate_p"]) != PX4CascadeParams().rate_p

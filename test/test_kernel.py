@@ -132,8 +132,8 @@ def test_peer_law_steps_keep_the_samples_formula(profiles, law, samples):
     run = reference(plant, cp, steps=400)
     ctl = Controller(cp)
     py = ctl.law
-    case = K.Case(plant, cp)
-    P, _, Z = K._pack(case, len(cp.rbf_centers))
+    arr = K._alloc([K.Case(plant, cp)], 400, False)
+    P, Z = arr["P"][0], arr["Z"][0]
     ur, sig = np.zeros(4), np.zeros(K.LAW_SIGNAL_WIDTH)
     h = cp.h
     rng = np.random.default_rng(samples)

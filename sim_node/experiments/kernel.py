@@ -1081,14 +1081,14 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     I[I_NOISY] = var.has_noise
     I[I_APPLIED] = cp.tde_feedback == "applied"
     I[I_M] = M
+    pack_law = _LAW_PACKERS.get(law.step)          # a law with a step of its own: its configured numbers
+    if pack_law is not None:
+        pack_law(make_law(cp), P)
     Z = np.zeros(NZ_FIXED + 4 * M)
     Z[0:12] = pl.initial_state
     Z[ZRHO:ZRHO + 4] = cp.rho0
     for i in range(4):
         Z[NZ_FIXED + i * M:NZ_FIXED + (i + 1) * M] = cp.rbf_w0
-    pack_law = _LAW_PACKERS.get(law.step)          # a law with a step of its own: its configured numbers
-    if pack_law is not None:
-        pack_law(make_law(cp), P)
     return P, I, Z
 
 

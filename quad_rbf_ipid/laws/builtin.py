@@ -22,7 +22,7 @@ once, in the module of the code that uses it), held by
 :class:`~quad_rbf_ipid.laws.controller.ControllerParams` (``PARTS``) with the
 family's switches ``memory``, ``accel_estimate`` and ``model.mass``; the
 compiled kernel (``sim_node.experiments.kernel``) implements
-them (``KERNEL_TERMS``).  Switching between them live keeps the adaptive
+them (``KERNEL_STEP = "ipid_family"`` with their ``KERNEL_TERMS``).  Switching live keeps the adaptive
 state (:meth:`BuiltinLaw.take_state_from`), as one composed controller did.
 
 Per step (doc/equations.md §13): u(t-h) := the applied input ``u_prev`` (``ipid_only``:

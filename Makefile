@@ -84,9 +84,12 @@ $(VENV)/.deps: $(VENV)/.created requirements.txt requirements-ray.txt requiremen
 
 # 3. this package (non-editable); stale build/lib would leak deleted modules
 #    into the wheel, so it is removed first.
+#    Then the compiled kernel is built ahead of time (numba.pycc, ~10 s) so a headless run needs
+#    no numba import (sim_node/experiments/kernel_aot.py); if that fails, numba's JIT serves.
 $(VENV)/.installed: $(VENV)/.deps $(PKG_SOURCES)
 	rm -rf build/lib build/bdist.* quad_rbf_ipid.egg-info
 	$(PIP) install --no-deps --force-reinstall .
+	cd $(VENV) && ./bin/python -m sim_node.experiments.kernel_aot || true
 	touch $@
 
 # pytest's own exit codes are passed through, including 5 (no tests

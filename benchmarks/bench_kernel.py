@@ -89,8 +89,11 @@ def main() -> None:  # noqa: C901 - a flat script
     prof = load(a.profile)
     plant, cp = plant_from_profile(prof), prof.controller()
     cores = local_cores()
+    kernel._jit()
+    aot = kernel._aot()
     print(f"bench_kernel: profile {prof.name}, {cores} cores, numba threads {kernel.numba.get_num_threads()}, "
-          f"load average {os.getloadavg()[0]:.2f} at start")
+          f"load average {os.getloadavg()[0]:.2f} at start; one-core runs on "
+          + (f"the ahead-of-time build ({Path(aot.__file__).name})" if aot else "numba's JIT (no kernel_aot build)"))
     line("figure", "value", "goal", "ratio")
 
     # 1. one run in the loop (law + plant; no series kept), and the reference loop on the same run
@@ -129,6 +132,9 @@ def main() -> None:  # noqa: C901 - a flat script
         times = [wall(base) for _ in range(a.process_reps)]
         t_proc = statistics.median(times)
         t_py = wall(base + ["--engine", "python"])
+        jit_env = {**os.environ, "QUADSIL_KERNEL_AOT": "0"}
+        wall(base, jit_env)
+        t_jit = statistics.median([wall(base, jit_env) for _ in range(a.process_reps)])
     rp = None
     if a.rotorpy_python:
         t0 = time.perf_counter()
@@ -139,6 +145,8 @@ def main() -> None:  # noqa: C901 - a flat script
     line(f"`quadsil sim` whole process, {plant.duration:g} s run, median of {a.process_reps} [s]", f"{t_proc:.3f}",
          "<= 0.5; >= 100x RotorPy", ratio)
     line("same with --engine python [s]", f"{t_py:.3f}", "", f"{t_py / t_proc:.1f}x the kernel process")
+    line("same on numba's JIT (QUADSIL_KERNEL_AOT=0), median [s]", f"{t_jit:.3f}", "",
+         f"{t_jit / t_proc:.1f}x the process above" + (f"; {rp / t_jit:.0f}x RotorPy" if rp else ""))
     if rp:
         line("RotorPy 3.0.0, its loop only [steps/s]", f"{int(rp_steps) / float(rp_loop):,.0f}", "",
              f"kernel loop {best / (int(rp_steps) / float(rp_loop)):,.0f}x")

@@ -455,23 +455,7 @@ def encode_clock(ns: int) -> bytes:
 QUATERNION_NORM_TOLERANCE = 1e-3
 
 
-@dataclass(frozen=True)
-class OdometryLimits:
-    """Physical plausibility of a measured state: a sample beyond these is malformed.
-
-    Defaults lie far outside anything the rig flies, even while a run diverges
-    (the plant stops at |position| > 100 m or |phi|, |theta| > pi/2; a
-    diverging vehicle with a tiny inertia was seen at 1.7e3 rad/s), and far
-    inside what breaks the arithmetic, so a finite but absurd sample (1e300 m)
-    is skipped instead of being fed to the law.
-    """
-
-    position_m: float = 1.0e5            #: |x|, |y|, |z| [m]
-    velocity_mps: float = 1.0e4          #: each body-frame linear velocity component [m/s]
-    angular_velocity_radps: float = 1.0e4  #: each body rate p, q, r [rad/s]
-
-
-DEFAULT_ODOMETRY_LIMITS = OdometryLimits()
+from quad_rbf_ipid.odometry_limits import DEFAULT_ODOMETRY_LIMITS, OdometryLimits  # noqa: E402 - re-exported
 
 
 def odometry_problem(position: Sequence[float], orientation: Sequence[float], linear: Sequence[float],

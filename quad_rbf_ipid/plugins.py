@@ -16,12 +16,54 @@ broken entry point is reported once and skipped; a bad name is an error naming w
 from __future__ import annotations
 
 import importlib
+import os
 import re
 import sys
 from typing import Any, Callable
 
 _DOTTED = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*")
 _WARNED: set[str] = set()
+
+
+def entry_points_of(group: str) -> list[tuple[str, str]]:
+    """``(name, "module:attr")`` of every entry point in ``group``, from the ``entry_points.txt`` of each
+    distribution (``*.dist-info``, ``*.egg-info``) on ``sys.path``; of several distributions of one
+    name the first on the path counts, as with :func:`importlib.metadata.entry_points`.
+
+    Read directly rather than through :mod:`importlib.metadata`, which imports the ``email`` package
+    to parse distribution metadata this never needs: 30 ms of import plus ~6 ms per group over the
+    ~400 distributions of a ROS venv, against ~1.5 ms here (a headless ``quadsil sim`` takes 0.35 s).
+    """
+    out: list[tuple[str, str]] = []
+    seen: set[str] = set()
+    for base in sys.path:
+        try:
+            entries = os.listdir(base or ".")
+        except OSError:
+            continue                               # a zip, a missing directory
+        for d in entries:
+            if not d.endswith((".dist-info", ".egg-info")):
+                continue
+            dist = re.sub(r"[-_.]+", "_", d.rsplit(".", 1)[0].split("-")[0]).lower()
+            if dist in seen:
+                continue
+            seen.add(dist)
+            try:
+                with open(os.path.join(base or ".", d, "entry_points.txt"), encoding="utf-8") as fh:
+                    text = fh.read()
+            except (OSError, UnicodeDecodeError):
+                continue
+            section = None
+            for line in text.splitlines():
+                line = line.strip()
+                if not line or line[0] in "#;":
+                    continue
+                if line.startswith("[") and line.endswith("]"):
+                    section = line[1:-1].strip()
+                elif section == group and "=" in line:
+                    name, _, value = line.partition("=")
+                    out.append((name.strip(), value.split("[", 1)[0].strip()))
+    return out
 
 
 def warn_once(msg: str) -> None:
@@ -49,24 +91,19 @@ class Registry:
         """Registered name → ``module:Class``, this package's first, then the others in name order."""
         if self._registered is not None:
             return self._registered
-        from importlib.metadata import entry_points
-
         found: dict[str, str] = {}
-        try:
-            eps = list(entry_points(group=self.group))
-        except Exception:  # noqa: BLE001 - broken metadata: fall back to the source-tree list
-            eps = []
-        if not all(any(ep.name == n for ep in eps) for n in self.source_tree):
+        eps = entry_points_of(self.group)
+        if not all(any(name == n for name, _ in eps) for n in self.source_tree):
             found.update(self.source_tree)
-        for ep in eps:
-            if ep.name in found and found[ep.name] != ep.value:
-                if ep.value.startswith("quad_rbf_ipid."):
-                    found[ep.name] = ep.value
+        for name, value in eps:
+            if name in found and found[name] != value:
+                if value.startswith("quad_rbf_ipid."):
+                    found[name] = value
                 else:
-                    warn_once(f"{self.kind} {ep.name!r} is registered twice ({found[ep.name]} and {ep.value}); "
+                    warn_once(f"{self.kind} {name!r} is registered twice ({found[name]} and {value}); "
                               "keeping the first")
                 continue
-            found.setdefault(ep.name, ep.value)
+            found.setdefault(name, value)
         own = [k for k in self.source_tree if k in found]
         self._registered = {**{k: found[k] for k in own}, **{k: found[k] for k in sorted(found) if k not in own}}
         return self._registered

@@ -34,7 +34,7 @@ from quad_rbf_ipid.laws import registry
 from quad_rbf_ipid.laws.controller import MEMORIES, PARTS, TDE_FEEDBACKS, ControllerParams, law_params_of
 from quad_rbf_ipid.laws.interface import PER_AXIS, declarations
 from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES
-from quad_rbf_ipid.messages import DEFAULT_ODOMETRY_LIMITS
+from quad_rbf_ipid.odometry_limits import DEFAULT_ODOMETRY_LIMITS
 from quad_rbf_ipid.trajectory import TRAJECTORIES
 
 DOUBLE, DOUBLE_ARRAY, STRING, BOOL, INTEGER = "double", "double_array", "string", "bool", "integer"
@@ -536,14 +536,28 @@ def load_profile(profile: str, schemas: Mapping[str, Schema]) -> Profile:
     return parse_profile(data, schemas, name=path.stem, path=str(path))
 
 
+#: parsed YAML files of this process: (path, mtime [ns], size) -> data (a command reads its profile several
+#: times; the pure-Python, limit-checking parser takes ~10 ms per profile)
+_YAML_CACHE: dict[tuple[str, int, int], Any] = {}
+
+
 def read_yaml(path: str | os.PathLike) -> Any:
     """A YAML file parsed with :mod:`quad_rbf_ipid.safe_yaml`'s limits (size, depth, no anchors or
     aliases, no duplicate keys, UTF-8 only); any problem is a one-line :class:`ProfileError` naming
-    the file."""
+    the file.  A file unchanged since this process last read it (same mtime and size) is not parsed
+    again; the caller gets its own copy."""
+    import copy
+
     from quad_rbf_ipid.safe_yaml import YamlLimitError, load_yaml_file
 
     try:
-        return load_yaml_file(path)
+        st = os.stat(path)
+        key = (os.path.abspath(path), st.st_mtime_ns, st.st_size)
+        if key not in _YAML_CACHE:
+            if len(_YAML_CACHE) > 64:
+                _YAML_CACHE.clear()
+            _YAML_CACHE[key] = load_yaml_file(path)
+        return copy.deepcopy(_YAML_CACHE[key])
     except YamlLimitError as exc:
         raise ProfileError(str(exc), path=str(path)) from None
     except OSError as exc:

@@ -48,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sim_node.rig.sil import use_fastdds_profile
+    from sim_node.rig.dds_profile import use_fastdds_profile
 
     use_fastdds_profile(os.environ)          # the nodes' DDS settings for quadsil's own participants too
     parser = build_parser()

@@ -11,6 +11,7 @@ check that both paths stop at the same sample with the same reason.
 import os
 import subprocess
 import sys
+from pathlib import Path
 from dataclasses import replace
 
 import numpy as np
@@ -302,7 +303,7 @@ def test_forced_fallback_says_so_once():
               "from sim_node.plant.config import load, plant_from_profile\np = load('paper')\n"
               "for _ in range(2):\n    K.simulate(plant_from_profile(p), p.controller(), steps=50)\n"
               "print(K.engine())\n")
-    out = _run_py(broken, {"QUADSIL_ENGINE": ""})
+    out = _run_py(broken, {"QUADSIL_ENGINE": "", "QUADSIL_KERNEL_AOT": "0"})     # no compiler, no build
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "python"
     assert out.stderr.count("compiled kernel unavailable") == 1
@@ -426,7 +427,8 @@ def test_quadsil_sim_without_numba_prints_the_same_numbers_and_says_so_once(tmp_
     outs = {}
     for name, block in (("kernel", ""), ("fallback", "sys.modules['numba'] = None\n")):
         p = subprocess.run([sys.executable, "-c", code.format(block=block), str(tmp_path / name)],
-                           capture_output=True, text=True, timeout=240, env={**os.environ, "QUADSIL_ENGINE": ""})
+                           capture_output=True, text=True, timeout=240,
+                           env={**os.environ, "QUADSIL_ENGINE": "", "QUADSIL_KERNEL_AOT": "0"})
         assert p.returncode == 0, p.stderr
         outs[name] = p
     assert outs["kernel"].stdout == outs["fallback"].stdout
@@ -436,3 +438,58 @@ def test_quadsil_sim_without_numba_prints_the_same_numbers_and_says_so_once(tmp_
     for c in ("proposed", "pid"):
         assert (tmp_path / "kernel" / c / "metrics.json").read_text() == \
             (tmp_path / "fallback" / c / "metrics.json").read_text()
+
+
+@pytest.fixture(scope="module")
+def aot_module(tmp_path_factory):
+    """The ahead-of-time build for this kernel source: the one `make venv` made, else built here (~10 s)."""
+    from sim_node.experiments import kernel_aot
+
+    mod = kernel_aot.load()
+    if mod is None:
+        where = tmp_path_factory.mktemp("aot")
+        kernel_aot.build(where, quiet=True)
+        mod = kernel_aot.load(where)
+    assert mod is not None
+    return mod
+
+
+@pytest.mark.parametrize("variant", ["proposed", "pid", "adrc", "px4_cascade"])
+@pytest.mark.parametrize("trajectory", ["spiral", "step"])
+def test_the_ahead_of_time_build_equals_the_jit_kernel_bit_for_bit(profiles, aot_module, monkeypatch, variant,
+                                                                   trajectory):
+    """The kernel_aot build is the same code through the same compiler: every recorded series of a run
+    is identical to the JIT kernel's (and so to the reference at 1e-9, like the JIT kernel)."""
+    plant, cp = profiles["tuned"]
+    cp = replace(cp, variant=variant, trajectory_type=trajectory)
+    monkeypatch.setitem(K._STATE, "aot", aot_module)
+    a = K.simulate(plant, cp, steps=3000)
+    monkeypatch.setitem(K._STATE, "aot", False)
+    b = K.simulate(plant, cp, steps=3000)
+    assert K._jit_ready() and a.series.keys() == b.series.keys()
+    for key in a.series:
+        assert np.array_equal(a.series[key], b.series[key], equal_nan=True), key
+    assert_same(reference(plant, cp, steps=3000).series, a.series)
+
+
+@pytest.mark.cli
+def test_quadsil_sim_on_the_ahead_of_time_build_needs_no_numba(tmp_path, aot_module):
+    """With the build there, `quadsil sim` runs compiled with numba unimportable, prints what the JIT
+    kernel prints, and never imports numba."""
+    code = ("import sys\n{block}from sim_node.cli import main\n"
+            "rc = main(['sim', '--duration', '2', '--out', sys.argv[1]])\n"
+            "print('numba imported:', sys.modules.get('numba') is not None)\nsys.exit(rc)\n")
+    where = str(Path(aot_module.__file__).parent)
+    outs = {}
+    for name, block, env in (("aot", "sys.modules['numba'] = None\n", {"QUADSIL_KERNEL_AOT_DIR": where}),
+                             ("jit", "", {"QUADSIL_KERNEL_AOT": "0"})):
+        p = subprocess.run([sys.executable, "-c", code.format(block=block), str(tmp_path / name)],
+                           capture_output=True, text=True, timeout=240,
+                           env={**os.environ, "QUADSIL_ENGINE": "", **env})
+        assert p.returncode == 0, p.stderr
+        outs[name] = p
+    assert "unavailable" not in outs["aot"].stderr and "engine kernel" in outs["aot"].stderr
+    assert outs["aot"].stdout.replace("numba imported: False", "") == \
+        outs["jit"].stdout.replace("numba imported: True", "")
+    assert "numba imported: False" in outs["aot"].stdout
+    assert (tmp_path / "aot" / "metrics.json").read_text() == (tmp_path / "jit" / "metrics.json").read_text()

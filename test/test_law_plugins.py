@@ -445,3 +445,23 @@ def test_a_laws_nominal_model_is_not_another_laws_tuned_parameter():
     c = simulate(plant, replace(cp, model_m_bar=(0.2, 0.001, 0.001, 0.002)))
     assert np.array_equal(a.series["state"], b.series["state"])
     assert not np.array_equal(a.series["state"], c.series["state"])
+
+
+def test_entry_points_are_read_as_importlib_metadata_reads_them(tmp_path, monkeypatch):
+    """plugins.entry_points_of (read without importlib.metadata, for start-up time) finds what
+    importlib.metadata.entry_points finds, extras stripped, the first distribution of a name winning."""
+    import importlib.metadata as im
+
+    from quad_rbf_ipid.plugins import entry_points_of
+
+    for group in ("console_scripts", "quad_rbf_ipid.laws"):
+        assert sorted(entry_points_of(group)) == sorted(
+            (e.name, e.value.split("[")[0].strip()) for e in im.entry_points(group=group))
+    for where, value in (("a", "first_pkg.mod:Law"), ("b", "second_pkg.mod:Law")):
+        d = tmp_path / where / "my_laws-1.0.dist-info"
+        d.mkdir(parents=True)
+        (d / "entry_points.txt").write_text(f"[other]\nx = y:z\n\n[quad_rbf_ipid.laws]\n# a comment\n"
+                                            f"my_law = {value} [extra]\n")
+    monkeypatch.setattr(sys, "path", [str(tmp_path / "a"), str(tmp_path / "b"), str(tmp_path / "missing")])
+    assert entry_points_of("quad_rbf_ipid.laws") == [("my_law", "first_pkg.mod:Law")]
+    assert entry_points_of("other") == [("x", "y:z")]

@@ -48,13 +48,20 @@ are accumulated on the fly; the full series is recorded only when asked
 (``record=True``: ``quadsil sim``, tests).  A sweep therefore holds only
 ``O(runs in a chunk)`` numbers (:func:`state_bytes`).
 
-Engine choice: :func:`engine` is ``"kernel"`` when numba imports and the
-kernel compiles, else ``"python"`` (the reference path, announced once on
-stderr).  ``QUADSIL_ENGINE=python`` forces the reference path.  Compiled code
-is cached (``@njit(cache=True)``); when the installed package directory is
-not writable (a colcon install into a system prefix) the cache goes to
-``$NUMBA_CACHE_DIR`` or, if unset, ``$XDG_CACHE_HOME/quad_rbf_ipid/numba``
-(``~/.cache/...``).
+Engine choice: :func:`engine` is ``"kernel"`` when the compiled kernel is
+there, else ``"python"`` (the reference path, announced once on stderr).
+``QUADSIL_ENGINE=python`` forces the reference path.  "There" means either
+
+* the ahead-of-time build of this very source (:mod:`sim_node.experiments.kernel_aot`,
+  made by ``make venv``): one-core runs (``quadsil sim``, a single case)
+  load it without importing numba at all, which is most of a short run's
+  start-up; or
+* numba's JIT: the functions marked :func:`compiled` become numba
+  dispatchers on first need (:func:`_jit`), parallel batches and odometry
+  noise always take this path.  Compiled code is cached (``cache=True``);
+  when the installed package directory is not writable (a colcon install
+  into a system prefix) the cache goes to ``$NUMBA_CACHE_DIR`` or, if unset,
+  ``$XDG_CACHE_HOME/quad_rbf_ipid/numba`` (``~/.cache/...``).
 """
 
 from __future__ import annotations
@@ -203,26 +210,77 @@ def _cache_dir_fallback(here: Path | None = None, env: Any = None,
         env["NUMBA_CACHE_DIR"] = str(base / "quad_rbf_ipid" / "numba")
 
 
-_NUMBA_ERROR: str | None = None
-try:
-    if os.environ.get("QUADSIL_ENGINE", "").strip().lower() == "python":
-        raise ImportError("QUADSIL_ENGINE=python")
-    _cache_dir_fallback()
-    import numba
-    from numba import njit, prange
-except Exception as exc:  # noqa: BLE001 - any failure means: reference path
-    numba = None
-    _NUMBA_ERROR = f"{type(exc).__name__}: {exc}"
-
-    def njit(*a, **k):           # type: ignore[no-redef]
-        def deco(f):
-            return f
-        return deco if not (a and callable(a[0])) else a[0]
-
-    prange = range               # type: ignore[assignment]
+#: the functions below that numba compiles (name, njit options), in definition order; see :func:`_jit`
+_COMPILED: list[tuple[str, dict[str, Any]]] = []
 
 
-_STATE: dict[str, Any] = {"checked": False, "ok": False, "error": _NUMBA_ERROR, "told": False}
+def compiled(**options: Any) -> Callable[[Callable], Callable]:
+    """Mark a kernel function for numba's nopython compiler (``options``: ``numba.njit``'s).
+
+    Nothing is compiled, and numba is not imported, when the module is: :func:`_jit` replaces every
+    marked function in this module's globals by its numba dispatcher on first need, so a run that
+    uses the ahead-of-time build (:mod:`sim_node.experiments.kernel_aot`) never imports numba.  Until
+    then the functions are plain Python (the same code; ``prange`` is ``range``).
+    """
+    def mark(f: Callable) -> Callable:
+        _COMPILED.append((f.__name__, dict(options)))
+        return f
+    return mark
+
+
+numba: Any = None                # the numba module, once _jit() imported it
+prange = range                   # numba.prange once _jit() ran
+
+_STATE: dict[str, Any] = {"checked": False, "ok": False, "error": None, "told": False, "jit": None,
+                          "warm": False, "aot": None}
+
+
+def _jit() -> bool:
+    """Import numba and put the dispatcher of every :func:`compiled` function in this module's globals
+    (once per process; the calls between them resolve to the dispatchers at compile time).  False, with
+    the reason in ``_STATE["error"]``, when numba is missing, broken, or ``QUADSIL_ENGINE=python``."""
+    if _STATE["jit"] is None:
+        try:
+            if os.environ.get("QUADSIL_ENGINE", "").strip().lower() == "python":
+                raise ImportError("QUADSIL_ENGINE=python")
+            _cache_dir_fallback()
+            import numba as nb
+
+            g = globals()
+            g["numba"], g["prange"] = nb, nb.prange
+            for name, options in _COMPILED:
+                g[name] = nb.njit(**options)(g[name])
+            _STATE["jit"] = True
+        except Exception as exc:  # noqa: BLE001 - any failure means: no JIT
+            _STATE["jit"] = False
+            _STATE["error"] = f"{type(exc).__name__}: {exc}"
+    return bool(_STATE["jit"])
+
+
+def _aot() -> Any:
+    """The ahead-of-time build of this kernel (:mod:`sim_node.experiments.kernel_aot`) when one was made for
+    this very source, numpy and Python, else None (checked once; ``QUADSIL_KERNEL_AOT=0`` or
+    ``QUADSIL_ENGINE=python`` turn it off)."""
+    if _STATE["aot"] is None:
+        _STATE["aot"] = False
+        env = os.environ
+        if env.get("QUADSIL_KERNEL_AOT", "1").strip() not in ("0", "off", "no") and \
+                env.get("QUADSIL_ENGINE", "").strip().lower() != "python":
+            from sim_node.experiments import kernel_aot
+
+            _STATE["aot"] = kernel_aot.load() or False
+    return _STATE["aot"] or None
+
+
+def _serial() -> Callable:
+    """The one-core entry point: the ahead-of-time build's when there is one, else numba's."""
+    aot = _aot()
+    return aot.advance_serial if aot is not None else advance_serial
+
+
+def _fill(name: str) -> Callable:
+    aot = _aot()
+    return getattr(aot, name) if aot is not None else globals()[name]
 
 
 def _say_once(msg: str) -> None:
@@ -232,19 +290,30 @@ def _say_once(msg: str) -> None:
 
 
 def kernel_available() -> bool:
-    """True when the compiled kernel imports and compiles (checked once per process)."""
+    """True when the compiled kernel is there: the ahead-of-time build for this source, or numba imports
+    and the kernel compiles (or loads from numba's cache); checked once per process."""
     if not _STATE["checked"]:
         _STATE["checked"] = True
-        if numba is None:
-            _STATE["ok"] = False
+        if _aot() is not None:
+            _STATE["ok"] = True
         else:
-            try:
-                _warm()
-                _STATE["ok"] = True
-            except Exception as exc:  # noqa: BLE001 - compilation failed: reference path
-                _STATE["ok"] = False
-                _STATE["error"] = f"{type(exc).__name__}: {exc}"
+            _STATE["ok"] = _jit_ready()
     return bool(_STATE["ok"])
+
+
+def _jit_ready() -> bool:
+    """numba's kernel compiled (or loaded from its cache) on a tiny case (once)."""
+    if not _jit():
+        return False
+    if not _STATE["warm"]:
+        try:
+            _warm()
+            _STATE["warm"] = True
+        except Exception as exc:  # noqa: BLE001 - compilation failed: reference path
+            _STATE["error"] = f"{type(exc).__name__}: {exc}"
+            _STATE["jit"] = False
+            return False
+    return True
 
 
 def engine(requested: str | None = None) -> str:
@@ -265,7 +334,7 @@ def engine(requested: str | None = None) -> str:
 
 def set_threads(n: int) -> None:
     """Threads the parallel kernel uses in this process (no-op without numba)."""
-    if numba is not None:
+    if _jit():
         numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
 
 
@@ -273,7 +342,7 @@ def set_threads(n: int) -> None:
 # the compiled loop
 # ---------------------------------------------------------------------------
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(cache=True, nogil=True, error_model="numpy")
 def _diverged(s):
     """doc/equations.md §13: non-finite state, |phi| or |theta| > pi/2, or |position| > 100 m."""
     for i in range(12):
@@ -284,7 +353,7 @@ def _diverged(s):
     return math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) > POSITION_LIMIT
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(cache=True, nogil=True, error_model="numpy")
 def _reference(traj, tp, t, ref):
     """The 12-value reference at ``t`` [s] (quad_rbf_ipid.trajectory, doc/equations.md §6), same operations.
 
@@ -349,7 +418,7 @@ def _reference(traj, tp, t, ref):
     ref[11] = 0.0
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(cache=True, nogil=True, error_model="numpy")
 def fill_refs(REFT, TRAJ, TP, h, k0):
     """REFT[g, j] = the reference of trajectory group g at t = (k0 + j) h, shared by its runs."""
     for g in range(REFT.shape[0]):
@@ -357,7 +426,7 @@ def fill_refs(REFT, TRAJ, TP, h, k0):
             _reference(TRAJ[g], TP[g], (k0 + j) * h, REFT[g, j])
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(cache=True, nogil=True, error_model="numpy")
 def _adrc_step(p, z, k, h, samples, x, v, xd, xd1, xd2, ur, sig):
     """:meth:`quad_rbf_ipid.laws.adrc.ADRC.step`, the same operations in the same order.
 
@@ -400,7 +469,7 @@ def _adrc_step(p, z, k, h, samples, x, v, xd, xd1, xd2, ur, sig):
         sig[8 + i] = z3
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(cache=True, nogil=True, error_model="numpy")
 def _px4_step(p, z, k, h, samples, sm, e, xd1, xd2, ur, sig):
     """:meth:`quad_rbf_ipid.laws.px4_cascade.PX4Cascade.step`, the same operations in the same order.
 
@@ -441,7 +510,7 @@ def _px4_step(p, z, k, h, samples, sm, e, xd1, xd2, ur, sig):
     ur[0] = (p[XGAIN] * p[XG] + ur[0]) / c
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(cache=True, nogil=True, error_model="numpy")
 def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record):  # noqa: C901 - one loop on purpose
     """Advance run ``r`` over samples ``k0 <= k < min(k1, n)`` (doc/equations.md §13); see the module docstring.
 
@@ -933,21 +1002,21 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
             return
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(cache=True, nogil=True, error_model="numpy")
 def advance_serial(k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record):
     """Every run over samples [k0, k1), one after the other (one core)."""
     for r in range(P.shape[0]):
         _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+@compiled(cache=True, nogil=True, error_model="numpy", parallel=True)
 def advance_parallel(k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record):
     """Every run over samples [k0, k1), runs spread over the cores (``prange``)."""
     for r in prange(P.shape[0]):
         _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(cache=True, nogil=True, error_model="numpy")
 def fill_sines(SIN, FPH, h, k0):
     """SIN[g, j] = sin(f_i t + p_i), i = 0..5, at t = (k0 + j) h, t + h/2, t + h (Eq. 42's sines).
 
@@ -969,7 +1038,7 @@ def fill_sines(SIN, FPH, h, k0):
                 SIN[g, j, 12 + i] = math.sin(f * te + ph)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@compiled(cache=True, nogil=True, error_model="numpy")
 def draw_noise(rng, std, out):
     """``out[:] = rng.standard_normal(out.shape) * std`` for a (block, 12) ``out``, without the GIL.
 
@@ -1329,7 +1398,10 @@ def simulate_many(
     streams = [NoiseStream(v.noise_std, v.noise_seed) if v.has_noise else None for v in vars_]
     any_noise = any(s is not None for s in streams)
     par = (R > 1) if parallel is None else bool(parallel)
-    adv = _parallel_entry() if par else advance_serial
+    if par or any_noise:                   # prange and numba's Generator: the JIT kernel
+        _jit_ready()
+    adv = _parallel_entry() if par else _serial()
+    fill_sines_, fill_refs_ = _fill("fill_sines"), _fill("fill_refs")
     stopped: list[int | None] = [None] * R
     t0 = time.perf_counter()
     step = sines.shape[1]
@@ -1367,9 +1439,9 @@ def simulate_many(
                 f.result()
             pending = draw(bufs[(b + 1) % 2]) if k1 < n else []
         SIN = sines[:, :k1 - k0]
-        fill_sines(SIN, FPH, h, k0)
+        fill_sines_(SIN, FPH, h, k0)
         REFT = arr["REF"][:, :k1 - k0]
-        fill_refs(REFT, arr["TRAJ"], arr["TP"], h, k0)
+        fill_refs_(REFT, arr["TRAJ"], arr["TP"], h, k0)
         adv(k0, k1, n, P, Iv, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
     for f in pending:
         f.result()
@@ -1563,6 +1635,8 @@ def _warm() -> None:
 
 def _parallel_entry():
     """The prange entry point, compiled (or loaded) on first use; the serial one if that fails."""
+    if _STATE.get("parallel") is None and not _jit_ready():
+        _STATE["parallel"] = _serial()
     if _STATE.get("parallel") is None:
         try:
             P = np.zeros((1, NP_FIXED + 5))

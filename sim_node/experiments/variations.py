@@ -28,7 +28,7 @@ Generator per run index: run i's variation depends only on ``(seed, i)``.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -80,7 +80,9 @@ class Variation:
         return replace(plant, params=params, disturbance=dist, initial_state=init)
 
     def to_dict(self) -> dict[str, Any]:
-        return jsonable(asdict(self))
+        """The fields as JSON values (tuples as lists; flat fields, so no deep copy: a batch makes one per run)."""
+        return {f.name: (list(v) if isinstance(v, tuple) else v)
+                for f in fields(self) for v in (getattr(self, f.name),)}
 
 
 NOMINAL = Variation()

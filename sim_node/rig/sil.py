@@ -62,6 +62,7 @@ from quad_rbf_ipid.laws import registry
 from quad_rbf_ipid.profile import ProfileError
 from quad_rbf_ipid.ros_params import param_text
 from sim_node.plant.config import MODES, PLANT_SCHEMA, load, plant_from_profile
+from sim_node.rig.dds_profile import fastdds_profile, use_fastdds_profile
 
 #: Domain ids chosen by run_sil when none is given (tests use their own ranges below 100).
 AUTO_DOMAIN_RANGE = (100, 200)
@@ -188,34 +189,6 @@ def pick_domain_id(domain_id: int | None = None) -> int:
         return int(env)
     rng = random.Random(os.getpid() * 1_000_003 + time.monotonic_ns())
     return rng.randrange(*auto_domain_range())
-
-
-def fastdds_profile(name: str = "fastdds_sil.xml") -> str | None:
-    """``config/NAME`` (source tree or installed share/), or None if neither exists.
-
-    ``fastdds_sil.xml``: every participant of a run; ``fastdds_recorder.xml``: the recorder's
-    (readers over UDP only, so a dead recorder cannot block the loop's writers; see the XML).
-    """
-    from quad_rbf_ipid.profile import config_dirs
-
-    for d in config_dirs():
-        p = Path(d) / name
-        if p.is_file():
-            return str(p)
-    return None
-
-
-def use_fastdds_profile(env: MutableMapping[str, str]) -> None:
-    """Point ``env`` at :func:`fastdds_profile` unless FASTRTPS_DEFAULT_PROFILES_FILE is set already.
-
-    The short DDS participant lease keeps a SIGKILLed peer from stalling the loop for 20 s (see the
-    XML).  Set it for *every* participant of a run, this process's own included: a participant
-    without it discovered the nodes' /clock writer late in 4 of 7 runs (test_bag_e2e), all with
-    it in 8 of 8.  Fast DDS reads the variable when a process creates its first participant.
-    """
-    profile = fastdds_profile()
-    if profile is not None:
-        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", profile)
 
 
 def child_env(domain_id: int, extra: Mapping[str, str] | None = None) -> dict[str, str]:

@@ -1,0 +1,148 @@
+"""The compiled kernel built ahead of time: a headless run without importing numba.
+
+:mod:`sim_node.experiments.kernel` is compiled by numba when first used, and numba's cache makes that
+a load rather than a compilation; but importing numba and loading its cache still cost about 0.3-0.4 s
+of a ``quadsil sim`` process (measured: numba import 160-300 ms, cache load 150-220 ms, the 20 s run
+itself 40 ms).  This module compiles the same functions once, with ``numba.pycc``, into a plain
+extension module whose import needs numpy only:
+
+* :func:`build` (``python -m sim_node.experiments.kernel_aot``; ``make venv`` runs it): the kernel's
+  one-core entry point ``advance_serial`` and its helpers ``fill_refs``, ``fill_sines`` with the
+  array types the kernel passes them;
+* :func:`load`: that module, if one was built for this very kernel source, numpy version and Python
+  (the file name carries a hash of the three), else None.  The kernel then uses numba as before.
+
+It is the kernel's own code compiled by the same compiler, not a third implementation: the kernel
+tests hold whichever path a run takes to the reference at 1e-9, and a test holds the ahead-of-time
+build to numba's JIT bit for bit.  Parallel batches (``prange``) and odometry noise (numba's
+``Generator``) still take the JIT kernel, which tuning and sweeps import once per process anyway.
+
+Where: ``$QUADSIL_KERNEL_AOT_DIR`` if set, else next to the kernel (``__pycache__``) when that is
+writable, else ``$NUMBA_CACHE_DIR``, else ``$XDG_CACHE_HOME/quad_rbf_ipid/numba`` (the kernel's cache
+rule); ``QUADSIL_KERNEL_AOT=0`` ignores any build.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.machinery
+import importlib.util
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+#: the functions built, and their numba signatures (the dtypes and ranks :mod:`kernel` passes)
+SIGNATURES = {
+    "advance_serial": "void(i8, i8, i8, f8[:, :], i8[:, :], f8[:, :], f8[:, :, :], f8[:, :], i8[:, :], "
+                      "f8[:, :, :], f8[:, :, :], f8[:, :, :], f8[:, :, :], b1)",
+    "fill_refs": "void(f8[:, :, :], i8[:], f8[:, :], f8, i8)",
+    "fill_sines": "void(f8[:, :, :], f8[:, :], f8, i8)",
+}
+_KERNEL = Path(__file__).resolve().parent / "kernel.py"
+
+
+def tag() -> str:
+    """Hash of what the build depends on: the kernel's source, numpy's version, Python's version and
+    the machine (the module name carries it, so a stale build is never loaded)."""
+    import numpy
+
+    h = hashlib.sha256(_KERNEL.read_bytes())
+    h.update(f"{numpy.__version__} {sys.version} {platform.machine()} {sorted(SIGNATURES.items())}".encode())
+    return h.hexdigest()[:16]
+
+
+def module_name() -> str:
+    return f"quadsil_kernel_aot_{tag()}"
+
+
+def build_dir() -> Path:
+    """Where the build goes and is looked for (see the module docstring; ``$QUADSIL_KERNEL_AOT_DIR`` first)."""
+    if os.environ.get("QUADSIL_KERNEL_AOT_DIR"):
+        return Path(os.environ["QUADSIL_KERNEL_AOT_DIR"])
+    here = _KERNEL.parent / "__pycache__"
+    try:
+        here.mkdir(exist_ok=True)
+        if os.access(here, os.W_OK):
+            return here
+    except OSError:
+        pass
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return Path(os.environ["NUMBA_CACHE_DIR"])
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "quad_rbf_ipid" / "numba"
+
+
+def _path(name: str, where: Path) -> Path:
+    return where / (name + importlib.machinery.EXTENSION_SUFFIXES[0])
+
+
+def load(where: Path | None = None) -> Any:
+    """The built module for this kernel, or None (no build, a stale one, or one that does not import)."""
+    name = module_name()
+    path = _path(name, where or build_dir())
+    if not path.is_file():
+        return None
+    try:
+        spec = importlib.util.spec_from_file_location(name, path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+    except Exception:  # noqa: BLE001 - an unreadable build is no build: numba's path
+        return None
+    return mod if all(hasattr(mod, f) for f in SIGNATURES) else None
+
+
+def build(where: Path | None = None, *, quiet: bool = False) -> Path:
+    """Compile the kernel's entry points into ``where`` (default :func:`build_dir`); returns the file."""
+    from numba.pycc import CC
+
+    from sim_node.experiments import kernel
+
+    if not kernel._jit():
+        raise RuntimeError(f"numba is not usable: {kernel._STATE['error']}")
+    where = where or build_dir()
+    where.mkdir(parents=True, exist_ok=True)
+    name = module_name()
+    cc = CC(name)
+    cc.output_dir = str(where)
+    cc.verbose = False
+    for fname, sig in SIGNATURES.items():
+        cc.export(fname, sig)(getattr(kernel, fname).py_func)
+    t0 = time.perf_counter()
+    cc.compile()
+    out = _path(name, where)
+    for old in where.glob("quadsil_kernel_aot_*"):
+        if old != out:
+            old.unlink(missing_ok=True)            # builds for an older source
+    if not quiet:
+        print(f"kernel_aot: built {out} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m sim_node.experiments.kernel_aot [--check]``: build (or, with --check, say whether a
+    build for this source is there); exit 0 when there is one afterwards, 1 when not."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m sim_node.experiments.kernel_aot",
+                                 description="Build the compiled kernel ahead of time (numba.pycc), so a headless "
+                                 "run does not import numba.")
+    ap.add_argument("--check", action="store_true", help="only say whether a build for this source exists")
+    args = ap.parse_args(argv)
+    if args.check:
+        mod = load()
+        print(f"kernel_aot: {'built: ' + str(mod.__file__) if mod else 'no build for this source in ' + str(build_dir())}")
+        return 0 if mod else 1
+    try:
+        build()
+    except Exception as exc:  # noqa: BLE001 - no C compiler, no numba: the JIT kernel still works
+        print(f"kernel_aot: not built ({type(exc).__name__}: {exc}); headless runs use numba's JIT kernel",
+              file=sys.stderr)
+        return 1
+    return 0 if load() is not None else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -133,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.check:
         mod = load()
-        print(f"kernel_aot: {'built: ' + str(mod.__file__) if mod else 'no build for this source in ' + str(build_dir())}")
+        print("kernel_aot: " + (f"built: {mod.__file__}" if mod else f"no build for this source in {build_dir()}"))
         return 0 if mod else 1
     try:
         build()

@@ -295,6 +295,30 @@ def test_the_example_law_is_found_and_runs_headless(example_path, tmp_path):
     assert r.returncode == 2 and "unknown law 'pd_hover'" in r.stderr
 
 
+def _run_with_live_sets(dom: int, env: dict, at_ns: int, sets: list, *args: str):
+    """`quadsil run ARGS` (lockstep at real-time factor 1) on domain ``dom``; once /clock passes ``at_ns``
+    a parameter client sets each ``(key, name, value)`` on /controller in turn.  Returns the finished
+    process (exit code 0 asserted) and {key: (successful, reason), or None without an answer}."""
+    result: dict = {}
+
+    def setter():
+        with ParamSetter(dom) as ps:
+            if not ps.wait_for_services(90.0):
+                return
+            ps.wait_sim_time(at_ns, 90.0)
+            for key, name, value in sets:
+                res = ps.set(name, value)
+                result[key] = (res[0].successful, res[0].reason) if res else None
+
+    th = threading.Thread(target=setter, daemon=True)
+    th.start()
+    r = subprocess.run([sys.executable, "-m", "sim_node.cli", "run", *args, "--real-time-factor", "1.0",
+                        "--domain-id", str(dom)], capture_output=True, text=True, timeout=220, env=env)
+    th.join(30)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    return r, result
+
+
 @pytest.mark.timeout(240)
 def test_the_example_law_over_dds_with_a_live_parameter_set(example_path, tmp_path):
     """`quadsil run` (lockstep, two processes, recorder, report) with pd_hover; once /clock passes
@@ -302,25 +326,10 @@ def test_the_example_law_over_dds_with_a_live_parameter_set(example_path, tmp_pa
     dom = next_domain_id()
     env = _env_with(example_path, make_ros_env(dom))
     env["PYTHONPATH"] = str(example_path) + os.pathsep + env.get("PYTHONPATH", "")
-    result: dict = {}
     out = tmp_path / "run"
-
-    def setter():
-        with ParamSetter(dom) as ps:
-            if not ps.wait_for_services(90.0):
-                return
-            ps.wait_sim_time(500_000_000, 90.0)
-            for key, value in (("bad", [9.0, -1.0, 100.0, 40.0]), ("ok", [9.0, 120.0, 120.0, 40.0])):
-                res = ps.set("pd_hover.kp", value)
-                result[key] = (res[0].successful, res[0].reason) if res else None
-
-    th = threading.Thread(target=setter, daemon=True)
-    th.start()
-    r = subprocess.run([sys.executable, "-m", "sim_node.cli", "run", "--controller", "pd_hover", "--duration", "2",
-                        "--real-time-factor", "1.0", "--out", str(out), "--domain-id", str(dom)],
-                       capture_output=True, text=True, timeout=220, env=env)
-    th.join(30)
-    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    r, result = _run_with_live_sets(dom, env, 500_000_000, [
+        ("bad", "pd_hover.kp", [9.0, -1.0, 100.0, 40.0]), ("ok", "pd_hover.kp", [9.0, 120.0, 120.0, 40.0])],
+        "--controller", "pd_hover", "--duration", "2", "--out", str(out))
     assert "pd_hover / paper: 2000 steps" in r.stdout
     assert result.get("bad") is not None and result["bad"][0] is False and "out of range" in result["bad"][1]
     assert result.get("ok") == (True, "")
@@ -358,24 +367,9 @@ def test_a_live_switch_to_another_law_keeps_both_laws_signals(tmp_path):
     plant's sample log and the bag both keep every label (each NaN where its law was not running),
     agree with each other, count nothing as malformed, and `quadsil report` reads the bag."""
     dom = next_domain_id()
-    result: dict = {}
     out = tmp_path / "run"
-
-    def setter():
-        with ParamSetter(dom) as ps:
-            if not ps.wait_for_services(90.0):
-                return
-            ps.wait_sim_time(300_000_000, 90.0)
-            res = ps.set("variant", "adrc")
-            result["ok"] = (res[0].successful, res[0].reason) if res else None
-
-    th = threading.Thread(target=setter, daemon=True)
-    th.start()
-    r = subprocess.run([sys.executable, "-m", "sim_node.cli", "run", "--controller", "proposed", "--duration", "1",
-                        "--real-time-factor", "1.0", "--out", str(out), "--domain-id", str(dom)],
-                       capture_output=True, text=True, timeout=220, env=make_ros_env(dom))
-    th.join(30)
-    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    r, result = _run_with_live_sets(dom, make_ros_env(dom), 300_000_000, [("ok", "variant", "adrc")],
+                                    "--controller", "proposed", "--duration", "1", "--out", str(out))
     assert result.get("ok") == (True, "")
     assert json.loads((out / "summary.json").read_text())["malformed_signals"] == 0      # the plant's count
     from sim_node.bag.reader import read_run

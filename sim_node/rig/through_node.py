@@ -25,7 +25,6 @@ bytes.
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import tempfile
 import time
@@ -55,7 +54,7 @@ def replay_over_dds(bag: str | Path, law: str | None = None, overrides: Mapping[
     ``log_dir``: where the node's log goes (default: a temporary directory); ``progress(done, total)``
     is called every 500 samples."""
     prep = prepare(bag, law, overrides)
-    from sim_node.rig.sil import child_env, pick_domain_id, python_module
+    from sim_node.rig.sil import _Children, child_env, pick_domain_id, python_module
 
     dom = pick_domain_id(domain_id)
     logs = Path(log_dir) if log_dir is not None else Path(tempfile.mkdtemp(prefix="quadsil-replay-"))
@@ -64,13 +63,13 @@ def replay_over_dds(bag: str | Path, law: str | None = None, overrides: Mapping[
     _write_params(params, {**prep.values, **NODE_LOCAL})
     log = logs / "controller.log"
     env = child_env(dom)
-    with open(log, "w") as out:
-        proc = subprocess.Popen(python_module("quad_rbf_ipid.controller_node", "--ros-args", "--params-file",
-                                              str(params)), env=env, stdout=out, stderr=subprocess.STDOUT)
+    children = _Children()           # the node ends with this process, even if it is SIGKILLed
     try:
-        w, u = _drive(prep, dom, env, proc, log, progress)
+        children.start("controller", python_module("quad_rbf_ipid.controller_node", "--ros-args", "--params-file",
+                                                   str(params)), env, log, stop_timeout=15.0)
+        w, u = _drive(prep, dom, env, children.procs["controller"], log, progress)
     finally:
-        _stop(proc)
+        children.stop_all()
     d = diff(prep, w, u, tolerance=tolerance)
     d.notes.append(f"over DDS: the law ran in a controller node process (domain id {dom}; log {log})")
     return d
@@ -82,16 +81,6 @@ def _write_params(path: Path, values: Mapping[str, Any]) -> None:
     data = {"controller": {"ros__parameters": {k: (list(v) if isinstance(v, tuple) else v)
                                                for k, v in values.items()}}}
     path.write_text(yaml.safe_dump(data, sort_keys=False))
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def _tail(log: Path, n: int = 1500) -> str:

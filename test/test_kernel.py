@@ -493,3 +493,16 @@ def test_quadsil_sim_on_the_ahead_of_time_build_needs_no_numba(tmp_path, aot_mod
         outs["jit"].stdout.replace("numba imported: True", "")
     assert "numba imported: False" in outs["aot"].stdout
     assert (tmp_path / "aot" / "metrics.json").read_text() == (tmp_path / "jit" / "metrics.json").read_text()
+
+
+def test_a_build_for_another_kernel_source_is_never_loaded(aot_module, tmp_path, monkeypatch):
+    """The build's file name carries a hash of the kernel's source (and numpy, Python): edit the kernel
+    and the old build is ignored (numba's JIT serves) instead of running code that no longer matches."""
+    from sim_node.experiments import kernel_aot
+
+    where = Path(aot_module.__file__).parent
+    assert kernel_aot.load(where) is not None
+    edited = tmp_path / "kernel.py"
+    edited.write_bytes(kernel_aot._KERNEL.read_bytes() + b"\n# edited\n")
+    monkeypatch.setattr(kernel_aot, "_KERNEL", edited)
+    assert kernel_aot.load(where) is None

@@ -442,7 +442,8 @@ def test_quadsil_sim_without_numba_prints_the_same_numbers_and_says_so_once(tmp_
 
 @pytest.fixture(scope="module")
 def aot_module(tmp_path_factory):
-    """The ahead-of-time build for this kernel source: the one `make venv` made, else built here (~10 s)."""
+    """The ahead-of-time build for this kernel source: the one `make venv` made (next to an installed
+    kernel), else built here (~5-10 s; the suite imports the source tree, whose __pycache__ has none)."""
     from sim_node.experiments import kernel_aot
 
     mod = kernel_aot.load()
@@ -454,6 +455,7 @@ def aot_module(tmp_path_factory):
     return mod
 
 
+@pytest.mark.cli                           # the fixture may run the C compiler (a process)
 @pytest.mark.parametrize("variant", ["proposed", "pid", "adrc", "px4_cascade"])
 @pytest.mark.parametrize("trajectory", ["spiral", "step"])
 def test_the_ahead_of_time_build_equals_the_jit_kernel_bit_for_bit(profiles, aot_module, monkeypatch, variant,
@@ -495,6 +497,7 @@ def test_quadsil_sim_on_the_ahead_of_time_build_needs_no_numba(tmp_path, aot_mod
     assert (tmp_path / "aot" / "metrics.json").read_text() == (tmp_path / "jit" / "metrics.json").read_text()
 
 
+@pytest.mark.cli
 def test_a_build_for_another_kernel_source_is_never_loaded(aot_module, tmp_path, monkeypatch):
     """The build's file name carries a hash of the kernel's source (and numpy, Python): edit the kernel
     and the old build is ignored (numba's JIT serves) instead of running code that no longer matches."""

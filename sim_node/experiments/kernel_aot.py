@@ -95,8 +95,15 @@ def load(where: Path | None = None) -> Any:
 
 
 def build(where: Path | None = None, *, quiet: bool = False) -> Path:
-    """Compile the kernel's entry points into ``where`` (default :func:`build_dir`); returns the file."""
-    from numba.pycc import CC
+    """Compile the kernel's entry points into ``where`` (default :func:`build_dir`); returns the file.
+
+    ``numba.pycc`` is pending deprecation in numba (0.57 on) with no replacement yet; the warning is
+    silenced here.  A numba without it makes this raise, and headless runs keep numba's JIT kernel."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from numba.pycc import CC
 
     from sim_node.experiments import kernel
 

@@ -182,6 +182,38 @@ def test_robust_trials_score_on_the_same_draws_for_every_controller(tmp_path, qu
     assert st.trials[0].value == pytest.approx(sum(vals) / 3, rel=1e-9)
 
 
+@pytest.mark.slow
+def test_robust_draws_same_scores_every_trial_on_trial_0s_draws(tmp_path, quick_space):
+    """--robust-draws same (common random numbers): trial 1 is scored on the draws trial 0 got, not on its
+    own, so trials are compared on the same conditions; its study has its own name."""
+    import optuna
+    from dataclasses import replace as dc_replace
+
+    from sim_node.experiments.variations import VariationSpec, draw_variation, simulate_variation
+
+    cfg = T.TuneConfig(controllers=("pid",), trials=2, duration=0.3, batch=1, space=quick_space,
+                       out=str(tmp_path / "s"), seed=4, robust=2, robust_draws="same")
+    T.tune(cfg, SerialBackend(), progress=False, log=lambda m: None)
+    st = optuna.load_study(study_name=T.study_name("pid", "rmse_sum", 2, "same"), storage=T.storage_url(tmp_path / "s"))
+    assert st.study_name == "pid-rmse_sum-robust2same" and len(st.trials) == 2
+    spaces, settings = T.load_search_spaces(quick_space)
+    prof = load("paper")
+    plant = dc_replace(T.plant_from_profile(prof), duration=0.3)
+    base = prof.values("controller", T.CONTROLLER_SCHEMA)
+    cp = T.controller_params({**base, **spaces["pid"].overrides(st.trials[1].params, base)})
+
+    def mean_on(seed: int) -> float:
+        vals = []
+        for i in range(2):
+            r = simulate_variation(plant, cp, draw_variation(VariationSpec(), seed, i))
+            vals.append(settings.robust_failure_penalty if r.diverged
+                        else T.score(T.rmse_vector(r.metrics, "rmse"), settings.scales))
+        return sum(vals) / 2
+
+    assert st.trials[1].value == pytest.approx(mean_on(T.robust_seed(settings.robust_seed, 0)), rel=1e-9)
+    assert st.trials[1].value != pytest.approx(mean_on(T.robust_seed(settings.robust_seed, 1)), rel=1e-6)
+
+
 def test_committed_tuned_robust_profile_loads():
     prof = load("tuned_robust")
     cp = prof.controller()

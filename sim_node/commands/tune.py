@@ -39,6 +39,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="score each trial on N varied runs (the sweep's variations, seeded per trial index so "
                    "every controller sees the same draws): mean normalised RMSE sum, a diverged run counting "
                    "robust.failure_penalty of the search-space file; 0 = the nominal run (default)")
+    p.add_argument("--robust-draws", choices=("per-trial", "same"), default="per-trial",
+                   help="with --robust: per-trial = trial t scored on its own N draws (the same for every "
+                   "controller); same = every trial on the same N draws (common random numbers: the best trial "
+                   "is not picked by drawing easy conditions). Default: per-trial")
     p.add_argument("--engine", choices=("kernel", "python"), default=None,
                    help="headless runs on the compiled kernel (default when available) or the reference loop")
     p.add_argument("--workers", type=number(int, 1, 4096), default=None,
@@ -76,7 +80,8 @@ def main(args: argparse.Namespace) -> int:
         controllers = tuple(x.strip() for x in args.controller.split(",") if x.strip())
         cfg = T.TuneConfig(controllers=controllers, trials=args.trials, objective=args.objective,
                            profile=args.profile, space=args.space, seed=args.seed, out=str(out),
-                           duration=args.duration, batch=args.batch, robust=args.robust, engine=args.engine)
+                           duration=args.duration, batch=args.batch, robust=args.robust, engine=args.engine,
+                           robust_draws=args.robust_draws)
         summary = T.tune(cfg, backend, progress=not args.quiet)
         spaces, settings = T.load_search_spaces(args.space)
         base = T.load(args.profile)
@@ -94,7 +99,9 @@ def main(args: argparse.Namespace) -> int:
         if args.robust:
             header_common.insert(2, (
                 f"Robust scoring (--robust {args.robust}): each trial = mean over {args.robust} varied runs (sweep "
-                f"variations, draws seeded per trial index, robust seed {settings.robust_seed}) of the score, a "
+                "variations, draws " + ("of trial 0 for every trial" if args.robust_draws == "same"
+                                        else "seeded per trial index")
+                + f", robust seed {settings.robust_seed}) of the score, a "
                 f"diverged run counting {settings.robust_failure_penalty:g}."))
         tuned: dict[str, dict] = {}
         for cname in controllers:
@@ -102,11 +109,11 @@ def main(args: argparse.Namespace) -> int:
             if s.get("best_trial") is None:
                 continue
             ov, bt = T.best_overrides(summary["storage"], cname, args.objective, spaces[cname], base_vals,
-                                      args.robust)
+                                      args.robust, args.robust_draws)
             tuned[cname] = ov
             path = out / f"best_{cname}.yaml"
             T.write_profile(path, base, ov, header=[
-                f"Profile: best {cname} of study {T.study_name(cname, args.objective, args.robust)} "
+                f"Profile: best {cname} of study {T.study_name(cname, args.objective, args.robust, args.robust_draws)} "
                 f"in {out / 'study.db'}",
                 f"(trial #{bt.number} of {s['n_trials']}, score {bt.value:.6g}).", *header_common], notes=notes)
             print(f"wrote {path}", file=sys.stderr)
@@ -118,7 +125,7 @@ def main(args: argparse.Namespace) -> int:
                 continue
             try:
                 have[cname], _ = T.best_overrides(summary["storage"], cname, args.objective, spaces[cname], base_vals,
-                                                  args.robust)
+                                                  args.robust, args.robust_draws)
             except (KeyError, ValueError):
                 pass
         laws = {}                                  # plug-in laws' studies (adrc, px4_cascade, ...)
@@ -128,7 +135,7 @@ def main(args: argparse.Namespace) -> int:
                 continue
             try:
                 laws[space.variant] = tuned[cname] if cname in tuned else T.best_overrides(
-                    summary["storage"], cname, args.objective, space, base_vals, args.robust)[0]
+                    summary["storage"], cname, args.objective, space, base_vals, args.robust, args.robust_draws)[0]
             except (KeyError, ValueError):
                 pass
         merged_path = None
@@ -144,7 +151,8 @@ def main(args: argparse.Namespace) -> int:
                 + (" Plug-in laws' own parameters (" + ", ".join(f"{_law_prefix(v)}*" for v in laws)
                    + ") from the best trial of their studies (each used by that law only)." if laws else ""),
                 f"Studies: {out / 'study.db'} ("
-                + ", ".join(f"{c}: {T.study_name(c, args.objective, args.robust)}" for c in have) + ").",
+                + ", ".join(f"{c}: {T.study_name(c, args.objective, args.robust, args.robust_draws)}"
+                            for c in have) + ").",
                 *header_common], notes=notes)
             print(f"wrote {merged_path}", file=sys.stderr)
         for cname, s in summary["controllers"].items():

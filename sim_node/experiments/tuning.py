@@ -35,6 +35,13 @@ the mean over the N runs of the run's score (the normalised RMSE sum above),
 a diverged run counting ``failure_penalty`` (``robust:`` in the YAML); no
 pruning.  Every controller gets the same budget, draws and penalty.
 
+``--robust-draws same`` (:attr:`TuneConfig.robust_draws`) scores *every* trial on
+the draws of trial 0 instead (common random numbers): trials are then compared
+on the same conditions, so the best one is not partly chosen by having drawn
+easy conditions.  With per-trial draws the best of 300 trials was, for two laws,
+the trial whose 16 draws were among the easiest (largest disturbance scale 1.45
+where 87 % of the trials drew one above 1.79; config/tuned_robust.yaml).
+
 All runs are headless runs on the compiled kernel (:mod:`sim_node.experiments.kernel`;
 the reference loop when numba is unavailable).
 
@@ -366,8 +373,13 @@ def open_storage(url: str) -> Any:
     return storage
 
 
-def study_name(controller: str, objective: str, robust: int = 0) -> str:
-    return f"{controller}-{objective}" + (f"-robust{int(robust)}" if robust else "")
+#: ``--robust-draws``: which varied runs score trial t (module docstring)
+ROBUST_DRAWS = ("per-trial", "same")
+
+
+def study_name(controller: str, objective: str, robust: int = 0, draws: str = "per-trial") -> str:
+    return (f"{controller}-{objective}" + (f"-robust{int(robust)}" if robust else "")
+            + ("same" if robust and draws == "same" else ""))
 
 
 @dataclass
@@ -382,6 +394,7 @@ class TuneConfig:
     duration: float | None = None
     batch: int | None = None
     robust: int = 0                    # > 0: score each trial on this many varied runs (module docstring)
+    robust_draws: str = "per-trial"    # per-trial: trial t's own draws | same: every trial the same draws
     spec: VariationSpec = VariationSpec()
     engine: str | None = None          # kernel (default when available) | python
 
@@ -431,7 +444,8 @@ def tune(cfg: TuneConfig, backend: Backend | None = None, *, progress: bool = Tr
                                path=settings.path)
         space = spaces[cname]
         t0 = time.perf_counter()
-        study = optuna.create_study(study_name=study_name(cname, cfg.objective, cfg.robust), storage=rdb,
+        study = optuna.create_study(study_name=study_name(cname, cfg.objective, cfg.robust, cfg.robust_draws),
+                                    storage=rdb,
                                     direction="minimize", load_if_exists=True)
         study.set_user_attr("profile", prof.name)
         study.set_user_attr("objective", cfg.objective)
@@ -468,7 +482,7 @@ def tune(cfg: TuneConfig, backend: Backend | None = None, *, progress: bool = Tr
                     "objective": cfg.objective, "scales": settings.scales, "penalty": settings.divergence_penalty,
                     "constraints": list(settings.constraints), "bound": bound, "engine": cfg.engine,
                     "threads": threads, "robust": int(cfg.robust), "spec": cfg.spec,
-                    "robust_seed": robust_seed(settings.robust_seed, t.number),
+                    "robust_seed": robust_seed(settings.robust_seed, 0 if cfg.robust_draws == "same" else t.number),
                     "failure_penalty": settings.robust_failure_penalty,
                 } for t in trials]
                 results = backend.map(evaluate_trial, tasks, progress=(lambda i: bar.update(1)) if bar else None)
@@ -519,12 +533,12 @@ def study_summary(study, space: SearchSpace, base: Mapping[str, Any]) -> dict[st
 
 
 def best_overrides(storage: str, controller: str, objective: str, space: SearchSpace,
-                   base: Mapping[str, Any], robust: int = 0) -> tuple[dict[str, Any], Any]:
+                   base: Mapping[str, Any], robust: int = 0, draws: str = "per-trial") -> tuple[dict[str, Any], Any]:
     """Overrides of the best trial of a stored study, and the trial."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.load_study(study_name=study_name(controller, objective, robust), storage=storage)
+    study = optuna.load_study(study_name=study_name(controller, objective, robust, draws), storage=storage)
     bt = study.best_trial
     return space.overrides(bt.params, base), bt
 

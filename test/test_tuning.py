@@ -148,16 +148,17 @@ def test_committed_tuned_profile_loads():
 
 @pytest.mark.slow
 def test_robust_trials_score_on_the_same_draws_for_every_controller(tmp_path, quick_space):
-    """--robust N: trial t of each controller sees the draws of robust_seed(seed, t); mean score + penalty."""
+    """--robust N --robust-draws per-trial: trial t of each controller sees the draws of robust_seed(seed, t);
+    mean score + penalty."""
     import optuna
 
     cfg = T.TuneConfig(controllers=("proposed", "pid"), trials=2, duration=0.3, batch=2, space=quick_space,
-                       out=str(tmp_path / "r"), seed=4, robust=3)
+                       out=str(tmp_path / "r"), seed=4, robust=3, robust_draws="per-trial")
     summary = T.tune(cfg, SerialBackend(), progress=False, log=lambda m: None)
     assert summary["robust"] == 3 and summary["robust_failure_penalty"] == 100.0
     storage = T.storage_url(tmp_path / "r")
     for c in ("proposed", "pid"):
-        st = optuna.load_study(study_name=T.study_name(c, "rmse_sum", 3), storage=storage)
+        st = optuna.load_study(study_name=T.study_name(c, "rmse_sum", 3, "per-trial"), storage=storage)
         assert len(st.trials) == 2
         t0 = st.trials[0]
         assert t0.user_attrs["robust_runs"] == 3 and 0 <= t0.user_attrs["robust_failures"] <= 3
@@ -171,7 +172,7 @@ def test_robust_trials_score_on_the_same_draws_for_every_controller(tmp_path, qu
     prof = load("paper")
     plant = dc_replace(T.plant_from_profile(prof), duration=0.3)
     base = prof.values("controller", T.CONTROLLER_SCHEMA)
-    st = optuna.load_study(study_name=T.study_name("pid", "rmse_sum", 3), storage=storage)
+    st = optuna.load_study(study_name=T.study_name("pid", "rmse_sum", 3, "per-trial"), storage=storage)
     cp = T.controller_params({**base, **spaces["pid"].overrides(st.trials[0].params, base)})
     seed = T.robust_seed(settings.robust_seed, 0)
     vals = []

@@ -39,10 +39,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="score each trial on N varied runs (the sweep's variations, seeded per trial index so "
                    "every controller sees the same draws): mean normalised RMSE sum, a diverged run counting "
                    "robust.failure_penalty of the search-space file; 0 = the nominal run (default)")
-    p.add_argument("--robust-draws", choices=("per-trial", "same"), default="per-trial",
+    p.add_argument("--robust-draws", choices=("per-trial", "same"), default="same",
                    help="with --robust: per-trial = trial t scored on its own N draws (the same for every "
                    "controller); same = every trial on the same N draws (common random numbers: the best trial "
-                   "is not picked by drawing easy conditions). Default: per-trial")
+                   "is not picked by drawing easy conditions; config/tuned_robust.yaml shows the difference). Default: same")
     p.add_argument("--engine", choices=("kernel", "python"), default=None,
                    help="headless runs on the compiled kernel (default when available) or the reference loop")
     p.add_argument("--workers", type=number(int, 1, 4096), default=None,

@@ -26,7 +26,7 @@ A trial:
    grow, so a pruned trial could not have been the best).
 
 ``--robust N`` (:attr:`TuneConfig.robust`) scores each trial on N varied runs
-instead of the nominal one: run i of trial t uses
+instead of the nominal one; with ``--robust-draws per-trial`` run i of trial t uses
 ``draw_variation(spec, robust_seed(seed, t), i)`` — the robustness sweep's
 variations (:class:`sim_node.experiments.variations.VariationSpec`, mass/inertia,
 disturbance, odometry noise, delay, initial offsets), seeded per trial index,
@@ -35,7 +35,7 @@ the mean over the N runs of the run's score (the normalised RMSE sum above),
 a diverged run counting ``failure_penalty`` (``robust:`` in the YAML); no
 pruning.  Every controller gets the same budget, draws and penalty.
 
-``--robust-draws same`` (:attr:`TuneConfig.robust_draws`) scores *every* trial on
+``--robust-draws same`` (:attr:`TuneConfig.robust_draws`, the default) scores *every* trial on
 the draws of trial 0 instead (common random numbers): trials are then compared
 on the same conditions, so the best one is not partly chosen by having drawn
 easy conditions.  With per-trial draws the best of 300 trials was, for two laws,
@@ -377,7 +377,7 @@ def open_storage(url: str) -> Any:
 ROBUST_DRAWS = ("per-trial", "same")
 
 
-def study_name(controller: str, objective: str, robust: int = 0, draws: str = "per-trial") -> str:
+def study_name(controller: str, objective: str, robust: int = 0, draws: str = "same") -> str:
     return (f"{controller}-{objective}" + (f"-robust{int(robust)}" if robust else "")
             + ("same" if robust and draws == "same" else ""))
 
@@ -394,7 +394,7 @@ class TuneConfig:
     duration: float | None = None
     batch: int | None = None
     robust: int = 0                    # > 0: score each trial on this many varied runs (module docstring)
-    robust_draws: str = "per-trial"    # per-trial: trial t's own draws | same: every trial the same draws
+    robust_draws: str = "same"         # same: every trial trial 0's draws | per-trial: trial t's own draws
     spec: VariationSpec = VariationSpec()
     engine: str | None = None          # kernel (default when available) | python
 
@@ -533,7 +533,7 @@ def study_summary(study, space: SearchSpace, base: Mapping[str, Any]) -> dict[st
 
 
 def best_overrides(storage: str, controller: str, objective: str, space: SearchSpace,
-                   base: Mapping[str, Any], robust: int = 0, draws: str = "per-trial") -> tuple[dict[str, Any], Any]:
+                   base: Mapping[str, Any], robust: int = 0, draws: str = "same") -> tuple[dict[str, Any], Any]:
     """Overrides of the best trial of a stored study, and the trial."""
     import optuna
 

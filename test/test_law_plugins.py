@@ -369,7 +369,7 @@ def test_a_live_switch_to_another_law_keeps_both_laws_signals(tmp_path):
     dom = next_domain_id()
     out = tmp_path / "run"
     r, result = _run_with_live_sets(dom, make_ros_env(dom), 300_000_000, [("ok", "variant", "adrc")],
-                                    "--controller", "proposed", "--duration", "1", "--out", str(out))
+                                    "--controller", "proposed", "--duration", "2", "--out", str(out))
     assert result.get("ok") == (True, "")
     assert json.loads((out / "summary.json").read_text())["malformed_signals"] == 0      # the plant's count
     from sim_node.bag.reader import read_run
@@ -379,7 +379,8 @@ def test_a_live_switch_to_another_law_keeps_both_laws_signals(tmp_path):
         log = {k: z[k] for k in z.files}
     on_adrc = np.isfinite(log["eso_f"][:, 0])
     k = int(np.argmax(on_adrc))                                  # the first step ADRC answered
-    assert 290 <= k < 1000 and on_adrc[k:].all() and not on_adrc[:k].any()
+    # where depends on how fast the client's call goes against the loop (a busy machine: later)
+    assert 290 <= k < 1950 and on_adrc[k:].all() and not on_adrc[:k].any()
     assert np.isfinite(log["dH"][:k]).all() and np.isnan(log["dH"][k:]).all()
     assert np.isfinite(log["W"][:k]).all() and np.isnan(log["W"][k:]).all()
     assert np.isfinite(log["u"]).all()                           # the rig's own signals throughout

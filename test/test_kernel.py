@@ -509,3 +509,18 @@ def test_a_build_for_another_kernel_source_is_never_loaded(aot_module, tmp_path,
     edited.write_bytes(kernel_aot._KERNEL.read_bytes() + b"\n# edited\n")
     monkeypatch.setattr(kernel_aot, "_KERNEL", edited)
     assert kernel_aot.load(where) is None
+
+
+@pytest.mark.cli
+@pytest.mark.parametrize("name", ["noise", "delay2", "initial"])
+def test_the_ahead_of_time_build_under_the_sweeps_variations(profiles, aot_module, monkeypatch, name):
+    """A single varied run takes the ahead-of-time build too (noise drawn by numba's Generator beside it,
+    the delay FIFO, offsets): the reference's numbers at 1e-9, across two noise blocks."""
+    plant, cp = profiles["paper"]
+    monkeypatch.setitem(K._STATE, "aot", aot_module)
+    v = VARIATIONS[name]
+    a = simulate_variation(plant, cp, v, steps=2100)
+    b = K.simulate(plant, cp, v, steps=2100)
+    assert K._serial() is aot_module.advance_serial
+    assert_same(a.series, b.series)
+    assert a.metrics == b.metrics

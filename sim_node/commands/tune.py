@@ -36,13 +36,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--batch", type=number(int, 1, 100_000), default=None,
                    help="trials per round (default: the search-space file's)")
     p.add_argument("--robust", type=number(int, 0, 100_000), default=0, metavar="N",
-                   help="score each trial on N varied runs (the sweep's variations, seeded per trial index so "
-                   "every controller sees the same draws): mean normalised RMSE sum, a diverged run counting "
+                   help="score each trial on N varied runs (the sweep's variations; every controller sees the "
+                   "same draws, see --robust-draws): mean normalised RMSE sum, a diverged run counting "
                    "robust.failure_penalty of the search-space file; 0 = the nominal run (default)")
     p.add_argument("--robust-draws", choices=("per-trial", "same"), default="same",
                    help="with --robust: per-trial = trial t scored on its own N draws (the same for every "
                    "controller); same = every trial on the same N draws (common random numbers: the best trial "
-                   "is not picked by drawing easy conditions; config/tuned_robust.yaml shows the difference). Default: same")
+                   "is not picked by drawing easy conditions; config/tuned_robust.yaml shows the difference). "
+                   "Default: same")
     p.add_argument("--engine", choices=("kernel", "python"), default=None,
                    help="headless runs on the compiled kernel (default when available) or the reference loop")
     p.add_argument("--workers", type=number(int, 1, 4096), default=None,

@@ -83,12 +83,14 @@ $(VENV)/.deps: $(VENV)/.created requirements.txt requirements-ray.txt requiremen
 	touch $@
 
 # 3. this package (non-editable); stale build/lib would leak deleted modules
-#    into the wheel, so it is removed first.
+#    into the wheel, so it is removed first.  --use-pep517: a wheel build even where the venv has no
+#    `wheel` package (pip would fall back to `setup.py install`, which follows setup.cfg's colcon
+#    install_scripts and leaves no .venv/bin/quadsil: `make demo` failed from a fresh clone).
 #    Then the compiled kernel is built ahead of time (numba.pycc, ~10 s) so a headless run needs
 #    no numba import (sim_node/experiments/kernel_aot.py); if that fails, numba's JIT serves.
 $(VENV)/.installed: $(VENV)/.deps $(PKG_SOURCES)
 	rm -rf build/lib build/bdist.* quad_rbf_ipid.egg-info
-	$(PIP) install --no-deps --force-reinstall .
+	$(PIP) install --no-deps --force-reinstall --use-pep517 .
 	cd $(VENV) && ./bin/python -m sim_node.experiments.kernel_aot || true
 	touch $@
 

@@ -252,3 +252,20 @@ def test_ros2_run_quadsil_help(ament_prefix):
     proc = subprocess.run([str(exe), '--help'], cwd='/', capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0, f'{exe} --help:\n{proc.stdout}\n{proc.stderr}'
+
+
+def test_the_pip_install_puts_the_console_scripts_in_bin():
+    """`make venv` installs this package with pip; its console scripts must land in the interpreter's
+    bin/ (`make demo` runs .venv/bin/quadsil).  A `setup.py install` fallback (pip without the `wheel`
+    package, no --use-pep517) follows setup.cfg's colcon install_scripts and left none there."""
+    import importlib.metadata as im
+
+    if sys.prefix == sys.base_prefix:
+        pytest.skip("not in a venv (make venv's layout is what is checked)")
+    try:
+        im.distribution(PKG)
+    except im.PackageNotFoundError:
+        pytest.skip(f"{PKG} is not pip-installed for this interpreter")
+    bindir = Path(sys.executable).parent
+    missing = [exe for exe in EXECUTABLES if not (bindir / exe).is_file()]
+    assert not missing, f"not in {bindir}: {missing}"

@@ -192,22 +192,30 @@ def _dir_writable(p: Path) -> bool:
         return False
 
 
+def cache_dir(here: Path | None = None, env: Any = None, writable: Callable[[Path], bool] = _dir_writable) -> Path:
+    """Where compiled kernel code is kept (numba's cache, and the ahead-of-time build): ``$NUMBA_CACHE_DIR``
+    when the user set it, else next to the kernel (``__pycache__``, numba's default) when that is
+    writable, else ``$XDG_CACHE_HOME/quad_rbf_ipid/numba`` (``~/.cache/...``; a read-only install such as
+    colcon into a system prefix)."""
+    env = os.environ if env is None else env
+    if env.get("NUMBA_CACHE_DIR"):
+        return Path(env["NUMBA_CACHE_DIR"])
+    here = Path(__file__).resolve().parent if here is None else Path(here)
+    if writable(here / "__pycache__"):
+        return here / "__pycache__"
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "quad_rbf_ipid" / "numba"
+
+
 def _cache_dir_fallback(here: Path | None = None, env: Any = None,
                         writable: Callable[[Path], bool] = _dir_writable) -> None:
-    """Point numba's cache at a user directory when this package's directory is not writable.
-
-    numba caches next to the source (``__pycache__``) by default; for a
-    read-only install (colcon into a system prefix) ``NUMBA_CACHE_DIR`` is set
-    to ``$XDG_CACHE_HOME/quad_rbf_ipid/numba`` (``~/.cache/...``) before numba
-    is imported.  A ``NUMBA_CACHE_DIR`` set by the user is kept.
-    """
+    """Point numba's cache at :func:`cache_dir` when that is not numba's default (``__pycache__``):
+    ``NUMBA_CACHE_DIR`` is set before numba is imported.  A ``NUMBA_CACHE_DIR`` set by the user is kept."""
     env = os.environ if env is None else env
     if env.get("NUMBA_CACHE_DIR"):
         return
-    here = Path(__file__).resolve().parent if here is None else Path(here)
-    if not writable(here / "__pycache__"):
-        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-        env["NUMBA_CACHE_DIR"] = str(base / "quad_rbf_ipid" / "numba")
+    where = cache_dir(here, env, writable)
+    if where.name != "__pycache__":
+        env["NUMBA_CACHE_DIR"] = str(where)
 
 
 #: the functions below that numba compiles (name, njit options), in definition order; see :func:`_jit`

@@ -17,9 +17,10 @@ tests hold whichever path a run takes to the reference at 1e-9, and a test holds
 build to numba's JIT bit for bit.  Parallel batches (``prange``) and odometry noise (numba's
 ``Generator``) still take the JIT kernel, which tuning and sweeps import once per process anyway.
 
-Where: ``$QUADSIL_KERNEL_AOT_DIR`` if set, else next to the kernel (``__pycache__``) when that is
-writable, else ``$NUMBA_CACHE_DIR``, else ``$XDG_CACHE_HOME/quad_rbf_ipid/numba`` (the kernel's cache
-rule); ``QUADSIL_KERNEL_AOT=0`` ignores any build.
+Where: ``$QUADSIL_KERNEL_AOT_DIR`` if set, else where numba's cache of the kernel goes
+(:func:`sim_node.experiments.kernel.cache_dir`: ``$NUMBA_CACHE_DIR``, else ``__pycache__`` next to the
+kernel when writable, else ``$XDG_CACHE_HOME/quad_rbf_ipid/numba``); ``QUADSIL_KERNEL_AOT=0`` ignores
+any build.
 """
 
 from __future__ import annotations
@@ -59,20 +60,13 @@ def module_name() -> str:
 
 
 def build_dir() -> Path:
-    """Where the build goes and is looked for (see the module docstring; ``$QUADSIL_KERNEL_AOT_DIR`` first)."""
+    """Where the build goes and is looked for: ``$QUADSIL_KERNEL_AOT_DIR``, else the kernel's cache
+    directory (:func:`sim_node.experiments.kernel.cache_dir`, numba's rule)."""
     if os.environ.get("QUADSIL_KERNEL_AOT_DIR"):
         return Path(os.environ["QUADSIL_KERNEL_AOT_DIR"])
-    here = _KERNEL.parent / "__pycache__"
-    try:
-        here.mkdir(exist_ok=True)
-        if os.access(here, os.W_OK):
-            return here
-    except OSError:
-        pass
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return Path(os.environ["NUMBA_CACHE_DIR"])
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "quad_rbf_ipid" / "numba"
+    from sim_node.experiments.kernel import cache_dir
+
+    return cache_dir(_KERNEL.parent)
 
 
 def _path(name: str, where: Path) -> Path:

@@ -231,6 +231,7 @@ class Prepared:
     recorded_law: str
     overrides: dict[str, Any]
     values: dict[str, Any]                       # validated controller parameters (ROS names), law included
+    params: Any                                  # the same as ControllerParams (what the law starts with)
     h: float
     schedule: dict[int, dict[str, Any]]          # live changes: sample k -> {name: value}, applied before k
     samples: list[tuple[int, int, tuple[float, ...], bytes]]   # (k, stamp [ns], state, raw odom) to step
@@ -263,7 +264,8 @@ def prepare(bag: str | Path, law: str | None = None, overrides: Mapping[str, Any
     law = resolve_law(law) if law else recorded_law
     values.update(overrides)
     values[LAW_KEY] = law
-    h = controller_params(values).h                # validates the whole set (ProfileError)
+    params = controller_params(values)             # validates the whole set (ProfileError)
+    h = params.h
     h_ns = step_ns(h)
     notes = []
     fb, mode = values.get("tde_feedback", "auto"), config["parameters"][node].get("mode", "lockstep")
@@ -293,7 +295,8 @@ def prepare(bag: str | Path, law: str | None = None, overrides: Mapping[str, Any
     if samples and samples[0][0] > 0:
         notes.append(f"the bag starts at sample k = {samples[0][0]}: a controller joining a running plant takes "
                      "its first u(t-h) from the plant's report, this replay from its own (zero) memory")
-    return Prepared(bag=bag, law=law, recorded_law=recorded_law, overrides=overrides, values=values, h=h,
+    return Prepared(bag=bag, law=law, recorded_law=recorded_law, overrides=overrides, values=values,
+                    params=params, h=h,
                     schedule=schedule, samples=samples, rot_raw=rot_raw, int_raw=int_raw, notes=notes)
 
 
@@ -330,7 +333,7 @@ def replay_through(bag: str | Path, law: str | None = None, overrides: Mapping[s
 
     prep = prepare(bag, law, overrides)
     values = dict(prep.values)
-    ctl = Controller(controller_params(values))
+    ctl = Controller(prep.params)
     h = prep.h
     w_rep, u_rep = [], []
     last_k = None

@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from sim_node.bag.through_law import Prepared, ReplayDiff, diff, prepare
+from sim_node.bag.through_law import U_NAMES, Prepared, ReplayDiff, diff, prepare
 
 #: how long the node may take to answer one sample [s] (lockstep answers take < 1 ms; a loaded machine more)
 ANSWER_TIMEOUT_S = 10.0
@@ -144,7 +144,7 @@ def _drive(prep: Prepared, dom: int, env: Mapping[str, str], proc: subprocess.Po
             spin_until(lambda: client.services_are_ready(), START_TIMEOUT_S, "(its parameter services)")
         time.sleep(0.2)                      # let the node's reader match this writer both ways
         h_ns = int(round(prep.h * 1e9))
-        rcodec, icodec = RotorSpeedsCodec(), LabelledCodec(tuple(f"U_{a}" for a in ("z", "phi", "theta", "psi")))
+        rcodec, icodec = RotorSpeedsCodec(), LabelledCodec(U_NAMES)
         w_rows, u_rows = [], []
         last_k = None
         total = len(prep.samples)

@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 from quad_rbf_ipid import CONTROL_AXES
 
@@ -322,6 +322,12 @@ def internals_values(ctl: Any) -> list[float]:
     """Values for ``ctl.internals_labels()`` (the built-in laws: :func:`internals_labels`) from a stepped
     ``Controller``: U, u_raw, e, e_dot, then the law's declared signals."""
     return ctl.internals_values()
+
+
+def union_labels(label_sets: Iterable[Sequence[str]]) -> tuple[str, ...]:
+    """Every label of ``label_sets``, once, in order of first appearance (the ``controller/internals``
+    labels of a run whose law was switched live: the first law's, then the new ones)."""
+    return tuple(dict.fromkeys(lab for labels in label_sets for lab in labels))
 
 
 def split_labelled(labels: Sequence[str], rows: Sequence[Sequence[float]]) -> dict[str, Any]:

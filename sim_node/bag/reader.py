@@ -334,11 +334,13 @@ class _JointStates:
         if not self.other_labels:
             return np.asarray([self.out[s] for s in stamps], dtype=float).reshape(n, -1)
         col = {lab: i for i, lab in enumerate(self.labels or [])}
-        first = [col[lab] for lab in (self.labels or [])[:len(self._first)]]
         M = np.full((n, len(col)), np.nan)
         for i, s in enumerate(stamps):
             labs = self.other_labels.get(s)
-            M[i, first if labs is None else [col[lab] for lab in labs]] = self.out[s]
+            if labs is None:                   # the first message's labels: the union's first columns
+                M[i, :len(self._first)] = self.out[s]
+            else:
+                M[i, [col[lab] for lab in labs]] = self.out[s]
         return M
 
     def feed(self, c, raw) -> None:
@@ -377,8 +379,7 @@ class _JointStates:
             self.other_labels[ns] = names
             if names not in self._known:
                 self._known.add(names)
-                have = set(self.labels)
-                self.labels.extend(lab for lab in names if lab not in have)
+                self.labels = list(_msgs.union_labels([self.labels, names]))
         self.out[ns] = vals
 
 

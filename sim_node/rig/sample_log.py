@@ -19,7 +19,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from quad_rbf_ipid.messages import split_labelled
+from quad_rbf_ipid.messages import split_labelled, union_labels
 from sim_node.experiments import series as layout
 
 
@@ -111,9 +111,7 @@ class SampleLog:
         first = _rows_for(self.internals, n)
         if not self._other:
             return self.labels, first
-        labels = list(self.labels)
-        for labs in self._other:
-            labels.extend(lab for lab in labs if lab not in set(labels))
+        labels = union_labels([self.labels, *self._other])
         col = {lab: i for i, lab in enumerate(labels)}
         out = np.full((n, len(labels)), np.nan)
         out[:, :len(self.labels)] = first
@@ -124,7 +122,7 @@ class SampleLog:
             seen[:m] = rows.seen[:m]
             out[:, :len(self.labels)][seen] = np.nan     # that step's law was this one
             out[np.ix_(seen, [col[lab] for lab in labs])] = r[seen]
-        return tuple(labels), out
+        return labels, out
 
     def arrays(self, h: float) -> dict[str, Any]:
         """The runner's time-series layout; h: step [s]."""

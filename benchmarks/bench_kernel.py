@@ -69,6 +69,9 @@ def main() -> None:  # noqa: C901 - a flat script
                     help="profile of the batch figure (default tuned: its varied runs rarely diverge, and a "
                     "run that diverges early would count only its few steps)")
     ap.add_argument("--duration", type=float, default=2.0, help="sim seconds per batch run (default 2)")
+    ap.add_argument("--long-duration", type=float, default=20.0,
+                    help="also time the batch with runs this long (the paper's 20 s; 0: skip)")
+    ap.add_argument("--batch-reps", type=int, default=5, help="calls per batch figure (median and best)")
     ap.add_argument("--rotorpy-python", default=None, help="interpreter with rotorpy 3.0.0 installed")
     ap.add_argument("--process-reps", type=int, default=5, help="whole-process repetitions (median)")
     ap.add_argument("--sweep-runs", type=int, default=0, help="also time `quadsil sweep` with this many runs")
@@ -151,28 +154,41 @@ def main() -> None:  # noqa: C901 - a flat script
         line("RotorPy 3.0.0, its loop only [steps/s]", f"{int(rp_steps) / float(rp_loop):,.0f}", "",
              f"kernel loop {best / (int(rp_steps) / float(rp_loop)):,.0f}x")
 
-    # 4. batch: the sweep's variations, all cores and one core
+    # 4. batch: the sweep's variations, all cores and one core (median and best of --batch-reps calls)
     bprof = load(a.batch_profile)
-    pl, bcp = replace(plant_from_profile(bprof), duration=a.duration), bprof.controller()
+    bcp = bprof.controller()
     spec = VariationSpec()
-    cases = [kernel.Case(pl, bcp, draw_variation(spec, 0, i)) for i in range(a.runs)]
-    kernel.simulate_many(cases[:4], steps=10)
-    for threads in sorted({cores, 1}, reverse=True):
-        kernel.set_threads(threads)
-        t0 = time.perf_counter()
-        res = kernel.simulate_many(cases, parallel=threads > 1)
-        dt = time.perf_counter() - t0
-        rs = sum(r.steps for r in res)
-        line(f"batch {a.runs} x {a.duration:g} s {bprof.name}, sweep variations, {threads} thread(s) [run-steps/s]",
-             f"{rs / dt:,.0f}", ">= 5,000,000" if threads == cores else "",
-             f"{sum(r.diverged for r in res)} diverged; {rs / dt / ref.steps_per_s:.0f}x reference")
+    for duration in dict.fromkeys((a.duration, a.long_duration)):
+        if not duration:
+            continue
+        pl = replace(plant_from_profile(bprof), duration=duration)
+        cases = [kernel.Case(pl, bcp, draw_variation(spec, 0, i)) for i in range(a.runs)]
+        for threads in sorted({cores, 1}, reverse=True):
+            if threads == 1 and duration != a.duration:
+                continue
+            kernel.set_threads(threads)
+            kernel.simulate_many(cases[:4], steps=10, parallel=threads > 1)      # this entry point compiled
+            rates = []
+            for _ in range(a.batch_reps if threads > 1 else 1):
+                t0 = time.perf_counter()
+                res = kernel.simulate_many(cases, parallel=threads > 1)
+                rates.append(sum(r.steps for r in res) / (time.perf_counter() - t0))
+            med = statistics.median(rates)
+            line(f"batch {a.runs} x {duration:g} s {bprof.name}, sweep variations, {threads} thread(s) [run-steps/s]",
+                 f"{med:,.0f}", ">= 5,000,000" if threads == cores else "",
+                 (f"median of {len(rates)}, best {max(rates):,.0f}; " if len(rates) > 1 else "") +
+                 f"{sum(r.diverged for r in res)} diverged; {med / ref.steps_per_s:.0f}x reference")
+    pl = replace(plant_from_profile(bprof), duration=a.duration)
     kernel.set_threads(cores)
     nominal = [kernel.Case(pl, bcp)] * a.runs
-    t0 = time.perf_counter()
-    res = kernel.simulate_many(nominal)
-    dt = time.perf_counter() - t0
-    line(f"batch {a.runs} nominal runs (no noise), {cores} threads [run-steps/s]",
-         f"{sum(r.steps for r in res) / dt:,.0f}", "", "noise drawing excluded")
+    kernel.simulate_many(nominal[:4], steps=10)
+    rates = []
+    for _ in range(a.batch_reps):
+        t0 = time.perf_counter()
+        res = kernel.simulate_many(nominal)
+        rates.append(sum(r.steps for r in res) / (time.perf_counter() - t0))
+    line(f"batch {a.runs} x {a.duration:g} s nominal runs (no variation), {cores} threads [run-steps/s]",
+         f"{statistics.median(rates):,.0f}", "", f"median of {len(rates)}, best {max(rates):,.0f}")
     line("peak RSS of this process [MB]", f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f}", "",
          f"{kernel.state_bytes(cases, steps=pl.steps) / 1e6:.1f} MB kernel arrays for the batch")
 

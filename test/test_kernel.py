@@ -335,9 +335,9 @@ def test_memory_of_a_streamed_batch_is_per_run_not_per_sample():
     few = [K.Case(plant, cp, draw_variation(spec, 0, i)) for i in range(4)]
     many = [K.Case(plant, cp, draw_variation(spec, 0, i)) for i in range(260)]
     per_run = (K.state_bytes(many, steps=20000) - K.state_bytes(few, steps=20000)) / 256
-    assert per_run < 256 * 1024                  # two noise blocks (2 x 1000 x 12 doubles) dominate
+    assert per_run < 8 * 1024                    # parameters, state, accumulators (noise is drawn in the kernel)
     shared = K.state_bytes(few, steps=20000) - 4 * per_run
-    assert shared < 1e6                          # noisy runs step in blocks: 1000-sample tables
+    assert shared < 6e6                          # one call: 20000-sample tables (18 + 12 columns), one group
     nominal = [K.Case(plant, cp)] * 4
     assert K.state_bytes(nominal, steps=20000) < 6e6     # one call: 20000-sample tables (18 + 12 columns)
     assert K.state_bytes(nominal, steps=20000, record=True) > 4 * 20000 * 72 * 8
@@ -408,15 +408,23 @@ def test_batch_matches_reference_randomised(paper, seed):
             assert b.metrics["control_effort"][name] == pytest.approx(v, rel=1e-9)
 
 
-def test_noise_drawn_in_the_kernel_is_the_reference_stream():
-    from sim_node.experiments.variations import NoiseStream
-
-    std = np.linspace(0.001, 0.01, 12)
-    a, b = NoiseStream(std, 77), NoiseStream(std, 77)
-    out = np.empty((a.block, 12))
-    for _ in range(2):                                  # two consecutive blocks of one stream
-        K.draw_noise(b.rng, b.std, out)
-        assert np.array_equal(a.next_block(), out)
+def test_noise_drawn_in_the_kernel_follows_the_reference_stream_across_chunks_and_blocks(profiles):
+    """A noisy run draws its noise inside the kernel, NOISE_CHUNK rows at a time; with a monitor the run is
+    also cut into BLOCK windows that do not fall on chunk boundaries (1000 vs 256).  Either way every
+    sample reads the reference stream's row (the reference draws 1000-row blocks), and the run's own
+    Generator ends where the reference's would after the samples drawn."""
+    assert K.BLOCK % K.NOISE_CHUNK != 0            # the windows really cut chunks
+    plant, cp = profiles["tuned"]                  # (the paper's gains diverge under this noise at 0.3 s)
+    v = VARIATIONS["noise"]
+    steps = 2100
+    a = simulate_variation(plant, cp, v, steps=steps)
+    seen = []
+    b = K.simulate_many([K.Case(plant, cp, v)], steps=steps, record=True,
+                        monitor=lambda r, k, ss, ssa: seen.append(k) and False)[0]
+    assert seen == [1000, 2000] and not a.diverged and b.steps == steps
+    assert_same(a.series, b.series)
+    c = K.simulate_many([K.Case(plant, cp, v)], steps=steps, record=True)[0]
+    assert_same(a.series, c.series)
 
 
 @pytest.mark.dds
@@ -512,10 +520,10 @@ def test_a_build_for_another_kernel_source_is_never_loaded(aot_module, tmp_path,
 
 
 @pytest.mark.cli
-@pytest.mark.parametrize("name", ["noise", "delay2", "initial"])
+@pytest.mark.parametrize("name", ["delay2", "initial", "mass_inertia"])
 def test_the_ahead_of_time_build_under_the_sweeps_variations(profiles, aot_module, monkeypatch, name):
-    """A single varied run takes the ahead-of-time build too (noise drawn by numba's Generator beside it,
-    the delay FIFO, offsets): the reference's numbers at 1e-9, across two noise blocks."""
+    """A single varied run takes the ahead-of-time build too (the delay FIFO, offsets, scaled plant):
+    the reference's numbers at 1e-9."""
     plant, cp = profiles["paper"]
     monkeypatch.setitem(K._STATE, "aot", aot_module)
     v = VARIATIONS[name]
@@ -524,3 +532,23 @@ def test_the_ahead_of_time_build_under_the_sweeps_variations(profiles, aot_modul
     assert K._serial() is aot_module.advance_serial
     assert_same(a.series, b.series)
     assert a.metrics == b.metrics
+
+
+@pytest.mark.cli
+def test_odometry_noise_without_numba_takes_the_reference_path_and_says_so(profiles, aot_module, monkeypatch,
+                                                                          capsys):
+    """Noise is drawn by numba's Generator inside the JIT kernel; with only the ahead-of-time build (numba
+    unusable) a noisy run takes the reference path, says so once, and a quiet run in the same batch still
+    runs compiled."""
+    plant, cp = profiles["paper"]
+    monkeypatch.setitem(K._STATE, "aot", aot_module)
+    monkeypatch.setitem(K._STATE, "jit", False)
+    monkeypatch.setitem(K._STATE, "error", "ImportError: numba blocked")
+    monkeypatch.setattr(K, "_TOLD", set())
+    v = VARIATIONS["noise"]
+    quiet, noisy = K.simulate_many([K.Case(plant, cp), K.Case(plant, cp, v)], steps=600, parallel=False,
+                                   record=True)
+    err = capsys.readouterr().err
+    assert err.count("odometry noise need numba's JIT kernel (ImportError: numba blocked)") == 1
+    assert_same(simulate_variation(plant, cp, v, steps=600).series, noisy.series)
+    assert_same(reference(plant, cp, steps=600).series, quiet.series)

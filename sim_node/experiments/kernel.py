@@ -36,11 +36,13 @@ Every numeric parameter (plant, controller, variation) and every structural
 switch (law, variant, memory, estimate, trajectory type, delay, noise) is per run,
 so any set of runs can share one call.  Runs go in parallel over the cores
 (``prange``); nothing mixes runs, so a run's numbers never depend on its
-neighbours.  The loop is resumable: it advances every run over a block of
-samples (:data:`BLOCK`, the noise block of :mod:`sim_node.experiments.variations`) and
-keeps the whole loop state in arrays, so noise is drawn per block in Python
-with numpy's own Generator and a caller may stop runs between blocks
-(pruning).  What depends on time only is computed once per call for all the
+neighbours.  A noisy run draws its odometry noise inside the kernel from its
+own numpy Generator (:func:`_run_noisy`: numpy's algorithms on that
+Generator's bit generator, so the reference's numbers), a cache-sized chunk
+at a time.  The loop is resumable: it keeps the whole loop state in arrays,
+so a caller that needs to (a monitor pruning runs) advances every run over a
+block of samples (:data:`BLOCK`) and may stop runs between blocks; otherwise
+one call runs the whole duration.  What depends on time only is computed once per call for all the
 runs that share it, with the reference's own expressions (so bit for bit):
 the Eq. 42 sines per forcing group (:func:`fill_sines`) and the reference
 trajectory per trajectory group (:func:`fill_refs`).  Metrics (doc/equations.md §15)
@@ -58,7 +60,9 @@ there, else ``"python"`` (the reference path, announced once on stderr).
   start-up; or
 * numba's JIT: the functions marked :func:`compiled` become numba
   dispatchers on first need (:func:`_jit`), parallel batches and odometry
-  noise always take this path.  Compiled code is cached (``cache=True``);
+  noise (numba's ``Generator``) always take this path; with only the
+  ahead-of-time build, a noisy run takes the reference path and says so
+  once.  Compiled code is cached (``cache=True``);
   when the installed package directory is not writable (a colcon install
   into a system prefix) the cache goes to ``$NUMBA_CACHE_DIR`` or, if unset,
   ``$XDG_CACHE_HOME/quad_rbf_ipid/numba`` (``~/.cache/...``).
@@ -70,7 +74,6 @@ import math
 import os
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable, NamedTuple, Sequence
@@ -92,8 +95,12 @@ from sim_node.experiments.runner import (
 )
 from sim_node.experiments.variations import NOISE_BLOCK, NOMINAL, NoiseStream, Variation
 
-#: samples per kernel call (= the noise block, so noise draws match the reference)
+#: samples per kernel call when something happens between calls (a monitor that prunes runs), or when
+#: a whole run's tables of sines and references would take more than :data:`TABLE_BYTES`
 BLOCK = NOISE_BLOCK
+TABLE_BYTES = 64 << 20
+#: odometry-noise rows a noisy run draws at a time, just before using them (24 KB: stays in cache)
+NOISE_CHUNK = 256
 ENGINES = ("kernel", "python")
 
 # ---------------------------------------------------------------------------
@@ -519,11 +526,22 @@ def _px4_step(p, z, k, h, samples, sm, e, xd1, xd2, ur, sig):
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
-def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record):  # noqa: C901 - one loop on purpose
+def _sin_cos_at(s, c, a, b):
+    """``(sin b, cos b)``, reusing ``s = sin a``, ``c = cos a`` when ``b == a`` (a measured angle without
+    noise is the true one: one libm ``sincos`` fewer per sample, the same numbers)."""
+    if b == a:
+        return s, c
+    return math.sin(b), math.cos(b)
+
+
+@compiled(cache=True, nogil=True, error_model="numpy")
+def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, SIN, REFT, REC, record):  # noqa: C901 - one loop
     """Advance run ``r`` over samples ``k0 <= k < min(k1, n)`` (doc/equations.md §13); see the module docstring.
 
-    ``SIN[g, k - k0]``: the 18 sines of Eq. 42 (six axes at t, t + h/2, t + h) of the runs of
-    forcing group ``g`` (same frequencies, phases and h), computed once per call for all of them.
+    ``SIN[g, k - kt]``: the 18 sines of Eq. 42 (six axes at t, t + h/2, t + h) of the runs of
+    forcing group ``g`` (same frequencies, phases and h), computed once per call for all of them;
+    ``REFT[g, k - kt]`` likewise the reference.  ``noise[k % noise.shape[0]]``: this run's odometry
+    noise of sample ``k`` (read only when the run is noisy; :func:`_run_noisy` fills it).
     """
     if T[r, T_ACTIVE] == 0:
         return
@@ -615,14 +633,14 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
         t = k * h
         # 1. measurement (true state + odometry noise)
         if noisy:
-            jn = k % NOISE.shape[1]
+            jn = k % noise.shape[0]
             for i in range(12):
-                sm[i] = z[i] + NOISE[r, jn, i]
+                sm[i] = z[i] + noise[jn, i]
         else:
             for i in range(12):
                 sm[i] = z[i]
         # 2. reference (quad_rbf_ipid.trajectory, a table shared by the runs) and position loop (Eqs. 43-44)
-        j = k - k0
+        j = k - kt
         for i in range(12):               # this run's trajectory group at t_k (fill_refs)
             ref[i] = REFT[rgroup, j, i]
         pkp = p[POS_KP]
@@ -634,9 +652,18 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
         if az < p[POS_FLOOR]:
             az = p[POS_FLOOR]
         ve = math.sqrt(xe * xe + ye * ye + az * az)
-        psi = sm[5]
-        sp = math.sin(psi)
-        cp = math.cos(psi)
+        # sines and cosines of the true attitude at t_k: RK4's first stage, and the measured angles' when
+        # they are the true ones (no odometry noise)
+        ph = z[3]
+        th = z[4]
+        ps = z[5]
+        cph1 = math.cos(ph)
+        sph1 = math.sin(ph)
+        cth1 = math.cos(th)
+        sth1 = math.sin(th)
+        cps1 = math.cos(ps)
+        sps1 = math.sin(ps)
+        sp, cp = _sin_cos_at(sps1, cps1, ps, sm[5])
         phi = (xe * sp - ye * cp) / ve
         theta = (xe * cp + ye * sp) / az
         if k == 0:
@@ -697,7 +724,9 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
                 eps[i] = 0.0
                 epsf[i] = 0.0
                 extra[i] = 0.0
-            ur[0] = (p[MG] + ur[0]) / (math.cos(sm[3]) * math.cos(sm[4]))
+            cphm = _sin_cos_at(sph1, cph1, ph, sm[3])[1]          # cos of the measured roll, pitch
+            cthm = _sin_cos_at(sth1, cth1, th, sm[4])[1]
+            ur[0] = (p[MG] + ur[0]) / (cphm * cthm)
         else:                                                     # I-PID/TDE (+ RBF, + robust term)
             if use_rbf or use_rob:
                 for i in range(4):
@@ -907,9 +936,6 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
         X = z[0]
         Y = z[1]
         Zp = z[2]
-        ph = z[3]
-        th = z[4]
-        ps = z[5]
         xdv = z[6]
         ydv = z[7]
         zdv = z[8]
@@ -917,14 +943,14 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
         thd_ = z[10]
         psd = z[11]
         # stage 1
-        cph = math.cos(ph)
-        sph = math.sin(ph)
-        sth = math.sin(th)
-        cps = math.cos(ps)
-        sps = math.sin(ps)
+        cph = cph1
+        sph = sph1
+        sth = sth1
+        cps = cps1
+        sps = sps1
         ka0 = (cph * sth * cps + sph * sps) * f + fo0 - kd * xdv
         ka1 = (cph * sth * sps - sph * cps) * f + fo1 - kd * ydv
-        ka2 = cph * math.cos(th) * f - g + fo2 - kd * zdv
+        ka2 = cph * cth1 * f - g + fo2 - kd * zdv
         ka3 = (thd_ * psd * cyz - jo * thd_ + uph) * ix_inv + fo3 - kd3 * phd
         ka4 = (phd * psd * czx + jo * phd + uth) * iy_inv + fo4 - kd4 * thd_
         ka5 = (thd_ * phd * cxy + ups) * iz_inv + fo5 - kd5 * psd
@@ -941,11 +967,12 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
         cph = math.cos(ph_)
         sph = math.sin(ph_)
         sth = math.sin(th_)
+        cth = math.cos(th_)
         cps = math.cos(ps_)
         sps = math.sin(ps_)
         kb0 = (cph * sth * cps + sph * sps) * f + fm0 - kd * xd2_
         kb1 = (cph * sth * sps - sph * cps) * f + fm1 - kd * yd2
-        kb2 = cph * math.cos(th_) * f - g + fm2 - kd * zd2
+        kb2 = cph * cth * f - g + fm2 - kd * zd2
         kb3 = (thd2 * psd2 * cyz - jo * thd2 + uph) * ix_inv + fm3 - kd3 * phd2
         kb4 = (phd2 * psd2 * czx + jo * phd2 + uth) * iy_inv + fm4 - kd4 * thd2
         kb5 = (thd2 * phd2 * cxy + ups) * iz_inv + fm5 - kd5 * psd2
@@ -962,11 +989,12 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
         cph = math.cos(ph_)
         sph = math.sin(ph_)
         sth = math.sin(th_)
+        cth = math.cos(th_)
         cps = math.cos(ps_)
         sps = math.sin(ps_)
         kc0 = (cph * sth * cps + sph * sps) * f + fm0 - kd * xd3
         kc1 = (cph * sth * sps - sph * cps) * f + fm1 - kd * yd3
-        kc2 = cph * math.cos(th_) * f - g + fm2 - kd * zd3
+        kc2 = cph * cth * f - g + fm2 - kd * zd3
         kc3 = (thd3 * psd3 * cyz - jo * thd3 + uph) * ix_inv + fm3 - kd3 * phd3
         kc4 = (phd3 * psd3 * czx + jo * phd3 + uth) * iy_inv + fm4 - kd4 * thd3
         kc5 = (thd3 * phd3 * cxy + ups) * iz_inv + fm5 - kd5 * psd3
@@ -983,11 +1011,12 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
         cph = math.cos(ph_)
         sph = math.sin(ph_)
         sth = math.sin(th_)
+        cth = math.cos(th_)
         cps = math.cos(ps_)
         sps = math.sin(ps_)
         kq0 = (cph * sth * cps + sph * sps) * f + fe0 - kd * xd4
         kq1 = (cph * sth * sps - sph * cps) * f + fe1 - kd * yd4
-        kq2 = cph * math.cos(th_) * f - g + fe2 - kd * zd4
+        kq2 = cph * cth * f - g + fe2 - kd * zd4
         kq3 = (thd4 * psd4 * cyz - jo * thd4 + uph) * ix_inv + fe3 - kd3 * phd4
         kq4 = (phd4 * psd4 * czx + jo * phd4 + uth) * iy_inv + fe4 - kd4 * thd4
         kq5 = (thd4 * phd4 * cxy + ups) * iz_inv + fe5 - kd5 * psd4
@@ -1011,17 +1040,59 @@ def _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
-def advance_serial(k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record):
-    """Every run over samples [k0, k1), one after the other (one core)."""
+def _run_noisy(r, k0, k1, n, P, I, Z, HIST, A, T, gen, std, SIN, REFT, REC, record):
+    """Run ``r`` over samples [k0, k1), drawing its odometry noise as it goes.
+
+    ``gen``: the run's own numpy Generator (:class:`sim_node.experiments.variations.NoiseStream`'s);
+    numba's Generator runs numpy's own algorithms on that Generator's bit generator, so sample ``k``
+    gets the reference's row ``k`` of ``standard_normal((block, 12)) * std``, number for number, and the
+    Python object's stream advances with it.  Rows are drawn :data:`NOISE_CHUNK` samples at a time into a
+    buffer that stays in the core's cache, just before the samples that read them; a run that diverges
+    draws at most one chunk more than it uses (the reference's stream is not read after a run ends).
+    """
+    if I[r, I_NOISY] == 0:
+        _run_block(r, k0, k1, k0, n, P, I, Z, HIST, A, T, np.zeros((1, 12)), SIN, REFT, REC, record)
+        return
+    buf = np.empty((NOISE_CHUNK, 12))
+    kend = min(k1, n)
+    k = k0
+    while k < kend and T[r, T_ACTIVE] != 0:
+        kc = min(kend, (k // NOISE_CHUNK + 1) * NOISE_CHUNK)
+        for jr in range(k % NOISE_CHUNK, k % NOISE_CHUNK + (kc - k)):
+            for i in range(12):
+                buf[jr, i] = gen.standard_normal() * std[i]
+        _run_block(r, k, kc, k0, n, P, I, Z, HIST, A, T, buf, SIN, REFT, REC, record)
+        k = kc
+
+
+@compiled(cache=True, nogil=True, error_model="numpy")
+def advance_serial(k0, k1, n, P, I, Z, HIST, A, T, SIN, REFT, REC, record):
+    """Every run over samples [k0, k1), one after the other (one core; no run noisy)."""
+    quiet = np.zeros((1, 12))
     for r in range(P.shape[0]):
-        _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
+        _run_block(r, k0, k1, k0, n, P, I, Z, HIST, A, T, quiet, SIN, REFT, REC, record)
 
 
 @compiled(cache=True, nogil=True, error_model="numpy", parallel=True)
-def advance_parallel(k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record):
-    """Every run over samples [k0, k1), runs spread over the cores (``prange``)."""
+def advance_parallel(k0, k1, n, P, I, Z, HIST, A, T, SIN, REFT, REC, record):
+    """Every run over samples [k0, k1), runs spread over the cores (``prange``; no run noisy)."""
+    quiet = np.zeros((1, 12))
     for r in prange(P.shape[0]):
-        _run_block(r, k0, k1, n, P, I, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
+        _run_block(r, k0, k1, k0, n, P, I, Z, HIST, A, T, quiet, SIN, REFT, REC, record)
+
+
+@compiled(cache=True, nogil=True, error_model="numpy")
+def advance_serial_noisy(k0, k1, n, P, I, Z, HIST, A, T, GENS, STD, SIN, REFT, REC, record):
+    """As :func:`advance_serial`, with odometry noise: run ``r`` draws from ``GENS[r]`` times ``STD[r]``."""
+    for r in range(P.shape[0]):
+        _run_noisy(r, k0, k1, n, P, I, Z, HIST, A, T, GENS[r], STD[r], SIN, REFT, REC, record)
+
+
+@compiled(cache=True, nogil=True, error_model="numpy", parallel=True)
+def advance_parallel_noisy(k0, k1, n, P, I, Z, HIST, A, T, GENS, STD, SIN, REFT, REC, record):
+    """As :func:`advance_parallel`, with odometry noise (each run its own Generator: no run waits on another)."""
+    for r in prange(P.shape[0]):
+        _run_noisy(r, k0, k1, n, P, I, Z, HIST, A, T, GENS[np.int64(r)], STD[r], SIN, REFT, REC, record)
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
@@ -1044,19 +1115,6 @@ def fill_sines(SIN, FPH, h, k0):
                 SIN[g, j, i] = math.sin(f * t + ph)
                 SIN[g, j, 6 + i] = math.sin(f * tm + ph)
                 SIN[g, j, 12 + i] = math.sin(f * te + ph)
-
-
-@compiled(cache=True, nogil=True, error_model="numpy")
-def draw_noise(rng, std, out):
-    """``out[:] = rng.standard_normal(out.shape) * std`` for a (block, 12) ``out``, without the GIL.
-
-    numba's Generator runs numpy's own algorithms on the Generator's own bit
-    generator, so this is :meth:`sim_node.experiments.variations.NoiseStream.next_block`
-    number for number (a test holds it to that) and advances the same stream.
-    """
-    for i in range(out.shape[0]):
-        for j in range(out.shape[1]):
-            out[i, j] = rng.standard_normal() * std[j]
 
 
 # ---------------------------------------------------------------------------
@@ -1089,32 +1147,13 @@ class BatchResult:
     wall_s: float = 0.0
 
 
-def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(P, I, Z0) of one case; constants computed with the very expressions of the reference."""
-    cp = c.cparams
-    var = c.variation or NOMINAL
-    pl = var.apply(c.plant)
-    if abs(pl.h - cp.h) > 1e-15:
-        raise ValueError(f"plant step_size {pl.h} s differs from controller control_period {cp.h} s")
+def _pack_controller(cp: ControllerParams, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The controller's part of (P, I, Z0): everything a run takes from ``cp`` alone (a batch packs it once
+    per distinct ``cp``, not once per run); constants computed with the very expressions of the reference."""
     if len(cp.rbf.centers) != M:
         raise ValueError("all runs of one call need the same number of RBF centres")
     P = np.zeros(NP_FIXED + 5 * M)
-    pp, dp = pl.params, pl.disturbance
-    h = pl.h
-    ix_inv, iy_inv, iz_inv = 1.0 / pp.Ix, 1.0 / pp.Iy, 1.0 / pp.Iz
-    sc = dp.scale
-    kd = sc * dp.k_drag
-    gi3, gi4, gi5 = (ix_inv, iy_inv, iz_inv) if dp.attitude_as_torque else (1.0, 1.0, 1.0)
-    P[M_INV], P[G], P[IX_INV], P[IY_INV], P[IZ_INV] = 1.0 / pp.m, pp.g, ix_inv, iy_inv, iz_inv
-    P[CYZ], P[CZX], P[CXY], P[JR] = pp.Iy - pp.Iz, pp.Iz - pp.Ix, pp.Ix - pp.Iy, pp.Jr
-    P[KDRAG], P[KD3], P[KD4], P[KD5] = kd, kd * gi3, kd * gi4, kd * gi5
-    P[FA:FA + 6] = [sc * x for x in dp.amplitude]
-    P[FF:FF + 6] = dp.frequency
-    P[FP:FP + 6] = dp.phase
-    P[FC:FC + 6] = [sc * x for x in dp.offset]
-    P[GI3], P[GI4], P[GI5] = gi3, gi4, gi5
-    P[PB], P[PLB], P[PD] = pl.mixer.b, pl.mixer.l * pl.mixer.b, pl.mixer.d
-    P[H] = h
+    h = cp.h
     P[TR], P[TOM], P[TDEC], P[TCLIMB], P[TPSI] = (cp.trajectory_radius, cp.trajectory_omega, cp.trajectory_decay,
                                                   cp.trajectory_climb_rate, cp.trajectory_psi)
     P[TCX], P[TCY], P[TCZ] = (float(v) for v in cp.trajectory_center)
@@ -1154,18 +1193,46 @@ def _pack(c: Case, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     I[I_VD] = cp.accel_estimate == "velocity_difference"
     I[I_PHYS] = bool(cp.physical_rotors)
     I[I_TRAJ] = kernel_code(cp.trajectory_type)
-    I[I_DELAY] = int(var.delay_steps)
-    I[I_NOISY] = var.has_noise
     I[I_APPLIED] = cp.tde_feedback == "applied"
     I[I_M] = M
     pack_law = _LAW_PACKERS.get(law.step)          # a law with a step of its own: its configured numbers
     if pack_law is not None:
         pack_law(make_law(cp), P)
     Z = np.zeros(NZ_FIXED + 4 * M)
-    Z[0:12] = pl.initial_state
     Z[ZRHO:ZRHO + 4] = cp.robust.rho0
     for i in range(4):
         Z[NZ_FIXED + i * M:NZ_FIXED + (i + 1) * M] = cp.rbf.w0
+    return P, I, Z
+
+
+def _pack(c: Case, M: int, controller: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(P, I, Z0) of one case: the controller's part (``controller``: :func:`_pack_controller` of
+    ``c.cparams``, made here if not given) completed with the plant as the case's variation makes it."""
+    cp = c.cparams
+    var = c.variation or NOMINAL
+    pl = var.apply(c.plant)
+    if abs(pl.h - cp.h) > 1e-15:
+        raise ValueError(f"plant step_size {pl.h} s differs from controller control_period {cp.h} s")
+    P, I, Z = (a.copy() for a in (controller or _pack_controller(cp, M)))
+    pp, dp = pl.params, pl.disturbance
+    ix_inv, iy_inv, iz_inv = 1.0 / pp.Ix, 1.0 / pp.Iy, 1.0 / pp.Iz
+    sc = dp.scale
+    kd = sc * dp.k_drag
+    gi3, gi4, gi5 = (ix_inv, iy_inv, iz_inv) if dp.attitude_as_torque else (1.0, 1.0, 1.0)
+    P[M_INV], P[G], P[IX_INV], P[IY_INV], P[IZ_INV] = 1.0 / pp.m, pp.g, ix_inv, iy_inv, iz_inv
+    P[CYZ], P[CZX], P[CXY], P[JR] = pp.Iy - pp.Iz, pp.Iz - pp.Ix, pp.Ix - pp.Iy, pp.Jr
+    P[KDRAG], P[KD3], P[KD4], P[KD5] = kd, kd * gi3, kd * gi4, kd * gi5
+    P[FA:FA + 6] = [sc * x for x in dp.amplitude]
+    P[FF:FF + 6] = dp.frequency
+    P[FP:FP + 6] = dp.phase
+    P[FC:FC + 6] = [sc * x for x in dp.offset]
+    P[GI3], P[GI4], P[GI5] = gi3, gi4, gi5
+    P[PB], P[PLB], P[PD] = pl.mixer.b, pl.mixer.l * pl.mixer.b, pl.mixer.d
+    P[H] = pl.h
+    I[I_DELAY] = int(var.delay_steps)
+    I[I_NOISY] = var.has_noise
+    Z[0:12] = pl.initial_state
     return P, I, Z
 
 
@@ -1261,7 +1328,9 @@ _TOLD: set[str] = set()
 
 
 def _uncompiled(cases: Sequence[Case]) -> list[int]:
-    """Indices of the cases whose law or trajectory has no compiled step (said once per name)."""
+    """Indices of the cases the kernel cannot run (said once per reason): their law or trajectory has no
+    compiled step, or they draw odometry noise and numba's JIT is not usable (the ahead-of-time build
+    takes no numpy Generators)."""
     out = []
     for r, c in enumerate(cases):
         what = _not_compiled(c.cparams)
@@ -1271,6 +1340,14 @@ def _uncompiled(cases: Sequence[Case]) -> list[int]:
                 _TOLD.add(what)
                 print(f"quadsil: {what} has no compiled step: its headless runs take the "
                       "pure-Python reference path (sim_node.experiments.runner)", file=sys.stderr)
+    noisy = [r for r, c in enumerate(cases) if (c.variation or NOMINAL).has_noise and r not in out]
+    if noisy and not _jit_ready():           # the ahead-of-time build has no numpy Generators in it
+        what = "odometry noise"
+        if what not in _TOLD:
+            _TOLD.add(what)
+            print(f"quadsil: runs with odometry noise need numba's JIT kernel ({_STATE['error']}): they take "
+                  "the pure-Python reference path (sim_node.experiments.runner)", file=sys.stderr)
+        out = sorted(out + noisy)
     return out
 
 
@@ -1295,6 +1372,7 @@ def _metrics(a: np.ndarray, h: float, *, controller: str, profile: str, duration
              divergence: str | None) -> dict[str, Any]:
     """doc/equations.md §15 metrics dict of one run's accumulators (the layout of
     quad_rbf_ipid.metrics.compute_metrics)."""
+    a = a.tolist()                      # Python floats: the same values, read ~40 times here
     n = int(a[A_COUNT])
     na = int(a[A_NAFTER])
     axes = {}
@@ -1397,8 +1475,7 @@ def simulate_many(
             merged[r] = _reference_case(cases[r], n, record, monitor, r)
         return merged  # type: ignore[return-value]
     arr = _alloc(cases, n, record, monitor is not None)
-    P, Iv, Z, HIST, A, T, NOISE, REC, FPH, sines = (
-        arr[k] for k in ("P", "I", "Z", "HIST", "A", "T", "NOISE", "REC", "FPH", "SIN"))
+    P, Iv, Z, HIST, A, T, REC, FPH, sines = (arr[k] for k in ("P", "I", "Z", "HIST", "A", "T", "REC", "FPH", "SIN"))
     R = len(cases)
     M = int(Iv[0, I_M])
     h = float(P[0, H])
@@ -1408,29 +1485,20 @@ def simulate_many(
     par = (R > 1) if parallel is None else bool(parallel)
     if par or any_noise:                   # prange and numba's Generator: the JIT kernel
         _jit_ready()
-    adv = _parallel_entry() if par else _serial()
+    if any_noise:                          # each run draws from its own Generator inside the kernel
+        adv = _noisy_entry(par)
+        spare = next(st for st in streams if st is not None)         # never read: a run without noise
+        gens = numba.typed.List([(st or spare).rng for st in streams])
+        std = np.stack([st.std if st is not None else np.zeros(12) for st in streams])
+        extra: tuple = (gens, std)
+    else:
+        adv = _parallel_entry() if par else _serial()
+        extra = ()
     fill_sines_, fill_refs_ = _fill("fill_sines"), _fill("fill_refs")
     stopped: list[int | None] = [None] * R
     t0 = time.perf_counter()
     step = sines.shape[1]
-    # odometry noise: each run's own numpy Generator (the reference's streams), drawn without the
-    # GIL by helper threads (one per kernel thread), one block ahead of the kernel
-    noisy_rows = [r for r, st in enumerate(streams) if st is not None]
-    bufs = [NOISE, arr["NOISE2"]] if any_noise else []
-    nthreads = numba.get_num_threads() if par else 1
-    pool = ThreadPoolExecutor(nthreads) if any_noise else None
-    pending: list = []
-    parts = [noisy_rows[i::nthreads] for i in range(nthreads)]
-
-    def draw_part(buf: np.ndarray, rows: list[int]) -> None:
-        for r in rows:
-            if T[r, T_ACTIVE]:
-                draw_noise(streams[r].rng, streams[r].std, buf[r])
-
-    def draw(buf: np.ndarray) -> list:
-        return [pool.submit(draw_part, buf, rows) for rows in parts if rows]
-
-    for b, k0 in enumerate(range(0, n, step)):
+    for k0 in range(0, n, step):
         if monitor is not None and k0:
             for r in np.nonzero(T[:, T_ACTIVE] == 1)[0]:
                 if monitor(int(r), k0, A[r, A_SS:A_SS + 6].copy(), A[r, A_SSA:A_SSA + 6].copy()):
@@ -1439,22 +1507,11 @@ def simulate_many(
         if not T[:, T_ACTIVE].any():
             break
         k1 = min(k0 + step, n)
-        if any_noise:
-            NOISE = bufs[b % 2]
-            if b == 0:
-                pending = draw(NOISE)
-            for f in pending:
-                f.result()
-            pending = draw(bufs[(b + 1) % 2]) if k1 < n else []
         SIN = sines[:, :k1 - k0]
         fill_sines_(SIN, FPH, h, k0)
         REFT = arr["REF"][:, :k1 - k0]
         fill_refs_(REFT, arr["TRAJ"], arr["TP"], h, k0)
-        adv(k0, k1, n, P, Iv, Z, HIST, A, T, NOISE, SIN, REFT, REC, record)
-    for f in pending:
-        f.result()
-    if pool is not None:
-        pool.shutdown()
+        adv(k0, k1, n, P, Iv, Z, HIST, A, T, *extra, SIN, REFT, REC, record)
     wall = time.perf_counter() - t0
     out = []
     for r, c in enumerate(cases):
@@ -1478,19 +1535,23 @@ def simulate_many(
 def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) -> dict[str, np.ndarray]:
     """Every array one :func:`simulate_many` call works on.
 
-    Per run: parameters, loop state, metric accumulators, delay FIFO, two noise
-    blocks (current and next); the series only with ``record``.  Shared: the
-    Eq. 42 sines of each forcing group for one call's span of samples (the
-    whole run when nothing happens between blocks, else :data:`BLOCK`).
+    Per run: parameters, loop state, metric accumulators, delay FIFO; the
+    series only with ``record`` (a noisy run's noise lives in the kernel, a chunk
+    at a time).  Shared: the Eq. 42 sines of each forcing group and the reference
+    of each trajectory group for one call's span of samples (the whole run when
+    nothing happens between blocks and that fits :data:`TABLE_BYTES`, else :data:`BLOCK`).
     ``blocks``: force block-wise stepping (a monitor).
     """
     M = len(cases[0].cparams.rbf.centers)
     R = len(cases)
-    packed = [_pack(c, M) for c in cases]
+    controllers: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}    # by id: the cases hold them
+    for c in cases:
+        if id(c.cparams) not in controllers:
+            controllers[id(c.cparams)] = _pack_controller(c.cparams, M)
+    packed = [_pack(c, M, controllers[id(c.cparams)]) for c in cases]
     Iv = np.ascontiguousarray(np.stack([x[1] for x in packed]))
     T = np.zeros((R, NT), dtype=np.int64)
     T[:, T_ACTIVE] = 1
-    noisy = any((c.variation or NOMINAL).has_noise for c in cases)
     P = np.ascontiguousarray(np.stack([x[0] for x in packed]))
     if np.any(P[:, H] != P[0, H]):
         raise ValueError("all runs of one call need the same step size")
@@ -1507,22 +1568,22 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) ->
         Iv[r, I_RGROUP] = tgroups.setdefault(key, len(tgroups))
     TRAJ = np.array([k[0] for k in tgroups], dtype=np.int64)
     TP = np.array([k[1:] for k in tgroups], dtype=float).reshape(len(tgroups), 13)
-    # one kernel call for the whole run when nothing happens between blocks
-    step = BLOCK if (noisy or blocks) else max(n, 1)
+    # one kernel call for the whole run, unless something happens between blocks or the tables are big
+    whole = max(n, 1)
+    table = whole * (len(groups) * 18 + len(tgroups) * 12) * 8
+    step = BLOCK if (blocks or table > TABLE_BYTES) else whole
     return {
         "FPH": FPH,
-        "SIN": np.empty((len(groups), min(step, max(n, 1)), 18)),
-        "REF": np.empty((len(tgroups), min(step, max(n, 1)), 12)),
+        "SIN": np.empty((len(groups), min(step, whole), 18)),
+        "REF": np.empty((len(tgroups), min(step, whole), 12)),
         "TRAJ": TRAJ,
         "TP": TP,
-        "NOISE2": np.zeros((R, BLOCK, 12)) if noisy else np.zeros((0, 1, 12)),
         "P": P,
         "I": Iv,
         "Z": np.ascontiguousarray(np.stack([x[2] for x in packed])),
         "HIST": np.zeros((R, int(Iv[:, I_DELAY].max()) + 1, 4)),
         "A": _acc_init(R),
         "T": T,
-        "NOISE": np.zeros((R, BLOCK if noisy else 1, 12)),
         "REC": np.zeros((R, n if record else 0, NREC_FIXED + 4 * M)),
     }
 
@@ -1633,12 +1694,40 @@ def _warm() -> None:
     A = _acc_init(1)
     T = np.ones((1, NT), dtype=np.int64)
     T[:, T_DIV] = 0
-    NOISE = np.zeros((1, 1, 12))
     REC = np.zeros((1, 0, NREC_FIXED + 4))
-    advance_serial(0, 1, 1, P, Iv, Z, HIST, A, T, NOISE, np.zeros((1, 1, 18)), np.zeros((1, 1, 12)), REC, False)
+    advance_serial(0, 1, 1, P, Iv, Z, HIST, A, T, np.zeros((1, 1, 18)), np.zeros((1, 1, 12)), REC, False)
     fill_refs(np.zeros((1, 1, 12)), np.zeros(1, dtype=np.int64), np.zeros((1, 13)), 0.001, 0)
-    draw_noise(np.random.default_rng(0), np.zeros(12), np.zeros((1, 12)))
     fill_sines(np.zeros((1, 1, 18)), np.zeros((1, 12)), 0.001, 0)
+
+
+def _tiny(noisy: bool) -> tuple:
+    """The arguments of one 1-sample run (to compile or load an entry point)."""
+    P = np.zeros((1, NP_FIXED + 5))
+    Iv = np.zeros((1, NI), dtype=np.int64)
+    Iv[0, I_M] = 1
+    T = np.zeros((1, NT), dtype=np.int64)
+    extra = (numba.typed.List([np.random.default_rng(0)]), np.zeros((1, 12))) if noisy else ()
+    return (0, 1, 1, P, Iv, np.zeros((1, NZ_FIXED + 4)), np.zeros((1, 1, 4)), _acc_init(1), T, *extra,
+            np.zeros((1, 1, 18)), np.zeros((1, 1, 12)), np.zeros((1, 0, NREC_FIXED + 4)), False)
+
+
+def _noisy_entry(par: bool) -> Callable:
+    """The entry point for a batch with odometry noise (numba's JIT: it takes numpy Generators)."""
+    key = "noisy_parallel" if par else "noisy_serial"
+    if _STATE.get(key) is None:
+        if not _jit_ready():
+            raise RuntimeError(f"odometry noise needs numba's kernel: {_STATE['error']}")
+        if par:
+            try:
+                advance_parallel_noisy(*_tiny(True))
+                _STATE[key] = advance_parallel_noisy
+            except Exception as exc:  # noqa: BLE001 - no threading layer: one core
+                print(f"quadsil: parallel kernel unavailable ({type(exc).__name__}: {exc}); using one core",
+                      file=sys.stderr)
+                _STATE[key] = advance_serial_noisy
+        else:
+            _STATE[key] = advance_serial_noisy
+    return _STATE[key]
 
 
 def _parallel_entry():
@@ -1647,13 +1736,7 @@ def _parallel_entry():
         _STATE["parallel"] = _serial()
     if _STATE.get("parallel") is None:
         try:
-            P = np.zeros((1, NP_FIXED + 5))
-            Iv = np.zeros((1, NI), dtype=np.int64)
-            Iv[0, I_M] = 1
-            T = np.zeros((1, NT), dtype=np.int64)
-            advance_parallel(0, 1, 1, P, Iv, np.zeros((1, NZ_FIXED + 4)), np.zeros((1, 1, 4)), _acc_init(1), T,
-                             np.zeros((1, 1, 12)), np.zeros((1, 1, 18)), np.zeros((1, 1, 12)),
-                             np.zeros((1, 0, NREC_FIXED + 4)), False)
+            advance_parallel(*_tiny(False))
             _STATE["parallel"] = advance_parallel
         except Exception as exc:  # noqa: BLE001 - no threading layer: one core
             print(f"quadsil: parallel kernel unavailable ({type(exc).__name__}: {exc}); using one core",

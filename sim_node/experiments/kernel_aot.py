@@ -15,7 +15,8 @@ extension module whose import needs numpy only:
 It is the kernel's own code compiled by the same compiler, not a third implementation: the kernel
 tests hold whichever path a run takes to the reference at 1e-9, and a test holds the ahead-of-time
 build to numba's JIT bit for bit.  Parallel batches (``prange``) and odometry noise (numba's
-``Generator``) still take the JIT kernel, which tuning and sweeps import once per process anyway.
+``Generator``, drawn inside the kernel) still take the JIT kernel, which tuning and sweeps import once
+per process anyway; without numba a noisy run takes the reference path (said once).
 
 Where: ``$QUADSIL_KERNEL_AOT_DIR`` if set, else where numba's cache of the kernel goes
 (:func:`sim_node.experiments.kernel.cache_dir`: ``$NUMBA_CACHE_DIR``, else ``__pycache__`` next to the
@@ -38,7 +39,7 @@ from typing import Any
 #: the functions built, and their numba signatures (the dtypes and ranks :mod:`kernel` passes)
 SIGNATURES = {
     "advance_serial": "void(i8, i8, i8, f8[:, :], i8[:, :], f8[:, :], f8[:, :, :], f8[:, :], i8[:, :], "
-                      "f8[:, :, :], f8[:, :, :], f8[:, :, :], f8[:, :, :], b1)",
+                      "f8[:, :, :], f8[:, :, :], f8[:, :, :], b1)",
     "fill_refs": "void(f8[:, :, :], i8[:], f8[:, :], f8, i8)",
     "fill_sines": "void(f8[:, :, :], f8[:, :], f8, i8)",
 }

@@ -1,7 +1,7 @@
 """Compiled kernel figures: loop, whole process, batch, writing, optional sweep/tune wall times.
 
     PYTHONPATH=. python benchmarks/bench_kernel.py [--runs 512] [--duration 2] \
-        [--rotorpy-python /path/to/venv-with-rotorpy/bin/python] [--sweep-runs 10000] [--tune-trials 400]
+        [--rotorpy-python /path/to/venv-with-rotorpy/bin/python] [--sweep-runs 5000] [--tune-trials 400]
 
 Prints each figure beside its goal and a ratio (to the reference loop, to
 RotorPy 3.0.0 run in the same benchmark, ...).  Nothing is asserted: the
@@ -21,6 +21,7 @@ interpreter that has ``rotorpy==3.0.0`` (e.g. a scratch venv) to measure it.
 from __future__ import annotations
 
 import argparse
+import csv
 import os
 import resource
 import statistics
@@ -75,7 +76,12 @@ def main() -> None:  # noqa: C901 - a flat script
     ap.add_argument("--rotorpy-python", default=None, help="interpreter with rotorpy 3.0.0 installed")
     ap.add_argument("--process-reps", type=int, default=5, help="whole-process repetitions (median)")
     ap.add_argument("--sweep-runs", type=int, default=0, help="also time `quadsil sweep` with this many runs")
-    ap.add_argument("--sweep-controllers", default="proposed")
+    ap.add_argument("--sweep-controllers", default="proposed,pid",
+                    help="controllers of the sweep timing (--sweep-runs each; default proposed,pid)")
+    ap.add_argument("--sweep-profile", default="tuned_robust",
+                    help="profile of the sweep timing (default tuned_robust: tuned on the sweep's variations, its "
+                         "runs rarely diverge, so nearly every run goes the whole 20 s; under the paper's gains, and "
+                         "under tuned's PID, most varied runs diverge early)")
     ap.add_argument("--tune-trials", type=int, default=0, help="also time `quadsil tune` (proposed,pid)")
     ap.add_argument("--tune-robust", type=int, default=0, help="--robust N for the tune timing")
     a = ap.parse_args()
@@ -195,13 +201,19 @@ def main() -> None:  # noqa: C901 - a flat script
     # 5. optional: whole sweep and tune commands
     env = {**os.environ}
     if a.sweep_runs:
+        sprof = load(a.sweep_profile)
+        splant = plant_from_profile(sprof)
         with tempfile.TemporaryDirectory() as tmp:
-            sw = cmd + ["sweep", "--profile", a.profile, "--runs", str(a.sweep_runs), "--controllers",
+            sw = cmd + ["sweep", "--profile", a.sweep_profile, "--runs", str(a.sweep_runs), "--controllers",
                         a.sweep_controllers, "--out", str(Path(tmp) / "sw"), "--quiet", "--no-plot", "--workers", "1"]
             t = wall(sw, env)
-        n = a.sweep_runs * len(a.sweep_controllers.split(","))
-        line(f"`quadsil sweep` {n} runs x {plant.duration:g} s, whole command [s]", f"{t:.1f}",
-             "<= 60 for 10,000 runs", f"{n * plant.steps / t:,.0f} run-steps/s")
+            with open(Path(tmp) / "sw" / "runs.csv", newline="") as f:
+                rows = list(csv.DictReader(f))
+        steps = sum(round(float(r["divergence_time"]) / splant.h) if r["divergence_time"] else splant.steps
+                    for r in rows)
+        failed = sum(r["diverged"] == "1" for r in rows)
+        line(f"`quadsil sweep` {len(rows)} runs x {splant.duration:g} s {sprof.name}, whole command [s]", f"{t:.1f}",
+             "<= 60 for 10,000 runs", f"{steps / t:,.0f} run-steps/s; {failed} runs diverged")
     if a.tune_trials:
         with tempfile.TemporaryDirectory() as tmp:
             tu = cmd + ["tune", "--controller", "proposed,pid", "--trials", str(a.tune_trials), "--out",

@@ -526,6 +526,12 @@ def _px4_step(p, z, k, h, samples, sm, e, xd1, xd2, ur, sig):
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
+def _attitude_trig(ph, th, ps):
+    """``(sin, cos)`` of roll, pitch and yaw [rad], in that order: what one RK4 stage of Eq. 5 takes."""
+    return math.sin(ph), math.cos(ph), math.sin(th), math.cos(th), math.sin(ps), math.cos(ps)
+
+
+@compiled(cache=True, nogil=True, error_model="numpy")
 def _sin_cos_at(s, c, a, b):
     """``(sin b, cos b)``, reusing ``s = sin a``, ``c = cos a`` when ``b == a`` (a measured angle without
     noise is the true one: one libm ``sincos`` fewer per sample, the same numbers)."""
@@ -657,12 +663,7 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, SIN, REFT, REC, rec
         ph = z[3]
         th = z[4]
         ps = z[5]
-        cph1 = math.cos(ph)
-        sph1 = math.sin(ph)
-        cth1 = math.cos(th)
-        sth1 = math.sin(th)
-        cps1 = math.cos(ps)
-        sps1 = math.sin(ps)
+        sph1, cph1, sth1, cth1, sps1, cps1 = _attitude_trig(ph, th, ps)
         sp, cp = _sin_cos_at(sps1, cps1, ps, sm[5])
         phi = (xe * sp - ye * cp) / ve
         theta = (xe * cp + ye * sp) / az
@@ -942,15 +943,10 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, SIN, REFT, REC, rec
         phd = z[9]
         thd_ = z[10]
         psd = z[11]
-        # stage 1
-        cph = cph1
-        sph = sph1
-        sth = sth1
-        cps = cps1
-        sps = sps1
-        ka0 = (cph * sth * cps + sph * sps) * f + fo0 - kd * xdv
-        ka1 = (cph * sth * sps - sph * cps) * f + fo1 - kd * ydv
-        ka2 = cph * cth1 * f - g + fo2 - kd * zdv
+        # stage 1 (the attitude's sines and cosines of t_k, taken above)
+        ka0 = (cph1 * sth1 * cps1 + sph1 * sps1) * f + fo0 - kd * xdv
+        ka1 = (cph1 * sth1 * sps1 - sph1 * cps1) * f + fo1 - kd * ydv
+        ka2 = cph1 * cth1 * f - g + fo2 - kd * zdv
         ka3 = (thd_ * psd * cyz - jo * thd_ + uph) * ix_inv + fo3 - kd3 * phd
         ka4 = (phd * psd * czx + jo * phd + uth) * iy_inv + fo4 - kd4 * thd_
         ka5 = (thd_ * phd * cxy + ups) * iz_inv + fo5 - kd5 * psd
@@ -964,12 +960,7 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, SIN, REFT, REC, rec
         ph_ = ph + hh * phd
         th_ = th + hh * thd_
         ps_ = ps + hh * psd
-        cph = math.cos(ph_)
-        sph = math.sin(ph_)
-        sth = math.sin(th_)
-        cth = math.cos(th_)
-        cps = math.cos(ps_)
-        sps = math.sin(ps_)
+        sph, cph, sth, cth, sps, cps = _attitude_trig(ph_, th_, ps_)
         kb0 = (cph * sth * cps + sph * sps) * f + fm0 - kd * xd2_
         kb1 = (cph * sth * sps - sph * cps) * f + fm1 - kd * yd2
         kb2 = cph * cth * f - g + fm2 - kd * zd2
@@ -986,12 +977,7 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, SIN, REFT, REC, rec
         ph_ = ph + hh * phd2
         th_ = th + hh * thd2
         ps_ = ps + hh * psd2
-        cph = math.cos(ph_)
-        sph = math.sin(ph_)
-        sth = math.sin(th_)
-        cth = math.cos(th_)
-        cps = math.cos(ps_)
-        sps = math.sin(ps_)
+        sph, cph, sth, cth, sps, cps = _attitude_trig(ph_, th_, ps_)
         kc0 = (cph * sth * cps + sph * sps) * f + fm0 - kd * xd3
         kc1 = (cph * sth * sps - sph * cps) * f + fm1 - kd * yd3
         kc2 = cph * cth * f - g + fm2 - kd * zd3
@@ -1008,12 +994,7 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, SIN, REFT, REC, rec
         ph_ = ph + h * phd3
         th_ = th + h * thd3
         ps_ = ps + h * psd3
-        cph = math.cos(ph_)
-        sph = math.sin(ph_)
-        sth = math.sin(th_)
-        cth = math.cos(th_)
-        cps = math.cos(ps_)
-        sps = math.sin(ps_)
+        sph, cph, sth, cth, sps, cps = _attitude_trig(ph_, th_, ps_)
         kq0 = (cph * sth * cps + sph * sps) * f + fe0 - kd * xd4
         kq1 = (cph * sth * sps - sph * cps) * f + fe1 - kd * yd4
         kq2 = cph * cth * f - g + fe2 - kd * zd4

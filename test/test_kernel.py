@@ -427,6 +427,21 @@ def test_noise_drawn_in_the_kernel_follows_the_reference_stream_across_chunks_an
     assert_same(a.series, c.series)
 
 
+def test_runs_whose_tables_would_be_big_step_in_blocks_with_the_same_numbers(profiles, monkeypatch):
+    """A call whose whole-run tables of sines and references would exceed TABLE_BYTES advances in BLOCK
+    windows instead (memory stays bounded for long runs with many forcing groups): same series."""
+    plant, cp = profiles["tuned"]
+    case = K.Case(plant, cp, VARIATIONS["noise"])
+    assert K._alloc([case], 2100, False)["SIN"].shape[1] == 2100
+    a = K.simulate_many([case], steps=2100, record=True)[0]
+    monkeypatch.setattr(K, "TABLE_BYTES", 1)
+    assert K._alloc([case], 2100, False)["SIN"].shape[1] == K.BLOCK
+    b = K.simulate_many([case], steps=2100, record=True)[0]
+    assert a.steps == b.steps == 2100
+    for key in a.series:
+        assert np.array_equal(a.series[key], b.series[key], equal_nan=True), key
+
+
 @pytest.mark.dds
 def test_quadsil_sim_without_numba_prints_the_same_numbers_and_says_so_once(tmp_path):
     """`quadsil sim --compare`: kernel and the fallback (numba unimportable) print the same tables."""

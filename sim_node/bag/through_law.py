@@ -239,6 +239,21 @@ class Prepared:
     int_raw: dict[int, bytes]
     notes: list[str]
 
+    def due(self, k: int, last_k: int | None) -> list[int]:
+        """The live changes to apply before stepping sample ``k`` after ``last_k`` (None: the first sample),
+        in sample order: those recorded at samples in (last_k, k]."""
+        return sorted(kc for kc in self.schedule if kc <= k and (last_k is None or kc > last_k))
+
+
+def u_rows(internals: Mapping[int, bytes], samples: Sequence[tuple[int, int, Any, Any]]) -> list[list[float]]:
+    """U (the first four ``controller/internals`` values) of each sample's stamp in ``internals``
+    (raw messages by stamp [ns]); NaN for a sample without one."""
+    from quad_rbf_ipid.messages import LabelledCodec
+
+    icodec = LabelledCodec(U_NAMES)
+    nan4 = [float("nan")] * 4
+    return [icodec.decode_list(internals[ns])[1][:4] if ns in internals else nan4 for _k, ns, *_ in samples]
+
 
 def prepare(bag: str | Path, law: str | None = None, overrides: Mapping[str, Any] | None = None) -> Prepared:
     """Read ``bag``: the controller's recorded parameters with ``law`` and ``overrides``, the live-change
@@ -303,16 +318,14 @@ def prepare(bag: str | Path, law: str | None = None, overrides: Mapping[str, Any
 def diff(prep: Prepared, replayed_w: Sequence[Sequence[float]], replayed_u: Sequence[Sequence[float]], *,
          tolerance: float = 0.0) -> ReplayDiff:
     """The replayed commands (one row per sample of ``prep.samples``) against the recorded ones."""
-    from quad_rbf_ipid.messages import LabelledCodec, RotorSpeedsCodec
+    from quad_rbf_ipid.messages import RotorSpeedsCodec
 
     rcodec = RotorSpeedsCodec()
-    icodec = LabelledCodec(U_NAMES)
-    w_rec, u_rec = [], []
+    w_rec = []
     for _k, ns, _state, _raw in prep.samples:
         rr = prep.rot_raw.get(ns)
         w_rec.append(rcodec.decode_speeds(rr)[1] if rr is not None else (np.nan,) * 4)
-        ir = prep.int_raw.get(ns)
-        u_rec.append(icodec.decode_list(ir)[1][:4] if ir is not None else [np.nan] * 4)
+    u_rec = u_rows(prep.int_raw, prep.samples)
     n = len(prep.samples)
     return ReplayDiff(
         bag=prep.bag, law=prep.law, recorded_law=prep.recorded_law, overrides=prep.overrides, h=prep.h,
@@ -338,7 +351,7 @@ def replay_through(bag: str | Path, law: str | None = None, overrides: Mapping[s
     w_rep, u_rep = [], []
     last_k = None
     for k, _ns, state, _raw in prep.samples:
-        for kc in [kc for kc in prep.schedule if kc <= k and (last_k is None or kc > last_k)]:
+        for kc in prep.due(k, last_k):
             values.update(prep.schedule[kc])
             ctl.set_params(controller_params(values))
         w_rep.append(ctl.step(k * h, state, None, 1 if last_k is None else k - last_k))

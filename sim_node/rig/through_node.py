@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from sim_node.bag.through_law import U_NAMES, Prepared, ReplayDiff, diff, prepare
+from sim_node.bag.through_law import Prepared, ReplayDiff, diff, prepare, u_rows
 
 #: how long the node may take to answer one sample [s] (lockstep answers take < 1 ms; a loaded machine more)
 ANSWER_TIMEOUT_S = 10.0
@@ -104,7 +104,7 @@ def _drive(prep: Prepared, dom: int, env: Mapping[str, str], proc: subprocess.Po
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
 
-    from quad_rbf_ipid.messages import LabelledCodec, RotorSpeedsCodec, decode_stamp, encode_clock
+    from quad_rbf_ipid.messages import RotorSpeedsCodec, decode_stamp, encode_clock, step_ns
     from quad_rbf_ipid.ros_runtime import lockstep_qos
 
     ctx = Context()
@@ -143,13 +143,13 @@ def _drive(prep: Prepared, dom: int, env: Mapping[str, str], proc: subprocess.Po
         if prep.schedule:
             spin_until(lambda: client.services_are_ready(), START_TIMEOUT_S, "(its parameter services)")
         time.sleep(0.2)                      # let the node's reader match this writer both ways
-        h_ns = int(round(prep.h * 1e9))
-        rcodec, icodec = RotorSpeedsCodec(), LabelledCodec(U_NAMES)
-        w_rows, u_rows = [], []
+        h_ns = step_ns(prep.h)
+        rcodec = RotorSpeedsCodec()
+        w_rows = []
         last_k = None
         total = len(prep.samples)
         for i, (k, ns, _state, raw) in enumerate(prep.samples):
-            for kc in sorted(kc for kc in prep.schedule if kc <= k and (last_k is None or kc > last_k)):
+            for kc in prep.due(k, last_k):
                 change = [Parameter(name, value=list(v) if isinstance(v, tuple) else v)
                           for name, v in prep.schedule[kc].items()]
                 fut = client.set_parameters(change)
@@ -170,11 +170,7 @@ def _drive(prep: Prepared, dom: int, env: Mapping[str, str], proc: subprocess.Po
                 spin_until(lambda: last_ns in internals, 2.0, "(internals)")
             except ReplayError:
                 pass
-        nan4 = [float("nan")] * 4
-        for _k, ns, _s, _r in prep.samples:
-            m = internals.get(ns)
-            u_rows.append(icodec.decode_list(m)[1][:4] if m is not None else nan4)
-        return w_rows, u_rows
+        return w_rows, u_rows(internals, prep.samples)
     finally:
         if ex is not None:
             ex.shutdown()

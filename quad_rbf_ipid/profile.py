@@ -31,7 +31,8 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from quad_rbf_ipid.laws import registry
-from quad_rbf_ipid.laws.controller import MEMORIES, PARTS, TDE_FEEDBACKS, ControllerParams, law_params_of
+from quad_rbf_ipid.laws.controller import (MEMORIES, PARTS, TDE_FEEDBACKS, ControllerParams, PartError,
+                                           law_params_of, updated)
 from quad_rbf_ipid.laws.interface import PER_AXIS, declarations
 from quad_rbf_ipid.laws.ipid import ACCEL_ESTIMATES
 from quad_rbf_ipid.odometry_limits import DEFAULT_ODOMETRY_LIMITS
@@ -366,9 +367,8 @@ def controller_schema(variant: Any = None) -> dict[str, ParamSpec]:
 
 def controller_params(values: Mapping[str, Any]) -> ControllerParams:
     """Build :class:`ControllerParams` from validated ROS parameter values (defaults fill gaps)."""
-    kw: dict[str, Any] = {}
+    changes: dict[str, Any] = {}
     law: dict[str, Any] = {}
-    parts: dict[str, dict[str, Any]] = {name: {} for name in PARTS}
     variant = values.get("variant", CONTROLLER_SCHEMA["variant"].default)
     for name, spec in controller_schema(variant).items():
         if spec.law is not None:
@@ -377,19 +377,11 @@ def controller_params(values: Mapping[str, Any]) -> ControllerParams:
         if spec.field is None:
             continue
         v = values.get(name, spec.default)
-        v = tuple(v) if isinstance(v, list) else v
-        part, _, fname = spec.field.rpartition(".")
-        if part:
-            parts[part][fname] = v
-        else:
-            kw[spec.field] = v
-    for name, cls in PARTS.items():
-        try:
-            kw[name] = cls(**parts[name])
-        except ValueError as exc:          # the part's cross-field rules (its __post_init__)
-            raise ProfileError(f"invalid {name} parameters: {exc}", key=name) from None
+        changes[spec.field] = tuple(v) if isinstance(v, list) else v       # a field, or part.field (PARTS)
     try:
-        p = ControllerParams(**kw, law_params=law)
+        p = updated(ControllerParams(law_params=law), changes)
+    except PartError as exc:               # a part's cross-field rules (its __post_init__)
+        raise ProfileError(str(exc), key=exc.part) from None
     except ValueError as exc:
         raise ProfileError(str(exc), key="variant") from None
     check_controller_consistency(p)

@@ -125,9 +125,18 @@ class ControllerParams:
                              f"expected one of {', '.join(ACCEL_ESTIMATES)}")
 
 
+class PartError(ValueError):
+    """A built-in part refused its values (its ``__post_init__``); ``part`` names it (``rbf``)."""
+
+    def __init__(self, part: str, exc: Exception) -> None:
+        super().__init__(f"invalid {part} parameters: {exc}")
+        self.part = part
+
+
 def updated(p: ControllerParams, changes: Mapping[str, Any]) -> ControllerParams:
     """``p`` with ``changes``: keys are fields (``variant``) or ``part.field`` of a built-in part
-    (``ipid.kp``, ``rbf.width``; ``PARTS``), values as the fields take them."""
+    (``ipid.kp``, ``rbf.width``; ``PARTS``), values as the fields take them.  A part that refuses its
+    values raises :class:`PartError`; ``ControllerParams``' own checks raise ValueError."""
     top: dict[str, Any] = {}
     parts: dict[str, dict[str, Any]] = {}
     for key, v in changes.items():
@@ -139,7 +148,10 @@ def updated(p: ControllerParams, changes: Mapping[str, Any]) -> ControllerParams
         else:
             top[key] = v
     for part, kw in parts.items():
-        top[part] = replace(getattr(p, part), **kw)
+        try:
+            top[part] = replace(getattr(p, part), **kw)
+        except ValueError as exc:
+            raise PartError(part, exc) from None
     return replace(p, **top)
 
 

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, Sequence
 
 from quad_rbf_ipid import CONTROL_AXES
+from quad_rbf_ipid.odometry_limits import DEFAULT_ODOMETRY_LIMITS, OdometryLimits  # also re-exported
 
 WORLD_FRAME = "odom"
 BODY_FRAME = "base_link"
@@ -459,9 +460,6 @@ def encode_clock(ns: int) -> bytes:
 
 #: |‖q‖ - 1| above this makes an orientation unusable (a zero or garbage quaternion).
 QUATERNION_NORM_TOLERANCE = 1e-3
-
-
-from quad_rbf_ipid.odometry_limits import DEFAULT_ODOMETRY_LIMITS, OdometryLimits  # noqa: E402 - re-exported
 
 
 def odometry_problem(position: Sequence[float], orientation: Sequence[float], linear: Sequence[float],

@@ -39,7 +39,6 @@ class RobustParams:
     rho0: tuple[float, ...] = param((0.0, 0.0, 0.0, 0.0), f"initial rho, {_AX}", lo=-1e6, hi=1e6, live=False)
 
 
-
 class AdaptiveRobustTerms:
     """One adaptive robust term per axis; :meth:`step` gives the term (Eqs. 18, 28) and adapts rho
     (Eqs. 19-20)."""

@@ -373,10 +373,6 @@ def open_storage(url: str) -> Any:
     return storage
 
 
-#: ``--robust-draws``: which varied runs score trial t (module docstring)
-ROBUST_DRAWS = ("per-trial", "same")
-
-
 def study_name(controller: str, objective: str, robust: int = 0, draws: str = "same") -> str:
     return (f"{controller}-{objective}" + (f"-robust{int(robust)}" if robust else "")
             + ("same" if robust and draws == "same" else ""))

@@ -178,8 +178,9 @@ def spin_until(executor: Any, done: Callable[[], bool] = lambda: False, period_s
         spin_once(executor, period_s)
 
 
-#: interrupt bookkeeping shared by init_ros's handler and spin_once
-_SIGNAL_STATE = {"in_spin": False, "pending": False}
+#: interrupt bookkeeping shared by init_ros's handler, spin_once and run_executable: an interrupt that
+#: arrives inside a spin or while the nodes are being made is ``pending`` until that is over
+_SIGNAL_STATE = {"in_spin": False, "starting": False, "pending": False}
 
 
 def spin_once(executor: Any, timeout_sec: float) -> None:
@@ -195,7 +196,7 @@ def spin_once(executor: Any, timeout_sec: float) -> None:
         executor.spin_once(timeout_sec=timeout_sec)
     finally:
         st["in_spin"] = False
-    if st["pending"]:
+    if st["pending"] and not st["starting"]:
         st["pending"] = False
         raise KeyboardInterrupt
 
@@ -227,6 +228,8 @@ def init_ros(argv: list[str]) -> None:
     node could no longer log its shutdown summary or destroy itself cleanly.
     Here the interrupt surfaces in Python (spin loops wait at most 0.1 s at a
     time), the node reports, is destroyed, and ``rclpy.try_shutdown`` follows.
+    One that arrives inside a callback or while :func:`run_executable` makes the
+    nodes is raised once that is over, so every node made reports and is destroyed.
     """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -235,12 +238,13 @@ def init_ros(argv: list[str]) -> None:
         # once only: a second signal during the shutdown must not raise again
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        if _SIGNAL_STATE["in_spin"]:        # maybe inside a callback: raised by spin_once() after it
-            _SIGNAL_STATE["pending"] = True
+        if _SIGNAL_STATE["in_spin"] or _SIGNAL_STATE["starting"]:    # inside a callback, or a node half
+            _SIGNAL_STATE["pending"] = True                          # made: raised once that is over
             return
         raise KeyboardInterrupt
 
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    _SIGNAL_STATE["pending"] = False
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
 
@@ -315,7 +319,14 @@ def run_executable(
     code = EXIT_OK
     try:
         try:
-            make_nodes(session)
+            _SIGNAL_STATE["starting"] = True     # a node interrupted inside its constructor would never be
+            try:                                 # in session.nodes: no report, never destroyed
+                make_nodes(session)
+            finally:
+                _SIGNAL_STATE["starting"] = False
+            if _SIGNAL_STATE["pending"]:         # interrupted while the nodes were made: stop now that they exist
+                _SIGNAL_STATE["pending"] = False
+                raise KeyboardInterrupt
         except ProfileError as exc:
             print(f"{label}: parameter error: {exc}", file=sys.stderr, flush=True)
             return EXIT_USAGE

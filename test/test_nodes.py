@@ -335,6 +335,49 @@ def test_controller_clean_shutdown(ros_env, tmp_path, sig):
     assert "Traceback" not in text and "controller done: 0 steps" in text
 
 
+_HALF_MADE = """
+import sys, time
+from quad_rbf_ipid.ros_runtime import build_arg_parser, run_executable
+
+class Node:
+    def finish(self):
+        print("node reported", flush=True)
+
+    def destroy_node(self):
+        print("node destroyed", flush=True)
+
+def make_nodes(s):
+    print("making the node", flush=True)
+    time.sleep(2.0)              # the signal arrives here: the node is not in s.nodes yet
+    s.nodes.append(Node())
+
+sys.exit(run_executable([], build_arg_parser("half", "half"), make_nodes, lambda s: time.sleep(60), label="half",
+                        on_exit=lambda s: [n.finish() for n in s.nodes]))
+"""
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_node_is_made_still_reports_and_destroys_it(ros_env, tmp_path, sig):
+    """The interrupt that lands between a node's "ready" log line and its registration (the end of its
+    constructor) waits until the node exists: it then reports ("controller done") and is destroyed,
+    exit 0.  (Before: the node was lost, no report; test_controller_clean_shutdown failed so at random.)"""
+    import subprocess
+    import sys
+
+    log = tmp_path / "half.log"
+    with open(log, "w") as out:
+        p = subprocess.Popen([sys.executable, "-c", _HALF_MADE], env=ros_env, stdout=out, stderr=subprocess.STDOUT)
+    try:
+        wait_for_text(log, "making the node")
+        p.send_signal(sig)
+        assert p.wait(20) == 0
+    finally:
+        stop_process(p)
+    text = log.read_text()
+    assert "Traceback" not in text and "node reported" in text and "node destroyed" in text, text
+
+
 @pytest.mark.timeout(120)
 def test_plant_clean_shutdown_mid_run(ros_env, tmp_path):
     clog, plog, summary = tmp_path / "controller.log", tmp_path / "plant.log", tmp_path / "summary.json"

@@ -550,20 +550,71 @@ def test_the_ahead_of_time_build_under_the_sweeps_variations(profiles, aot_modul
 
 
 @pytest.mark.cli
-def test_odometry_noise_without_numba_takes_the_reference_path_and_says_so(profiles, aot_module, monkeypatch,
-                                                                          capsys):
-    """Noise is drawn by numba's Generator inside the JIT kernel; with only the ahead-of-time build (numba
-    unusable) a noisy run takes the reference path, says so once, and a quiet run in the same batch still
-    runs compiled."""
+def test_odometry_noise_runs_on_the_ahead_of_time_build_without_numba(profiles, aot_module, monkeypatch, capsys):
+    """The noise is seeded and drawn by the kernel's own code (no numpy Generator object), so with only
+    the ahead-of-time build (numba unusable) a noisy run still runs compiled, silently, with the
+    reference's numbers; a quiet run in the same batch too."""
     plant, cp = profiles["paper"]
     monkeypatch.setitem(K._STATE, "aot", aot_module)
     monkeypatch.setitem(K._STATE, "jit", False)
     monkeypatch.setitem(K._STATE, "error", "ImportError: numba blocked")
     monkeypatch.setattr(K, "_TOLD", set())
     v = VARIATIONS["noise"]
+    assert K._uncompiled([K.Case(plant, cp, v)]) == []
+    assert K._noisy_entry(True) is aot_module.advance_serial_noisy          # no prange without numba: one core
     quiet, noisy = K.simulate_many([K.Case(plant, cp), K.Case(plant, cp, v)], steps=600, parallel=False,
                                    record=True)
-    err = capsys.readouterr().err
-    assert err.count("odometry noise need numba's JIT kernel (ImportError: numba blocked)") == 1
+    assert capsys.readouterr().err == ""
     assert_same(simulate_variation(plant, cp, v, steps=600).series, noisy.series)
     assert_same(reference(plant, cp, steps=600).series, quiet.series)
+
+
+SEEDS = (0, 1, 2**32 - 1, 2**32, 2**63 - 2, 2**64 - 1, 1234)
+
+
+def _numpy_state(bitgen) -> list[int]:
+    st = bitgen.state["state"]
+    return [st["state"] >> 64, st["state"] & (2**64 - 1), st["inc"] >> 64, st["inc"] & (2**64 - 1)]
+
+
+def test_seed_streams_seeds_pcg64_as_numpys_default_rng():
+    """seed_streams is numpy's SeedSequence(seed) -> PCG64 seeding: one- and two-word seeds, the edges of
+    both, and the sweep's drawn seeds (draw_variation's noise_seed)."""
+    assert K._jit_ready()
+    drawn = [draw_variation(VariationSpec(), 0, i).noise_seed for i in range(200)]
+    seeds = np.array([*SEEDS, *drawn], dtype=np.uint64)
+    ST = np.zeros((seeds.size, 4), dtype=np.uint64)
+    K.seed_streams(seeds, ST)
+    for s, got in zip(seeds.tolist(), ST.tolist()):
+        assert got == _numpy_state(np.random.PCG64(s)), s
+
+
+@pytest.mark.parametrize("seed", SEEDS[:4])
+def test_fill_noise_draws_numpys_standard_normal_tail_and_wedges_included(seed):
+    """fill_noise is Generator.standard_normal times std, number for number, in windows of any width,
+    and leaves the PCG64 state where numpy's is after the same draws.  Over 2.4 M normals the ziggurat's
+    rare branches run (wedge rejections, and the tail beyond r = 3.654..., where |x| > r)."""
+    assert K._jit_ready()
+    rows, std = 200_000, np.linspace(0.5, 2.0, 12)
+    ST = np.zeros((1, 4), dtype=np.uint64)
+    K.seed_streams(np.array([seed], dtype=np.uint64), ST)
+    out = np.empty((rows, 12))
+    for j0, j1 in ((0, 1), (1, 1000), (1000, 1256), (1256, rows)):
+        K.fill_noise(ST[0], std, out, j0, j1)
+    rng = np.random.default_rng(seed)
+    want = rng.standard_normal((rows, 12)) * std
+    assert np.array_equal(out, want)
+    assert ST[0].tolist() == _numpy_state(rng.bit_generator)
+    assert (np.abs(want / std) > K._ZIG_R).sum() > 50
+
+
+def test_a_noise_seed_beyond_two_words_takes_the_reference_path_and_says_so(profiles, monkeypatch, capsys):
+    """seed_streams takes seeds of one or two uint32 words; a bigger one (numpy takes any size) runs on the
+    reference path, said once, with the reference's numbers."""
+    plant, cp = profiles["tuned"]
+    monkeypatch.setattr(K, "_TOLD", set())
+    v = replace(VARIATIONS["noise"], noise_seed=2**64 + 7)
+    assert K._uncompiled([K.Case(plant, cp), K.Case(plant, cp, v), K.Case(plant, cp, v)]) == [1, 2]
+    assert capsys.readouterr().err.count("odometry noise seed outside [0, 2**64)") == 1
+    b = K.simulate_many([K.Case(plant, cp, v)], steps=300, record=True)[0]
+    assert_same(simulate_variation(plant, cp, v, steps=300).series, b.series)

@@ -36,10 +36,10 @@ Every numeric parameter (plant, controller, variation) and every structural
 switch (law, variant, memory, estimate, trajectory type, delay, noise) is per run,
 so any set of runs can share one call.  Runs go in parallel over the cores
 (``prange``); nothing mixes runs, so a run's numbers never depend on its
-neighbours.  A noisy run draws its odometry noise inside the kernel from its
-own numpy Generator (:func:`_run_noisy`: numpy's algorithms on that
-Generator's bit generator, so the reference's numbers), a cache-sized chunk
-at a time.  The loop is resumable: it keeps the whole loop state in arrays,
+neighbours.  A noisy run draws its odometry noise inside the kernel, a
+cache-sized chunk at a time, from its own PCG64 stream seeded and drawn with
+numpy's algorithms (:func:`seed_streams`, :func:`fill_noise`: the reference's
+numbers).  The loop is resumable: it keeps the whole loop state in arrays,
 so a caller that needs to (a monitor pruning runs) advances every run over a
 block of samples (:data:`BLOCK`) and may stop runs between blocks; otherwise
 one call runs the whole duration.  What depends on time only is computed once per call for all the
@@ -59,10 +59,8 @@ there, else ``"python"`` (the reference path, announced once on stderr).
   load it without importing numba at all, which is most of a short run's
   start-up; or
 * numba's JIT: the functions marked :func:`compiled` become numba
-  dispatchers on first need (:func:`_jit`), parallel batches and odometry
-  noise (numba's ``Generator``) always take this path; with only the
-  ahead-of-time build, a noisy run takes the reference path and says so
-  once.  Compiled code is cached (``cache=True``);
+  dispatchers on first need (:func:`_jit`); parallel batches always take
+  this path.  Compiled code is cached (``cache=True``);
   when the installed package directory is not writable (a colcon install
   into a system prefix) the cache goes to ``$NUMBA_CACHE_DIR`` or, if unset,
   ``$XDG_CACHE_HOME/quad_rbf_ipid/numba`` (``~/.cache/...``).
@@ -93,7 +91,7 @@ from sim_node.plant.config import PlantSetup
 from sim_node.experiments.runner import (
     ATTITUDE_LIMIT, POSITION_LIMIT, RunResult, jsonable, divergence_reason, metrics_from_series, profile_setup,
 )
-from sim_node.experiments.variations import NOISE_BLOCK, NOMINAL, NoiseStream, Variation
+from sim_node.experiments.variations import NOISE_BLOCK, NOMINAL, Variation
 
 #: samples per kernel call when something happens between calls (a monitor that prunes runs), or when
 #: a whole run's tables of sines and references would take more than :data:`TABLE_BYTES`
@@ -263,6 +261,7 @@ def _jit() -> bool:
 
             g = globals()
             g["numba"], g["prange"] = nb, nb.prange
+            g.update(_intrinsics(nb))
             for name, options in _COMPILED:
                 g[name] = nb.njit(**options)(g[name])
             _STATE["jit"] = True
@@ -635,11 +634,13 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, SIN, REFT, REC, rec
     sm = np.empty(12)
     ref = np.empty(12)
     kend = min(k1, n)
+    nrows = noise.shape[0]
+    jn = k0 % nrows                        # noise row of sample k (k % nrows), and the delay FIFO's slot
+    slot = k0 % L                          # (k % L), both counted up: no integer division per step
     for k in range(k0, kend):
         t = k * h
         # 1. measurement (true state + odometry noise)
         if noisy:
-            jn = k % noise.shape[0]
             for i in range(12):
                 sm[i] = z[i] + noise[jn, i]
         else:
@@ -884,12 +885,13 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, SIN, REFT, REC, rec
         T[r, T_DONE] = k + 1
         # actuation delay: the command of step k reaches the plant at step k + d
         if dsteps > 0:
-            slot = k % L
             for i in range(4):
                 HIST[r, slot, i] = w[i]
-            old = (k - dsteps + L) % L
+            old = slot + 1 if slot + 1 < L else 0      # (k - dsteps) % L, as L = dsteps + 1
             for i in range(4):
                 w[i] = HIST[r, old, i]
+            slot = old
+        jn = jn + 1 if jn + 1 < nrows else 0
         # forward mixer (plant's coefficients, Eq. 40)
         w1 = w[0]
         w2 = w[1]
@@ -1020,16 +1022,194 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, SIN, REFT, REC, rec
             return
 
 
+# ---------------------------------------------------------------------------
+# odometry noise: numpy's default_rng(seed).standard_normal, compiled
+# ---------------------------------------------------------------------------
+# The reference (NoiseStream) draws with np.random.default_rng(seed): SeedSequence(seed) hashed into a
+# PCG64 state, then Generator.standard_normal (numpy's ziggurat).  The kernel runs the same three
+# algorithms on each run's 128-bit PCG64 state, kept as four uint64 (state high, low, increment high,
+# low; :func:`seed_streams` makes it from the seed), so a run's sample k reads the reference's numbers
+# bit for bit (test_kernel holds seeding and draws to numpy's).  Nothing of numpy's Generator object is
+# needed: the ahead-of-time build runs noisy runs too, and a batch does no per-run Python for its noise.
+
+_U0 = np.uint64(0)
+_U1 = np.uint64(1)
+_M32 = np.uint64(0xFFFFFFFF)
+_SH8 = np.uint64(8)
+_SH11 = np.uint64(11)
+_SH16 = np.uint64(16)
+_SH32 = np.uint64(32)
+_SH58 = np.uint64(58)
+_SH63 = np.uint64(63)
+_SH64 = np.uint64(64)
+_BYTE = np.uint64(0xFF)
+_MANT52 = np.uint64(0x000FFFFFFFFFFFFF)
+# numpy.random.SeedSequence (bit_generator.pyx): pool of 4 uint32 words, hashmix/mix constants
+_SS_INIT_A = np.uint64(0x43B0D7E5)
+_SS_MULT_A = np.uint64(0x931E8875)
+_SS_INIT_B = np.uint64(0x8B51F9DD)
+_SS_MULT_B = np.uint64(0x58F38DED)
+_SS_MIX_L = np.uint64(0xCA01F9DD)
+_SS_MIX_R = np.uint64(0x4973F715)
+#: PCG64's 128-bit LCG multiplier (numpy's pcg64.h, PCG_DEFAULT_MULTIPLIER_128)
+PCG64_MULT = 0x2360ED051FC65DA44385DF649FCCF645
+# numpy's ziggurat tables for the standard normal (distributions.c); :func:`_jit` sets them from
+# numba's copy of them (numba.np.random._constants), which the draw test holds to numpy's numbers
+_ZIG_KI: Any = None
+_ZIG_WI: Any = None
+_ZIG_FI: Any = None
+_ZIG_R = 3.6541528853610088          # ziggurat_nor_r
+_ZIG_INV_R = 0.27366123732975828     # ziggurat_nor_inv_r
+
+
+def _pcg64_step(shi, slo, ihi, ilo):
+    """PCG64's LCG step, ``state * PCG64_MULT + inc mod 2**128``, as (high, low) uint64.
+
+    This is the readable form; :func:`_jit` replaces it by a numba intrinsic doing one 128-bit multiply
+    (numba has no 128-bit integers; 64-bit halves cost twice the time)."""
+    s = (((int(shi) << 64) | int(slo)) * PCG64_MULT + ((int(ihi) << 64) | int(ilo))) % (1 << 128)
+    return np.uint64(s >> 64), np.uint64(s & 0xFFFFFFFFFFFFFFFF)
+
+
+def _intrinsics(nb: Any) -> dict[str, Any]:
+    """What the compiled noise needs from numba itself: the 128-bit step as an intrinsic and numpy's
+    ziggurat tables (numba's copy)."""
+    from llvmlite import ir
+    from numba.np.random import _constants as zc
+
+    u64 = nb.types.uint64
+
+    @nb.extending.intrinsic
+    def pcg64_step(typingctx, shi, slo, ihi, ilo):
+        sig = nb.types.UniTuple(u64, 2)(u64, u64, u64, u64)
+
+        def codegen(context, builder, signature, args):
+            i128 = ir.IntType(128)
+
+            def wide(hi, lo):
+                return builder.or_(builder.shl(builder.zext(hi, i128), ir.Constant(i128, 64)),
+                                   builder.zext(lo, i128))
+            s = builder.add(builder.mul(wide(args[0], args[1]), ir.Constant(i128, PCG64_MULT)),
+                            wide(args[2], args[3]))
+            hi = builder.trunc(builder.lshr(s, ir.Constant(i128, 64)), ir.IntType(64))
+            return context.make_tuple(builder, signature.return_type, (hi, builder.trunc(s, ir.IntType(64))))
+        return sig, codegen
+
+    assert (zc.ziggurat_nor_r, zc.ziggurat_nor_inv_r) == (_ZIG_R, _ZIG_INV_R)
+    return {"_pcg64_step": pcg64_step, "_ZIG_KI": zc.ki_double, "_ZIG_WI": zc.wi_double,
+            "_ZIG_FI": zc.fi_double}
+
+
+@compiled(cache=True, nogil=True, error_model="numpy", inline="always")
+def _next64(shi, slo, ihi, ilo):
+    """PCG64's next 64 bits (numpy's pcg64_next64: step, then the XSL-RR output of the new state)."""
+    shi, slo = _pcg64_step(shi, slo, ihi, ilo)
+    rot = shi >> _SH58
+    v = shi ^ slo
+    return shi, slo, (v >> rot) | (v << ((_SH64 - rot) & _SH63))
+
+
+@compiled(cache=True, nogil=True, error_model="numpy", inline="always")
+def _unit(bits):
+    """numpy's next_double of 64 random bits: the top 53 as a double in [0, 1)."""
+    return np.float64(np.int64(bits >> _SH11)) * (1.0 / 9007199254740992.0)
+
+
+@compiled(cache=True, nogil=True, error_model="numpy", inline="always")
+def _hash32(v, hc, mult):
+    """SeedSequence's hashmix of a 32-bit word with hash constant ``hc``: (value, next constant)."""
+    v = v ^ hc
+    hc = (hc * mult) & _M32
+    v = (v * hc) & _M32
+    return v ^ (v >> _SH16), hc
+
+
 @compiled(cache=True, nogil=True, error_model="numpy")
-def _run_noisy(r, k0, k1, n, P, I, Z, HIST, A, T, gen, std, SIN, REFT, REC, record):
+def seed_streams(SEEDS, ST):
+    """``ST[r]``: the PCG64 state of ``np.random.default_rng(SEEDS[r])`` (0 <= seed < 2**64): numpy's
+    SeedSequence(seed).generate_state(4, uint64), then PCG64's seeding (pcg64_set_seed)."""
+    pool = np.empty(4, dtype=np.uint64)
+    words = np.empty(8, dtype=np.uint64)
+    for r in range(SEEDS.shape[0]):
+        seed = SEEDS[r]
+        hi32 = seed >> _SH32
+        hc = _SS_INIT_A
+        for i in range(4):                 # the seed's uint32 words (one, or two when >= 2**32), zero-padded
+            w = (seed & _M32) if i == 0 else (hi32 if i == 1 else _U0)
+            pool[i], hc = _hash32(w, hc, _SS_MULT_A)
+        for i_src in range(4):
+            for i_dst in range(4):
+                if i_src != i_dst:
+                    hv, hc = _hash32(pool[i_src], hc, _SS_MULT_A)
+                    x = (_SS_MIX_L * pool[i_dst] - _SS_MIX_R * hv) & _M32
+                    pool[i_dst] = x ^ (x >> _SH16)
+        hb = _SS_INIT_B
+        for i in range(8):
+            words[i], hb = _hash32(pool[i % 4], hb, _SS_MULT_B)
+        s_hi = words[0] | (words[1] << _SH32)          # generate_state(4, uint64): seed, then increment
+        s_lo = words[2] | (words[3] << _SH32)
+        q_hi = words[4] | (words[5] << _SH32)
+        q_lo = words[6] | (words[7] << _SH32)
+        ihi = (q_hi << _U1) | (q_lo >> _SH63)          # inc = (initseq << 1) | 1
+        ilo = (q_lo << _U1) | _U1
+        shi, slo = _pcg64_step(_U0, _U0, ihi, ilo)     # state = 0; step; state += initstate; step
+        lo = slo + s_lo
+        shi = shi + s_hi + (_U1 if lo < slo else _U0)
+        shi, slo = _pcg64_step(shi, lo, ihi, ilo)
+        ST[r, 0] = shi
+        ST[r, 1] = slo
+        ST[r, 2] = ihi
+        ST[r, 3] = ilo
+
+
+@compiled(cache=True, nogil=True, error_model="numpy")
+def fill_noise(st, std, buf, j0, j1):
+    """Rows ``j0 <= j < j1`` of ``buf``: the stream's next standard normals, row-major, times ``std``;
+    ``st`` (a run's PCG64 state, :func:`seed_streams`) advances.  numpy's random_standard_normal
+    (the ziggurat of distributions.c, its tail and wedge rejections included)."""
+    shi = st[0]
+    slo = st[1]
+    ihi = st[2]
+    ilo = st[3]
+    for j in range(j0, j1):
+        for c in range(buf.shape[1]):
+            while True:
+                shi, slo, rr = _next64(shi, slo, ihi, ilo)
+                idx = rr & _BYTE
+                rr >>= _SH8
+                rabs = (rr >> _U1) & _MANT52
+                x = np.float64(np.int64(rabs)) * _ZIG_WI[idx]
+                if rr & _U1:
+                    x = -x
+                if rabs < _ZIG_KI[idx]:
+                    break
+                if idx == 0:               # the tail, x > r (1 - U: no log(0))
+                    while True:
+                        shi, slo, r1 = _next64(shi, slo, ihi, ilo)
+                        shi, slo, r2 = _next64(shi, slo, ihi, ilo)
+                        xx = -_ZIG_INV_R * math.log1p(-_unit(r1))
+                        yy = -math.log1p(-_unit(r2))
+                        if yy + yy > xx * xx:
+                            break
+                    x = -(_ZIG_R + xx) if (rabs >> _SH8) & _U1 else _ZIG_R + xx
+                    break
+                shi, slo, r1 = _next64(shi, slo, ihi, ilo)
+                if (_ZIG_FI[idx - 1] - _ZIG_FI[idx]) * _unit(r1) + _ZIG_FI[idx] < math.exp(-0.5 * x * x):
+                    break
+            buf[j, c] = x * std[c]
+    st[0] = shi
+    st[1] = slo
+
+
+@compiled(cache=True, nogil=True, error_model="numpy")
+def _run_noisy(r, k0, k1, n, P, I, Z, HIST, A, T, st, std, SIN, REFT, REC, record):
     """Run ``r`` over samples [k0, k1), drawing its odometry noise as it goes.
 
-    ``gen``: the run's own numpy Generator (:class:`sim_node.experiments.variations.NoiseStream`'s);
-    numba's Generator runs numpy's own algorithms on that Generator's bit generator, so sample ``k``
-    gets the reference's row ``k`` of ``standard_normal((block, 12)) * std``, number for number, and the
-    Python object's stream advances with it.  Rows are drawn :data:`NOISE_CHUNK` samples at a time into a
-    buffer that stays in the core's cache, just before the samples that read them; a run that diverges
-    draws at most one chunk more than it uses (the reference's stream is not read after a run ends).
+    ``st``: the run's PCG64 state (:func:`seed_streams` of its noise seed), ``std`` its 12 noise
+    standard deviations: sample ``k`` gets the reference's row ``k`` of ``standard_normal((block, 12)) *
+    std``, number for number (:func:`fill_noise`).  Rows are drawn :data:`NOISE_CHUNK` samples at a time
+    into a buffer that stays in the core's cache, just before the samples that read them; ``st`` keeps
+    the stream's place between calls.  A run that diverges draws at most one chunk more than it uses.
     """
     if I[r, I_NOISY] == 0:
         _run_block(r, k0, k1, k0, n, P, I, Z, HIST, A, T, np.zeros((1, 12)), SIN, REFT, REC, record)
@@ -1039,9 +1219,8 @@ def _run_noisy(r, k0, k1, n, P, I, Z, HIST, A, T, gen, std, SIN, REFT, REC, reco
     k = k0
     while k < kend and T[r, T_ACTIVE] != 0:
         kc = min(kend, (k // NOISE_CHUNK + 1) * NOISE_CHUNK)
-        for jr in range(k % NOISE_CHUNK, k % NOISE_CHUNK + (kc - k)):
-            for i in range(12):
-                buf[jr, i] = gen.standard_normal() * std[i]
+        j0 = k % NOISE_CHUNK
+        fill_noise(st, std, buf, j0, j0 + (kc - k))
         _run_block(r, k, kc, k0, n, P, I, Z, HIST, A, T, buf, SIN, REFT, REC, record)
         k = kc
 
@@ -1063,17 +1242,17 @@ def advance_parallel(k0, k1, n, P, I, Z, HIST, A, T, SIN, REFT, REC, record):
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
-def advance_serial_noisy(k0, k1, n, P, I, Z, HIST, A, T, GENS, STD, SIN, REFT, REC, record):
-    """As :func:`advance_serial`, with odometry noise: run ``r`` draws from ``GENS[r]`` times ``STD[r]``."""
+def advance_serial_noisy(k0, k1, n, P, I, Z, HIST, A, T, ST, STD, SIN, REFT, REC, record):
+    """As :func:`advance_serial`, with odometry noise: run ``r`` draws from stream ``ST[r]`` times ``STD[r]``."""
     for r in range(P.shape[0]):
-        _run_noisy(r, k0, k1, n, P, I, Z, HIST, A, T, GENS[r], STD[r], SIN, REFT, REC, record)
+        _run_noisy(r, k0, k1, n, P, I, Z, HIST, A, T, ST[r], STD[r], SIN, REFT, REC, record)
 
 
 @compiled(cache=True, nogil=True, error_model="numpy", parallel=True)
-def advance_parallel_noisy(k0, k1, n, P, I, Z, HIST, A, T, GENS, STD, SIN, REFT, REC, record):
-    """As :func:`advance_parallel`, with odometry noise (each run its own Generator: no run waits on another)."""
+def advance_parallel_noisy(k0, k1, n, P, I, Z, HIST, A, T, ST, STD, SIN, REFT, REC, record):
+    """As :func:`advance_parallel`, with odometry noise (each run its own stream: no run waits on another)."""
     for r in prange(P.shape[0]):
-        _run_noisy(r, k0, k1, n, P, I, Z, HIST, A, T, GENS[np.int64(r)], STD[r], SIN, REFT, REC, record)
+        _run_noisy(r, k0, k1, n, P, I, Z, HIST, A, T, ST[r], STD[r], SIN, REFT, REC, record)
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
@@ -1186,34 +1365,43 @@ def _pack_controller(cp: ControllerParams, M: int) -> tuple[np.ndarray, np.ndarr
     return P, I, Z
 
 
-def _pack(c: Case, M: int, controller: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(P, I, Z0) of one case: the controller's part (``controller``: :func:`_pack_controller` of
-    ``c.cparams``, made here if not given) completed with the plant as the case's variation makes it."""
-    cp = c.cparams
-    var = c.variation or NOMINAL
-    pl = var.apply(c.plant)
-    if abs(pl.h - cp.h) > 1e-15:
-        raise ValueError(f"plant step_size {pl.h} s differs from controller control_period {cp.h} s")
-    P, I, Z = (a.copy() for a in (controller or _pack_controller(cp, M)))
-    pp, dp = pl.params, pl.disturbance
-    ix_inv, iy_inv, iz_inv = 1.0 / pp.Ix, 1.0 / pp.Iy, 1.0 / pp.Iz
+def _pack_runs(plant: PlantSetup, cp: ControllerParams, variations: Sequence[Variation | None], M: int,
+               controller: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(P, I, Z0), one row per variation, of runs of one plant and one controller: the controller's part
+    (``controller``: :func:`_pack_controller` of ``cp``, made here if not given) completed with the plant
+    as each variation makes it — :meth:`Variation.apply`'s numbers (mass and inertia scaled, Eq. 42
+    amplitudes and offsets times the disturbance scale, initial offsets added), computed for every row
+    at once with the same floating-point operations."""
+    if abs(plant.h - cp.h) > 1e-15:
+        raise ValueError(f"plant step_size {plant.h} s differs from controller control_period {cp.h} s")
+    n = len(variations)
+    vs = [v or NOMINAL for v in variations]
+    Pc, Ic, Zc = controller or _pack_controller(cp, M)
+    P, I, Z = (np.repeat(a[None, :], n, axis=0) for a in (Pc, Ic, Zc))
+    pp, dp = plant.params, plant.disturbance
+    inertia = np.array([v.inertia_scale for v in vs], dtype=float).reshape(n, 3) * (pp.Ix, pp.Iy, pp.Iz)
+    ix, iy, iz = inertia.T
+    ix_inv, iy_inv, iz_inv = 1.0 / ix, 1.0 / iy, 1.0 / iz
     sc = dp.scale
     kd = sc * dp.k_drag
     gi3, gi4, gi5 = (ix_inv, iy_inv, iz_inv) if dp.attitude_as_torque else (1.0, 1.0, 1.0)
-    P[M_INV], P[G], P[IX_INV], P[IY_INV], P[IZ_INV] = 1.0 / pp.m, pp.g, ix_inv, iy_inv, iz_inv
-    P[CYZ], P[CZX], P[CXY], P[JR] = pp.Iy - pp.Iz, pp.Iz - pp.Ix, pp.Ix - pp.Iy, pp.Jr
-    P[KDRAG], P[KD3], P[KD4], P[KD5] = kd, kd * gi3, kd * gi4, kd * gi5
-    P[FA:FA + 6] = [sc * x for x in dp.amplitude]
-    P[FF:FF + 6] = dp.frequency
-    P[FP:FP + 6] = dp.phase
-    P[FC:FC + 6] = [sc * x for x in dp.offset]
-    P[GI3], P[GI4], P[GI5] = gi3, gi4, gi5
-    P[PB], P[PLB], P[PD] = pl.mixer.b, pl.mixer.l * pl.mixer.b, pl.mixer.d
-    P[H] = pl.h
-    I[I_DELAY] = int(var.delay_steps)
-    I[I_NOISY] = var.has_noise
-    Z[0:12] = pl.initial_state
+    P[:, M_INV] = 1.0 / (pp.m * np.array([v.mass_scale for v in vs], dtype=float))
+    P[:, G], P[:, IX_INV], P[:, IY_INV], P[:, IZ_INV] = pp.g, ix_inv, iy_inv, iz_inv
+    P[:, CYZ], P[:, CZX], P[:, CXY], P[:, JR] = iy - iz, iz - ix, ix - iy, pp.Jr
+    P[:, KDRAG], P[:, KD3], P[:, KD4], P[:, KD5] = kd, kd * gi3, kd * gi4, kd * gi5
+    f = np.array([v.disturbance_scale for v in vs], dtype=float)[:, None]
+    P[:, FA:FA + 6] = sc * (np.asarray(dp.amplitude, dtype=float) * f)
+    P[:, FF:FF + 6] = dp.frequency
+    P[:, FP:FP + 6] = dp.phase
+    P[:, FC:FC + 6] = sc * (np.asarray(dp.offset, dtype=float) * f)
+    P[:, GI3], P[:, GI4], P[:, GI5] = gi3, gi4, gi5
+    P[:, PB], P[:, PLB], P[:, PD] = plant.mixer.b, plant.mixer.l * plant.mixer.b, plant.mixer.d
+    P[:, H] = plant.h
+    I[:, I_DELAY] = [int(v.delay_steps) for v in vs]
+    I[:, I_NOISY] = [v.has_noise for v in vs]
+    Z[:, 0:12] = np.asarray(plant.initial_state, dtype=float) + np.array([v.initial_offset for v in vs],
+                                                                         dtype=float).reshape(n, 12)
     return P, I, Z
 
 
@@ -1310,25 +1498,27 @@ _TOLD: set[str] = set()
 
 def _uncompiled(cases: Sequence[Case]) -> list[int]:
     """Indices of the cases the kernel cannot run (said once per reason): their law or trajectory has no
-    compiled step, or they draw odometry noise and numba's JIT is not usable (the ahead-of-time build
-    takes no numpy Generators)."""
+    compiled step, or their odometry noise seed is not one :func:`seed_streams` takes."""
     out = []
+    seen: dict[int, str | None] = {}             # by id: a batch shares a few ControllerParams among many runs
     for r, c in enumerate(cases):
-        what = _not_compiled(c.cparams)
+        what = seen[id(c.cparams)] if id(c.cparams) in seen else seen.setdefault(id(c.cparams),
+                                                                                _not_compiled(c.cparams))
         if what is not None:
             out.append(r)
             if what not in _TOLD:
                 _TOLD.add(what)
                 print(f"quadsil: {what} has no compiled step: its headless runs take the "
                       "pure-Python reference path (sim_node.experiments.runner)", file=sys.stderr)
-    noisy = [r for r, c in enumerate(cases) if (c.variation or NOMINAL).has_noise and r not in out]
-    if noisy and not _jit_ready():           # the ahead-of-time build has no numpy Generators in it
-        what = "odometry noise"
+    wide = [r for r, c in enumerate(cases) if c.variation is not None and c.variation.has_noise
+            and not 0 <= int(c.variation.noise_seed) < 2**64 and r not in out]
+    if wide:                                 # seed_streams takes seeds of one or two uint32 words
+        what = "odometry noise seed outside [0, 2**64)"
         if what not in _TOLD:
             _TOLD.add(what)
-            print(f"quadsil: runs with odometry noise need numba's JIT kernel ({_STATE['error']}): they take "
-                  "the pure-Python reference path (sim_node.experiments.runner)", file=sys.stderr)
-        out = sorted(out + noisy)
+            print(f"quadsil: runs with an {what} take the pure-Python reference path "
+                  "(sim_node.experiments.runner)", file=sys.stderr)
+        out = sorted(out + wide)
     return out
 
 
@@ -1461,17 +1651,13 @@ def simulate_many(
     M = int(Iv[0, I_M])
     h = float(P[0, H])
     vars_ = [c.variation or NOMINAL for c in cases]
-    streams = [NoiseStream(v.noise_std, v.noise_seed) if v.has_noise else None for v in vars_]
-    any_noise = any(s is not None for s in streams)
+    any_noise = any(v.has_noise for v in vars_)
     par = (R > 1) if parallel is None else bool(parallel)
-    if par or any_noise:                   # prange and numba's Generator: the JIT kernel
-        _jit_ready()
-    if any_noise:                          # each run draws from its own Generator inside the kernel
+    if any_noise:                          # each run draws from its own stream inside the kernel
         adv = _noisy_entry(par)
-        spare = next(st for st in streams if st is not None)         # never read: a run without noise
-        gens = numba.typed.List([(st or spare).rng for st in streams])
-        std = np.stack([st.std if st is not None else np.zeros(12) for st in streams])
-        extra: tuple = (gens, std)
+        ST = np.empty((R, 4), dtype=np.uint64)
+        _fill("seed_streams")(np.array([v.noise_seed for v in vars_], dtype=np.uint64), ST)
+        extra: tuple = (ST, np.array([v.noise_std for v in vars_], dtype=float))
     else:
         adv = _parallel_entry() if par else _serial()
         extra = ()
@@ -1526,14 +1712,20 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) ->
     M = len(cases[0].cparams.rbf.centers)
     R = len(cases)
     controllers: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}    # by id: the cases hold them
-    for c in cases:
+    groups_of: dict[tuple[int, int], list[int]] = {}                         # runs of one plant and controller
+    for r, c in enumerate(cases):
         if id(c.cparams) not in controllers:
             controllers[id(c.cparams)] = _pack_controller(c.cparams, M)
-    packed = [_pack(c, M, controllers[id(c.cparams)]) for c in cases]
-    Iv = np.ascontiguousarray(np.stack([x[1] for x in packed]))
+        groups_of.setdefault((id(c.plant), id(c.cparams)), []).append(r)
+    P = np.empty((R, NP_FIXED + 5 * M))
+    Iv = np.empty((R, NI), dtype=np.int64)
+    Z = np.empty((R, NZ_FIXED + 4 * M))
+    for rows in groups_of.values():
+        c0 = cases[rows[0]]
+        P[rows], Iv[rows], Z[rows] = _pack_runs(c0.plant, c0.cparams, [cases[r].variation for r in rows], M,
+                                                controllers[id(c0.cparams)])
     T = np.zeros((R, NT), dtype=np.int64)
     T[:, T_ACTIVE] = 1
-    P = np.ascontiguousarray(np.stack([x[0] for x in packed]))
     if np.any(P[:, H] != P[0, H]):
         raise ValueError("all runs of one call need the same step size")
     # forcing groups: runs with the same Eq. 42 frequencies and phases share one table of sines
@@ -1561,7 +1753,7 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) ->
         "TP": TP,
         "P": P,
         "I": Iv,
-        "Z": np.ascontiguousarray(np.stack([x[2] for x in packed])),
+        "Z": Z,
         "HIST": np.zeros((R, int(Iv[:, I_DELAY].max()) + 1, 4)),
         "A": _acc_init(R),
         "T": T,
@@ -1687,28 +1879,27 @@ def _tiny(noisy: bool) -> tuple:
     Iv = np.zeros((1, NI), dtype=np.int64)
     Iv[0, I_M] = 1
     T = np.zeros((1, NT), dtype=np.int64)
-    extra = (numba.typed.List([np.random.default_rng(0)]), np.zeros((1, 12))) if noisy else ()
+    extra = (np.zeros((1, 4), dtype=np.uint64), np.zeros((1, 12))) if noisy else ()
     return (0, 1, 1, P, Iv, np.zeros((1, NZ_FIXED + 4)), np.zeros((1, 1, 4)), _acc_init(1), T, *extra,
             np.zeros((1, 1, 18)), np.zeros((1, 1, 12)), np.zeros((1, 0, NREC_FIXED + 4)), False)
 
 
 def _noisy_entry(par: bool) -> Callable:
-    """The entry point for a batch with odometry noise (numba's JIT: it takes numpy Generators)."""
-    key = "noisy_parallel" if par else "noisy_serial"
-    if _STATE.get(key) is None:
-        if not _jit_ready():
-            raise RuntimeError(f"odometry noise needs numba's kernel: {_STATE['error']}")
-        if par:
+    """The entry point for a batch with odometry noise: numba's prange kernel when ``par`` and it is
+    usable, else the one-core one (the ahead-of-time build's when there is one)."""
+    if par and _jit_ready():
+        if _STATE.get("noisy_parallel") is None:
             try:
                 advance_parallel_noisy(*_tiny(True))
-                _STATE[key] = advance_parallel_noisy
+                _STATE["noisy_parallel"] = advance_parallel_noisy
             except Exception as exc:  # noqa: BLE001 - no threading layer: one core
                 print(f"quadsil: parallel kernel unavailable ({type(exc).__name__}: {exc}); using one core",
                       file=sys.stderr)
-                _STATE[key] = advance_serial_noisy
-        else:
-            _STATE[key] = advance_serial_noisy
-    return _STATE[key]
+                _STATE["noisy_parallel"] = False
+        if _STATE["noisy_parallel"]:
+            return _STATE["noisy_parallel"]
+    aot = _aot()
+    return aot.advance_serial_noisy if aot is not None else advance_serial_noisy
 
 
 def _parallel_entry():

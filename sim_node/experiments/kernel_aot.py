@@ -7,16 +7,15 @@ itself 40 ms).  This module compiles the same functions once, with ``numba.pycc`
 extension module whose import needs numpy only:
 
 * :func:`build` (``python -m sim_node.experiments.kernel_aot``; ``make venv`` runs it): the kernel's
-  one-core entry point ``advance_serial`` and its helpers ``fill_refs``, ``fill_sines`` with the
-  array types the kernel passes them;
+  one-core entry points ``advance_serial`` and ``advance_serial_noisy`` (odometry noise) and their
+  helpers ``seed_streams``, ``fill_refs``, ``fill_sines`` with the array types the kernel passes them;
 * :func:`load`: that module, if one was built for this very kernel source, numpy version and Python
   (the file name carries a hash of the three), else None.  The kernel then uses numba as before.
 
 It is the kernel's own code compiled by the same compiler, not a third implementation: the kernel
 tests hold whichever path a run takes to the reference at 1e-9, and a test holds the ahead-of-time
-build to numba's JIT bit for bit.  Parallel batches (``prange``) and odometry noise (numba's
-``Generator``, drawn inside the kernel) still take the JIT kernel, which tuning and sweeps import once
-per process anyway; without numba a noisy run takes the reference path (said once).
+build to numba's JIT bit for bit.  Parallel batches (``prange``) still take the JIT kernel, which
+tuning and sweeps import once per process anyway; without numba they run on one core.
 
 Where: ``$QUADSIL_KERNEL_AOT_DIR`` if set, else where numba's cache of the kernel goes
 (:func:`sim_node.experiments.kernel.cache_dir`: ``$NUMBA_CACHE_DIR``, else ``__pycache__`` next to the
@@ -40,6 +39,9 @@ from typing import Any
 SIGNATURES = {
     "advance_serial": "void(i8, i8, i8, f8[:, :], i8[:, :], f8[:, :], f8[:, :, :], f8[:, :], i8[:, :], "
                       "f8[:, :, :], f8[:, :, :], f8[:, :, :], b1)",
+    "advance_serial_noisy": "void(i8, i8, i8, f8[:, :], i8[:, :], f8[:, :], f8[:, :, :], f8[:, :], i8[:, :], "
+                            "u8[:, :], f8[:, :], f8[:, :, :], f8[:, :, :], f8[:, :, :], b1)",
+    "seed_streams": "void(u8[:], u8[:, :])",
     "fill_refs": "void(f8[:, :, :], i8[:], f8[:, :], f8, i8)",
     "fill_sines": "void(f8[:, :, :], f8[:, :], f8, i8)",
 }

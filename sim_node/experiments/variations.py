@@ -28,7 +28,7 @@ Generator per run index: run i's variation depends only on ``(seed, i)``.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -81,8 +81,7 @@ class Variation:
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as JSON values (tuples as lists; flat fields, so no deep copy: a batch makes one per run)."""
-        return {f.name: (list(v) if isinstance(v, tuple) else v)
-                for f in fields(self) for v in (getattr(self, f.name),)}
+        return {name: (list(v) if isinstance(v, tuple) else v) for name, v in vars(self).items()}
 
 
 NOMINAL = Variation()

@@ -325,14 +325,19 @@ def test_parameter_services_live_change_and_rejections(ros_env, tmp_path):
 def test_controller_clean_shutdown(ros_env, tmp_path, sig):
     log = tmp_path / "controller.log"
     p = start_module("quad_rbf_ipid.controller_node", "--ros-args", "--params-file", PAPER, env=ros_env, log=log)
+    text = _signal_when_ready(p, log, "controller ready", sig)
+    assert "Traceback" not in text and "controller done: 0 steps" in text
+
+
+def _signal_when_ready(p, log: Path, ready: str, sig: int) -> str:
+    """Send ``sig`` to ``p`` once ``ready`` is in its log; it must exit 0; returns the log."""
     try:
-        wait_for_text(log, "controller ready")
+        wait_for_text(log, ready)
         p.send_signal(sig)
         assert p.wait(20) == 0
     finally:
         stop_process(p)
-    text = log.read_text()
-    assert "Traceback" not in text and "controller done: 0 steps" in text
+    return log.read_text()
 
 
 _HALF_MADE = """
@@ -362,19 +367,10 @@ def test_a_signal_while_the_node_is_made_still_reports_and_destroys_it(ros_env, 
     """The interrupt that lands between a node's "ready" log line and its registration (the end of its
     constructor) waits until the node exists: it then reports ("controller done") and is destroyed,
     exit 0.  (Before: the node was lost, no report; test_controller_clean_shutdown failed so at random.)"""
-    import subprocess
-    import sys
-
+    (tmp_path / "half_made.py").write_text(_HALF_MADE)
     log = tmp_path / "half.log"
-    with open(log, "w") as out:
-        p = subprocess.Popen([sys.executable, "-c", _HALF_MADE], env=ros_env, stdout=out, stderr=subprocess.STDOUT)
-    try:
-        wait_for_text(log, "making the node")
-        p.send_signal(sig)
-        assert p.wait(20) == 0
-    finally:
-        stop_process(p)
-    text = log.read_text()
+    p = start_module("half_made", env=ros_env, log=log, cwd=tmp_path)
+    text = _signal_when_ready(p, log, "making the node", sig)
     assert "Traceback" not in text and "node reported" in text and "node destroyed" in text, text
 
 

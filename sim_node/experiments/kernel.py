@@ -1712,11 +1712,16 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) ->
     M = len(cases[0].cparams.rbf.centers)
     R = len(cases)
     controllers: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}    # by id: the cases hold them
-    groups_of: dict[tuple[int, int], list[int]] = {}                         # runs of one plant and controller
+    groups_of: dict[tuple[Any, int], list[int]] = {}             # runs of one plant (by value) and controller
     for r, c in enumerate(cases):
         if id(c.cparams) not in controllers:
             controllers[id(c.cparams)] = _pack_controller(c.cparams, M)
-        groups_of.setdefault((id(c.plant), id(c.cparams)), []).append(r)
+        try:
+            key: tuple[Any, int] = (c.plant, id(c.cparams))
+            hash(key)
+        except TypeError:                                          # a plant with unhashable fields: by identity
+            key = (id(c.plant), id(c.cparams))
+        groups_of.setdefault(key, []).append(r)
     P = np.empty((R, NP_FIXED + 5 * M))
     Iv = np.empty((R, NI), dtype=np.int64)
     Z = np.empty((R, NZ_FIXED + 4 * M))

@@ -618,3 +618,27 @@ def test_a_noise_seed_beyond_two_words_takes_the_reference_path_and_says_so(prof
     assert capsys.readouterr().err.count("odometry noise seed outside [0, 2**64)") == 1
     b = K.simulate_many([K.Case(plant, cp, v)], steps=300, record=True)[0]
     assert_same(simulate_variation(plant, cp, v, steps=300).series, b.series)
+
+
+def test_the_exp_the_compiled_kernel_calls_is_the_references():
+    """_direct_libm binds numba's `exp` to glibc's core routine: the numbers of Python's math.exp (the
+    reference's), bit for bit, over the RBF term's range, underflow and overflow included."""
+    import math
+
+    assert K._jit_ready()
+
+    @K.numba.njit
+    def exps(x, out):
+        for i in range(x.size):
+            out[i] = math.exp(x[i])
+
+    x = np.concatenate([np.array(K._EXP_PROBES[:-2]), np.random.default_rng(3).uniform(-760.0, 715.0, 100_000)])
+    out = np.empty_like(x)
+    exps(x, out)
+    want = []
+    for v in x.tolist():
+        try:
+            want.append(math.exp(v))
+        except OverflowError:
+            want.append(math.inf)
+    assert np.array_equal(out, np.array(want))

@@ -262,6 +262,7 @@ def _jit() -> bool:
             g = globals()
             g["numba"], g["prange"] = nb, nb.prange
             g.update(_intrinsics(nb))
+            _direct_libm()
             for name, options in _COMPILED:
                 g[name] = nb.njit(**options)(g[name])
             _STATE["jit"] = True
@@ -269,6 +270,50 @@ def _jit() -> bool:
             _STATE["jit"] = False
             _STATE["error"] = f"{type(exc).__name__}: {exc}"
     return bool(_STATE["jit"])
+
+
+#: arguments :func:`_direct_libm` checks a libm entry point on before numba's code calls it
+_EXP_PROBES = (-746.0, -745.13, -708.4, -30.5, -1.0, -1e-300, 0.0, -0.0, 1e-18, 0.5, 1.0, 88.7, 709.78, 710.0,
+               math.inf, -math.inf)
+
+
+def _direct_libm() -> None:
+    """Point numba's JIT at glibc's ``exp`` itself (glibc only; the same numbers, ~4 % of a noisy step less).
+
+    numba binds the libm names its code calls to the addresses its own helper library was linked
+    against; in the PyPI wheel (built on an old glibc) ``exp`` is then glibc's compatibility wrapper
+    (``exp@GLIBC_2.2.5``, through that library's PLT), and the current ``exp`` (``exp@GLIBC_2.29``,
+    what CPython's ``math.exp`` calls) is a wrapper too: both call the same ``__ieee754_exp`` and then
+    check the result for errno handling.  That core is exported as ``__exp_finite`` (GLIBC_2.15, kept
+    for old binaries); it is taken when it gives what ``exp`` gives on :data:`_EXP_PROBES` and 2000
+    random arguments, else the current ``exp``, else numba's own binding.  ``log1p`` (the ziggurat's
+    tail) gets the current symbol.  The ahead-of-time build links the current symbols; the kernel
+    tests hold both builds to the reference, and the ahead-of-time build to the JIT bit for bit."""
+    import ctypes
+    import platform
+
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return
+    try:
+        from llvmlite import binding as ll
+        from numba.core.registry import cpu_target
+
+        cpu_target.target_context            # numba installs its bindings (once) when its context starts
+        libm = ctypes.CDLL("libm.so.6")
+        fn = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_double)
+        exp = ctypes.cast(libm.exp, ctypes.c_void_p).value
+        dlvsym = ctypes.CDLL(None).dlvsym
+        dlvsym.restype, dlvsym.argtypes = ctypes.c_void_p, (ctypes.c_void_p, ctypes.c_char_p, ctypes.c_char_p)
+        core = dlvsym(libm._handle, b"__exp_finite", b"GLIBC_2.15")
+        if core:
+            xs = [*_EXP_PROBES, *np.random.default_rng(0).uniform(-750.0, 720.0, 2000).tolist()]
+            a, b = fn(core), fn(exp)
+            if all(a(x) == b(x) for x in xs) and math.isnan(a(math.nan)):
+                exp = core
+        ll.add_symbol("exp", exp)
+        ll.add_symbol("log1p", ctypes.cast(libm.log1p, ctypes.c_void_p).value)
+    except Exception:  # noqa: BLE001 - keep numba's own bindings: the same numbers
+        pass
 
 
 def _aot() -> Any:

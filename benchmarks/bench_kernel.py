@@ -101,8 +101,9 @@ def main() -> None:  # noqa: C901 - a flat script
     kernel._jit()
     aot = kernel._aot()
     print(f"bench_kernel: profile {prof.name}, {cores} cores, numba threads {kernel.numba.get_num_threads()}, "
-          f"load average {os.getloadavg()[0]:.2f} at start; one-core runs on "
-          + (f"the ahead-of-time build ({Path(aot.__file__).name})" if aot else "numba's JIT (no kernel_aot build)"))
+          f"load average {os.getloadavg()[0]:.2f} at start; single runs on "
+          + (f"the ahead-of-time build ({Path(aot.__file__).name}), one-core batches after the first "
+             "parallel one on numba's JIT" if aot else "numba's JIT (no kernel_aot build)"))
     line("figure", "value", "goal", "ratio")
 
     # 1. one run in the loop (law + plant; no series kept), and the reference loop on the same run

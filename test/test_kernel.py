@@ -488,10 +488,13 @@ def test_the_ahead_of_time_build_equals_the_jit_kernel_bit_for_bit(profiles, aot
     plant, cp = profiles["tuned"]
     cp = replace(cp, variant=variant, trajectory_type=trajectory)
     monkeypatch.setitem(K._STATE, "aot", aot_module)
+    monkeypatch.setitem(K._STATE, "jit", False)            # numba not loaded: the build serves one core
+    assert K._serial() is aot_module.advance_serial
     a = K.simulate(plant, cp, steps=3000)
-    monkeypatch.setitem(K._STATE, "aot", False)
+    monkeypatch.setitem(K._STATE, "jit", True)             # numba's kernel loaded: it serves, build or not
+    assert K._jit_ready() and K._serial() is K.advance_serial
     b = K.simulate(plant, cp, steps=3000)
-    assert K._jit_ready() and a.series.keys() == b.series.keys()
+    assert a.series.keys() == b.series.keys()
     for key in a.series:
         assert np.array_equal(a.series[key], b.series[key], equal_nan=True), key
     assert_same(reference(plant, cp, steps=3000).series, a.series)
@@ -541,6 +544,7 @@ def test_the_ahead_of_time_build_under_the_sweeps_variations(profiles, aot_modul
     the reference's numbers at 1e-9."""
     plant, cp = profiles["paper"]
     monkeypatch.setitem(K._STATE, "aot", aot_module)
+    monkeypatch.setitem(K._STATE, "jit", False)
     v = VARIATIONS[name]
     a = simulate_variation(plant, cp, v, steps=2100)
     b = K.simulate(plant, cp, v, steps=2100)

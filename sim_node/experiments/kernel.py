@@ -331,14 +331,24 @@ def _aot() -> Any:
     return _STATE["aot"] or None
 
 
+def _one_core_build() -> Any:
+    """The ahead-of-time build, for one-core work, unless numba's kernel is already loaded in this
+    process (a batch ran: tuning, sweeps, benchmarks): that one is then faster (compiled for this
+    CPU, glibc's exp core; measured one core, noisy 350 vs 450 ns per step, quiet 285 vs 325) and
+    costs nothing more to use.  None: use numba's."""
+    if _STATE["jit"] and _STATE["warm"]:
+        return None
+    return _aot()
+
+
 def _serial() -> Callable:
-    """The one-core entry point: the ahead-of-time build's when there is one, else numba's."""
-    aot = _aot()
+    """The one-core entry point: the ahead-of-time build's or numba's (:func:`_one_core_build`)."""
+    aot = _one_core_build()
     return aot.advance_serial if aot is not None else advance_serial
 
 
 def _fill(name: str) -> Callable:
-    aot = _aot()
+    aot = _one_core_build()
     return getattr(aot, name) if aot is not None else globals()[name]
 
 
@@ -1936,7 +1946,7 @@ def _tiny(noisy: bool) -> tuple:
 
 def _noisy_entry(par: bool) -> Callable:
     """The entry point for a batch with odometry noise: numba's prange kernel when ``par`` and it is
-    usable, else the one-core one (the ahead-of-time build's when there is one)."""
+    usable, else the one-core one (:func:`_one_core_build`)."""
     if par and _jit_ready():
         if _STATE.get("noisy_parallel") is None:
             try:
@@ -1948,7 +1958,7 @@ def _noisy_entry(par: bool) -> Callable:
                 _STATE["noisy_parallel"] = False
         if _STATE["noisy_parallel"]:
             return _STATE["noisy_parallel"]
-    aot = _aot()
+    aot = _one_core_build()
     return aot.advance_serial_noisy if aot is not None else advance_serial_noisy
 
 

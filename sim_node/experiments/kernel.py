@@ -278,7 +278,7 @@ _EXP_PROBES = (-746.0, -745.13, -708.4, -30.5, -1.0, -1e-300, 0.0, -0.0, 1e-18, 
 
 
 def _direct_libm() -> None:
-    """Point numba's JIT at glibc's ``exp`` itself (glibc only; the same numbers, ~4 % of a noisy step less).
+    """Point numba's JIT at glibc's ``exp`` itself (glibc only; the same numbers, 380 -> 350 ns a noisy step).
 
     numba binds the libm names its code calls to the addresses its own helper library was linked
     against; in the PyPI wheel (built on an old glibc) ``exp`` is then glibc's compatibility wrapper

@@ -565,7 +565,7 @@ def test_odometry_noise_runs_on_the_ahead_of_time_build_without_numba(profiles, 
     monkeypatch.setattr(K, "_TOLD", set())
     v = VARIATIONS["noise"]
     assert K._uncompiled([K.Case(plant, cp, v)]) == []
-    assert K._noisy_entry(True) is aot_module.advance_serial_noisy          # no prange without numba: one core
+    assert K._entry(True, noisy=True) is aot_module.advance_serial_noisy          # no prange without numba: one core
     quiet, noisy = K.simulate_many([K.Case(plant, cp), K.Case(plant, cp, v)], steps=600, parallel=False,
                                    record=True)
     assert capsys.readouterr().err == ""

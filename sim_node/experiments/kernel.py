@@ -1708,14 +1708,12 @@ def simulate_many(
     vars_ = [c.variation or NOMINAL for c in cases]
     any_noise = any(v.has_noise for v in vars_)
     par = (R > 1) if parallel is None else bool(parallel)
+    adv = _entry(par, noisy=any_noise)
+    extra: tuple = ()
     if any_noise:                          # each run draws from its own stream inside the kernel
-        adv = _noisy_entry(par)
         ST = np.empty((R, 4), dtype=np.uint64)
         _fill("seed_streams")(np.array([v.noise_seed for v in vars_], dtype=np.uint64), ST)
-        extra: tuple = (ST, np.array([v.noise_std for v in vars_], dtype=float))
-    else:
-        adv = _parallel_entry() if par else _serial()
-        extra = ()
+        extra = (ST, np.array([v.noise_std for v in vars_], dtype=float))
     fill_sines_, fill_refs_ = _fill("fill_sines"), _fill("fill_refs")
     stopped: list[int | None] = [None] * R
     t0 = time.perf_counter()
@@ -1944,37 +1942,27 @@ def _tiny(noisy: bool) -> tuple:
             np.zeros((1, 1, 18)), np.zeros((1, 1, 12)), np.zeros((1, 0, NREC_FIXED + 4)), False)
 
 
-def _noisy_entry(par: bool) -> Callable:
-    """The entry point for a batch with odometry noise: numba's prange kernel when ``par`` and it is
-    usable, else the one-core one (:func:`_one_core_build`)."""
+def _entry(par: bool, noisy: bool) -> Callable:
+    """The entry point of a batch (``noisy``: with odometry noise): numba's prange kernel when ``par`` and
+    it is usable (compiled or loaded on first use; if that fails, said once, one core from then on),
+    else the one-core one (:func:`_one_core_build`)."""
+    key = "noisy_parallel" if noisy else "parallel"
     if par and _jit_ready():
-        if _STATE.get("noisy_parallel") is None:
+        if _STATE.get(key) is None:
+            fn = advance_parallel_noisy if noisy else advance_parallel
             try:
-                advance_parallel_noisy(*_tiny(True))
-                _STATE["noisy_parallel"] = advance_parallel_noisy
+                fn(*_tiny(noisy))
+                _STATE[key] = fn
             except Exception as exc:  # noqa: BLE001 - no threading layer: one core
                 print(f"quadsil: parallel kernel unavailable ({type(exc).__name__}: {exc}); using one core",
                       file=sys.stderr)
-                _STATE["noisy_parallel"] = False
-        if _STATE["noisy_parallel"]:
-            return _STATE["noisy_parallel"]
+                _STATE[key] = False
+        if _STATE[key]:
+            return _STATE[key]
+    if not noisy:
+        return _serial()
     aot = _one_core_build()
     return aot.advance_serial_noisy if aot is not None else advance_serial_noisy
-
-
-def _parallel_entry():
-    """The prange entry point, compiled (or loaded) on first use; the serial one if that fails."""
-    if _STATE.get("parallel") is None and not _jit_ready():
-        _STATE["parallel"] = _serial()
-    if _STATE.get("parallel") is None:
-        try:
-            advance_parallel(*_tiny(False))
-            _STATE["parallel"] = advance_parallel
-        except Exception as exc:  # noqa: BLE001 - no threading layer: one core
-            print(f"quadsil: parallel kernel unavailable ({type(exc).__name__}: {exc}); using one core",
-                  file=sys.stderr)
-            _STATE["parallel"] = advance_serial
-    return _STATE["parallel"]
 
 
 __all__ = ["BLOCK", "BatchResult", "Case", "ENGINES", "engine", "kernel_available", "set_threads",

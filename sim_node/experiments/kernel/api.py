@@ -16,7 +16,7 @@ from quad_rbf_ipid.metrics import after_window
 from quad_rbf_ipid.profile import Profile
 from sim_node.experiments.kernel.engines import _entry, _fill, engine
 from sim_node.experiments.kernel.layout import (
-    A_SS, A_SSA, BLOCK, H, I_M, I_PLANT, I_SENS, I_WIND, PLANT_RIGID, T_ACTIVE, T_DIV, T_DONE, WIND_DRYDEN,
+    A_SS, A_SSA, BLOCK, H, I_DIST, I_M, I_PLANT, I_SENS, I_WIND, PLANT_RIGID, T_ACTIVE, T_DIV, T_DONE, WIND_DRYDEN,
 )
 from sim_node.experiments.kernel.laws import _recorded_signals
 from sim_node.experiments.kernel.packing import BatchResult, Case, _alloc, _metrics, _series, _uncompiled
@@ -95,6 +95,11 @@ def simulate_many(
         #                                    (packing._pack_rigid)
         extra = (ST, np.array([v.noise_std for v in vars_], dtype=float))
     fill_sines_, fill_refs_ = _fill("fill_sines"), _fill("fill_refs")
+    # Eq. 42's sines are read by the Eq. 5 plant and by a rigid body with the Eq. 42 terms on only: a batch
+    # of rigid bodies without them skips the table (18 libm sines a sample, about a fifth of a step)
+    sines_read = bool(((Iv[:, I_PLANT] != PLANT_RIGID) | (Iv[:, I_DIST] != 0)).any())
+    if not sines_read:
+        sines[:] = 0.0
     stopped: list[int | None] = [None] * R
     t0 = time.perf_counter()
     step = sines.shape[1]
@@ -108,7 +113,8 @@ def simulate_many(
             break
         k1 = min(k0 + step, n)
         SIN = sines[:, :k1 - k0]
-        fill_sines_(SIN, FPH, h, k0)
+        if sines_read:
+            fill_sines_(SIN, FPH, h, k0)
         REFT = arr["REF"][:, :k1 - k0]
         fill_refs_(REFT, arr["TRAJ"], arr["TP"], h, k0)
         adv(k0, k1, n, P, Iv, Z, HIST, A, T, *extra, SIN, REFT, REC, record)

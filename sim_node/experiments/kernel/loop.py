@@ -78,7 +78,6 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, gust, sens, SIN, RE
     pxframe = I[r, I_PXFRAME] != 0
     sensing = I[r, I_SENS] != 0
     sl = I[r, I_SL]
-    Rs = np.empty((3, 3))                  # the sensor's scratch
     L = dsteps + 1
     h = p[H]
     hsq = h * h
@@ -102,7 +101,6 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, gust, sens, SIN, RE
     epb = np.zeros(4)
     sig = np.zeros(LAW_SIGNAL_WIDTH)       # a law's declared signals of this step (not the I-PID family)
     W = np.zeros(3)                        # the rigid body's wind of this step [m/s, world]
-    sc = np.empty((6, 17))                 # the rigid body's scratch (rigid_step)
     w = np.empty(4)
     sm = np.empty(12)
     ref = np.empty(12)
@@ -110,11 +108,13 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, gust, sens, SIN, RE
     nrows = noise.shape[0]
     jn = k0 % nrows                        # noise row of sample k (k % nrows), and the delay FIFO's slot
     slot = k0 % L                          # (k % L), both counted up: no integer division per step
+    trig = False                           # sin/cos of z's attitude known from the plant's step (nsph ...)
+    nsph = ncph = nsth = ncth = nsps = ncps = 0.0
     for k in range(k0, kend):
         t = k * h
         # 1. measurement (true state + odometry noise, or the odometry sensor's, decoded)
         if sensing:
-            sensor_record(z, M, sl, k, Rs)
+            sensor_record(z, M, sl, k)
             sensor_measure(p, z, I, r, M, k, sens[jn], sm)
         elif noisy:
             for i in range(12):
@@ -140,7 +140,10 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, gust, sens, SIN, RE
         ph = z[3]
         th = z[4]
         ps = z[5]
-        sph1, cph1, sth1, cth1, sps1, cps1 = _attitude_trig(ph, th, ps)
+        if trig:                          # the rigid body's step left them (the same libm calls on the same angles)
+            sph1, cph1, sth1, cth1, sps1, cps1 = nsph, ncph, nsth, ncth, nsps, ncps
+        else:
+            sph1, cph1, sth1, cth1, sps1, cps1 = _attitude_trig(ph, th, ps)
         sp, cp = _sin_cos_at(sps1, cps1, ps, sm[5])
         phi = (xe * sp - ye * cp) / ve
         theta = (xe * cp + ye * sp) / az
@@ -334,7 +337,8 @@ def _run_block(r, k0, k1, kt, n, P, I, Z, HIST, A, T, noise, gust, sens, SIN, RE
         # under this step's wind (rigid_body.rigid_step)
         if rigid:
             wind_now(p, z, wind, gust, jw, W)
-            rigid_step(p, z, w, W, aero, ground, dist, torque, SIN, fgroup, j, sc)
+            nsph, ncph, nsth, ncth, nsps, ncps = rigid_step(p, z, w, W, aero, ground, dist, torque, SIN, fgroup, j)
+            trig = True
             for i in range(4):             # what the plant applied: the rotor speeds after the motor lag
                 w[i] = z[ZRB + 13 + i]
         if applied and not is_pid:     # u(t-h) := what the controller's mixer makes of the applied speeds

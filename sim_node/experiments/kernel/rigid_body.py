@@ -29,46 +29,60 @@ SQRT3 = math.sqrt(3.0)
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
-def _rotation(qx, qy, qz, qw, R):
-    """``R`` (3x3, rows; body -> world) of a quaternion, normalised first (``rigid_body.rotation``)."""
+def _rotation(qx, qy, qz, qw):
+    """The rotation matrix (body -> world) of a quaternion, normalised first (``rigid_body.rotation``), as
+    nine scalars, row by row (R00, R01, R02, R10, ..., R22): no array, nothing allocated."""
     n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
     x = qx / n
     y = qy / n
     z = qz / n
     w = qw / n
-    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    R[0, 1] = 2.0 * (x * y - z * w)
-    R[0, 2] = 2.0 * (x * z + y * w)
-    R[1, 0] = 2.0 * (x * y + z * w)
-    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    R[1, 2] = 2.0 * (y * z - x * w)
-    R[2, 0] = 2.0 * (x * z - y * w)
-    R[2, 1] = 2.0 * (y * z + x * w)
-    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w),
+            2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w),
+            2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y))
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
-def _derivative(p, s, c, W, aero, ground, dist, torque, SIN, fgroup, j, col, R, out):  # noqa: C901 - one flat step
-    """``out`` = d/dt of the flat state ``s`` (17) for rotor commands ``c`` [rad/s] and wind ``W`` [m/s,
-    world] (``RigidBody.derivative``).  ``dist``: the Eq. 42 terms on (their sines ``SIN[fgroup, j, col:col
-    + 6]``: the stage's time), as torques inside the moment when ``torque``; ``R``: scratch (3x3)."""
-    vx = s[3]
-    vy = s[4]
-    vz = s[5]
-    qx = s[6]
-    qy = s[7]
-    qz = s[8]
-    qw = s[9]
-    wx = s[10]
-    wy = s[11]
-    wz = s[12]
-    _rotation(qx, qy, qz, qw, R)
-    ax = vx - W[0]                                   # body airspeed va = R^T (v - W)
-    ay = vy - W[1]
-    az = vz - W[2]
-    bx = R[0, 0] * ax + R[1, 0] * ay + R[2, 0] * az
-    by = R[0, 1] * ax + R[1, 1] * ay + R[2, 1] * az
-    bz = R[0, 2] * ax + R[1, 2] * ay + R[2, 2] * az
+def odometry_attitude(z):
+    """The unit quaternion (x, y, z, w) of the flat state ``z[ZRB:ZRB + 17]`` and its body-frame velocity
+    R^T v [m/s]: the attitude and velocity fields of ``rigid_body.odometry_fields`` (what the odometry
+    sensor records and what :func:`_euler_state` decodes), as seven scalars."""
+    s = ZRB
+    qx = z[s + 6]
+    qy = z[s + 7]
+    qz = z[s + 8]
+    qw = z[s + 9]
+    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    x = qx / n
+    y = qy / n
+    zz = qz / n
+    w = qw / n
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(x, y, zz, w)
+    vx = z[s + 3]
+    vy = z[s + 4]
+    vz = z[s + 5]
+    return (x, y, zz, w,
+            r00 * vx + r10 * vy + r20 * vz,
+            r01 * vx + r11 * vy + r21 * vz,
+            r02 * vx + r12 * vy + r22 * vz)
+
+
+@compiled(cache=True, nogil=True, error_model="numpy")
+def _derivative(p, pz, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz, o1, o2, o3, o4, c1, c2, c3, c4, w0, w1, w2,  # noqa: C901
+                aero, flap, ground, dist, torque, SIN, fgroup, j, col):
+    """d/dt of the flat state (z of position ``pz``, world velocity, quaternion x y z w, body rates, rotor
+    speeds ``o1..o4``) for rotor commands ``c1..c4`` [rad/s] and wind ``w0..w2`` [m/s, world]
+    (``RigidBody.derivative``), as 17 scalars in the flat state's order (the first three are the velocity).
+    ``flap``: the flapping moment is on (``aero`` and k_flap != 0; with k_flap = 0 its terms are
+    (+-)0 and are skipped).  ``dist``: the Eq. 42 terms on (their sines ``SIN[fgroup, j, col:col + 6]``:
+    the stage's time), as torques inside the moment when ``torque``."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(qx, qy, qz, qw)
+    ax = vx - w0                                     # body airspeed va = R^T (v - W)
+    ay = vy - w1
+    az = vz - w2
+    bx = r00 * ax + r10 * ay + r20 * az
+    by = r01 * ax + r11 * ay + r21 * az
+    bz = r02 * ax + r12 * ay + r22 * az
     k_eta = p[RB_KETA]
     k_m = p[RB_KM]
     k_h = p[RB_KH]
@@ -85,9 +99,9 @@ def _derivative(p, s, c, W, aero, ground, dist, torque, SIN, fgroup, j, col, R, 
         rx = p[RB_R + 3 * i]
         ry = p[RB_R + 3 * i + 1]
         rz = p[RB_R + 3 * i + 2]
-        o = s[13 + i]
-        o2 = o * o
-        th = k_eta * o2
+        o = o1 if i == 0 else (o2 if i == 1 else (o3 if i == 2 else o4))
+        oo = o * o
+        th = k_eta * oo
         hx = 0.0
         hy = 0.0
         hz = 0.0
@@ -99,8 +113,9 @@ def _derivative(p, s, c, W, aero, ground, dist, torque, SIN, fgroup, j, col, R, 
             hy = -o * k_d * ly
             hz = -o * k_z * lz
             th += k_h * (lx * lx + ly * ly)
-            mx += -k_flap * o * ly                   # flapping: -k_flap Omega_i (v_i x e_z)
-            my += k_flap * o * lx
+            if flap:
+                mx += -k_flap * o * ly               # flapping: -k_flap Omega_i (v_i x e_z)
+                my += k_flap * o * lx
         gx = hx
         gy = hy
         gz = th + hz
@@ -109,7 +124,7 @@ def _derivative(p, s, c, W, aero, ground, dist, torque, SIN, fgroup, j, col, R, 
         fz += gz
         mx += ry * gz - rz * gy
         my += rz * gx - rx * gz
-        mz += rx * gy - ry * gx + p[RB_DIR + i] * k_m * o2
+        mz += rx * gy - ry * gx + p[RB_DIR + i] * k_m * oo
     if aero:
         nb = math.sqrt(bx * bx + by * by + bz * bz)
         fx -= nb * p[RB_CDX] * bx
@@ -117,13 +132,13 @@ def _derivative(p, s, c, W, aero, ground, dist, torque, SIN, fgroup, j, col, R, 
         fz -= nb * p[RB_CDZ] * bz
     jr = p[RB_JR]
     if jr != 0.0:
-        h_rot = jr * (p[RB_DIR] * s[13] + p[RB_DIR + 1] * s[14] + p[RB_DIR + 2] * s[15] + p[RB_DIR + 3] * s[16])
+        h_rot = jr * (p[RB_DIR] * o1 + p[RB_DIR + 1] * o2 + p[RB_DIR + 2] * o3 + p[RB_DIR + 3] * o4)
         mx += h_rot * wy
         my -= h_rot * wx
-    gfx = R[0, 0] * fx + R[0, 1] * fy + R[0, 2] * fz
-    gfy = R[1, 0] * fx + R[1, 1] * fy + R[1, 2] * fz
-    gfz = R[2, 0] * fx + R[2, 1] * fy + R[2, 2] * fz - p[RB_M] * p[RB_G]
-    if ground and s[2] <= GROUND_Z and gfz < 0.0:
+    gfx = r00 * fx + r01 * fy + r02 * fz
+    gfy = r10 * fx + r11 * fy + r12 * fz
+    gfz = r20 * fx + r21 * fy + r22 * fz - p[RB_M] * p[RB_G]
+    if ground and pz <= GROUND_Z and gfz < 0.0:
         gfz = 0.0
     m_inv = p[RB_MINV]
     dv0 = 0.0
@@ -154,24 +169,21 @@ def _derivative(p, s, c, W, aero, ground, dist, torque, SIN, fgroup, j, col, R, 
     ex = mx - (wy * iwz - wz * iwy)
     ey = my - (wz * iwx - wx * iwz)
     ez = mz - (wx * iwy - wy * iwx)
-    out[0] = vx
-    out[1] = vy
-    out[2] = vz
-    out[3] = gfx * m_inv + dv0
-    out[4] = gfy * m_inv + dv1
-    out[5] = gfz * m_inv + dv2
-    out[6] = 0.5 * (qw * wx - qz * wy + qy * wz)
-    out[7] = 0.5 * (qz * wx + qw * wy - qx * wz)
-    out[8] = 0.5 * (-qy * wx + qx * wy + qw * wz)
-    out[9] = 0.5 * (-qx * wx - qy * wy - qz * wz)
-    out[10] = p[RB_IINV] * ex + p[RB_IINV + 1] * ey + p[RB_IINV + 2] * ez + dw0
-    out[11] = p[RB_IINV + 3] * ex + p[RB_IINV + 4] * ey + p[RB_IINV + 5] * ez + dw1
-    out[12] = p[RB_IINV + 6] * ex + p[RB_IINV + 7] * ey + p[RB_IINV + 8] * ez + dw2
-    up = p[RB_KUP]
+    up = p[RB_KUP]                                   # motor lag: (1/tau) (cmd - Omega), tau up or down
     down = p[RB_KDOWN]
-    for i in range(4):                               # motor lag: (1/tau) (cmd - Omega), tau up or down
-        o = s[13 + i]
-        out[13 + i] = (up if c[i] >= o else down) * (c[i] - o)
+    return (vx, vy, vz,
+            gfx * m_inv + dv0, gfy * m_inv + dv1, gfz * m_inv + dv2,
+            0.5 * (qw * wx - qz * wy + qy * wz),
+            0.5 * (qz * wx + qw * wy - qx * wz),
+            0.5 * (-qy * wx + qx * wy + qw * wz),
+            0.5 * (-qx * wx - qy * wy - qz * wz),
+            p[RB_IINV] * ex + p[RB_IINV + 1] * ey + p[RB_IINV + 2] * ez + dw0,
+            p[RB_IINV + 3] * ex + p[RB_IINV + 4] * ey + p[RB_IINV + 5] * ez + dw1,
+            p[RB_IINV + 6] * ex + p[RB_IINV + 7] * ey + p[RB_IINV + 8] * ez + dw2,
+            (up if c1 >= o1 else down) * (c1 - o1),
+            (up if c2 >= o2 else down) * (c2 - o2),
+            (up if c3 >= o3 else down) * (c3 - o3),
+            (up if c4 >= o4 else down) * (c4 - o4))
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
@@ -208,29 +220,15 @@ def wind_now(p, z, kind, gust, jn, W):
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
-def _euler_state(z, R):
+def _euler_state(z):
     """``z[0:12]`` = the rig's 12-vector of the flat state ``z[ZRB:ZRB + 17]``, the yaw unwrapped to the one
     closest to the previous ``z[5]``: what a controller decodes from the state's odometry
     (``rigid_body.to_euler_state`` = ``odometry_fields`` then ``quad_rbf_ipid.messages.odom_fields_to_state``:
     the unit quaternion, the body-frame velocity R^T v, ZYX angles, the velocity rotated back by the
-    angles' matrix, Euler rates from body rates).  ``R``: scratch (3x3)."""
+    angles' matrix, Euler rates from body rates).  Returns sin and cos of the new roll, pitch and yaw
+    ``z[3:6]`` (what the loop's next sample takes: ``plant._attitude_trig`` of the same angles)."""
     s = ZRB
-    qx = z[s + 6]
-    qy = z[s + 7]
-    qz = z[s + 8]
-    qw = z[s + 9]
-    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    x = qx / n
-    y = qy / n
-    zz = qz / n
-    w = qw / n
-    _rotation(x, y, zz, w, R)                                                        # odometry_fields
-    vx = z[s + 3]
-    vy = z[s + 4]
-    vz = z[s + 5]
-    lu = R[0, 0] * vx + R[1, 0] * vy + R[2, 0] * vz
-    lv = R[0, 1] * vx + R[1, 1] * vy + R[2, 1] * vz
-    lw = R[0, 2] * vx + R[1, 2] * vy + R[2, 2] * vz
+    x, y, zz, w, lu, lv, lw = odometry_attitude(z)                                  # odometry_fields
     ph = math.atan2(2.0 * (w * x + y * zz), 1.0 - 2.0 * (x * x + y * y))          # quaternion_to_euler
     sn = 2.0 * (w * y - zz * x)
     th = math.asin(1.0 if sn > 1.0 else (-1.0 if sn < -1.0 else sn))
@@ -261,65 +259,110 @@ def _euler_state(z, R):
     z[9] = pr + a * math.tan(th)
     z[10] = qr * cph - rr * sph
     z[11] = a / cth
+    return sph, cph, sth, cth, sps, cps
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
-def rigid_step(p, z, cmd, W, aero, ground, dist, torque, SIN, fgroup, j, sc):  # noqa: C901 - one flat step
+def rigid_step(p, z, cmd, W, aero, ground, dist, torque, SIN, fgroup, j):  # noqa: C901 - one flat step
     """Advance the flat state ``z[ZRB:ZRB + 17]`` by h = ``p[H]`` under rotor commands ``cmd`` [rad/s] and
     the wind ``W`` held over the step (``RigidBody.advance``): commands clipped to the speed limits, RK4
     (stages at t, t + h/2, t + h/2, t + h: Eq. 42's sines in ``SIN[fgroup, j]`` columns 0, 6, 6, 12), the
     quaternion renormalised, ground contact, rotor speeds clipped; then the 12-vector ``z[0:12]``.
-    ``sc``: scratch (6 x 17 floats)."""
+    Every stage in scalars (no scratch array, no view: nothing allocated or reference-counted per step).
+    Returns sin and cos of the new roll, pitch and yaw (:func:`_euler_state`)."""
     h = p[H]
     hh = 0.5 * h
     lo = p[RB_WMIN]
     hi = p[RB_WMAX]
-    c = sc[0, 0:4]
-    for i in range(4):
-        ci = cmd[i]
-        c[i] = lo if ci < lo else (hi if ci > hi else ci)
-    s = z[ZRB:ZRB + 17]
-    k1 = sc[1]
-    k2 = sc[2]
-    k3 = sc[3]
-    k4 = sc[4]
-    st = sc[5]
-    R = sc[0, 4:13].reshape((3, 3))
-    _derivative(p, s, c, W, aero, ground, dist, torque, SIN, fgroup, j, 0, R, k1)
-    for i in range(17):
-        st[i] = s[i] + hh * k1[i]
-    _derivative(p, st, c, W, aero, ground, dist, torque, SIN, fgroup, j, 6, R, k2)
-    for i in range(17):
-        st[i] = s[i] + hh * k2[i]
-    _derivative(p, st, c, W, aero, ground, dist, torque, SIN, fgroup, j, 6, R, k3)
-    for i in range(17):
-        st[i] = s[i] + h * k3[i]
-    _derivative(p, st, c, W, aero, ground, dist, torque, SIN, fgroup, j, 12, R, k4)
+    flap = aero and p[RB_KFLAP] != 0.0
+    ci = cmd[0]
+    c1 = lo if ci < lo else (hi if ci > hi else ci)
+    ci = cmd[1]
+    c2 = lo if ci < lo else (hi if ci > hi else ci)
+    ci = cmd[2]
+    c3 = lo if ci < lo else (hi if ci > hi else ci)
+    ci = cmd[3]
+    c4 = lo if ci < lo else (hi if ci > hi else ci)
+    w0 = W[0]
+    w1 = W[1]
+    w2 = W[2]
+    b = ZRB
+    s0, s1, s2, s3, s4, s5, s6, s7, s8 = z[b], z[b + 1], z[b + 2], z[b + 3], z[b + 4], z[b + 5], z[b + 6], \
+        z[b + 7], z[b + 8]
+    s9, s10, s11, s12, s13, s14, s15, s16 = z[b + 9], z[b + 10], z[b + 11], z[b + 12], z[b + 13], z[b + 14], \
+        z[b + 15], z[b + 16]
+    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15, a16 = _derivative(
+        p, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15, s16, c1, c2, c3, c4, w0, w1, w2,
+        aero, flap, ground, dist, torque, SIN, fgroup, j, 0)
+    b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12, b13, b14, b15, b16 = _derivative(
+        p, s2 + hh * a2, s3 + hh * a3, s4 + hh * a4, s5 + hh * a5, s6 + hh * a6, s7 + hh * a7, s8 + hh * a8,
+        s9 + hh * a9, s10 + hh * a10, s11 + hh * a11, s12 + hh * a12, s13 + hh * a13, s14 + hh * a14,
+        s15 + hh * a15, s16 + hh * a16, c1, c2, c3, c4, w0, w1, w2, aero, flap, ground, dist, torque, SIN, fgroup,
+        j, 6)
+    d0, d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12, d13, d14, d15, d16 = _derivative(
+        p, s2 + hh * b2, s3 + hh * b3, s4 + hh * b4, s5 + hh * b5, s6 + hh * b6, s7 + hh * b7, s8 + hh * b8,
+        s9 + hh * b9, s10 + hh * b10, s11 + hh * b11, s12 + hh * b12, s13 + hh * b13, s14 + hh * b14,
+        s15 + hh * b15, s16 + hh * b16, c1, c2, c3, c4, w0, w1, w2, aero, flap, ground, dist, torque, SIN, fgroup,
+        j, 6)
+    e0, e1, e2, e3, e4, e5, e6, e7, e8, e9, e10, e11, e12, e13, e14, e15, e16 = _derivative(
+        p, s2 + h * d2, s3 + h * d3, s4 + h * d4, s5 + h * d5, s6 + h * d6, s7 + h * d7, s8 + h * d8,
+        s9 + h * d9, s10 + h * d10, s11 + h * d11, s12 + h * d12, s13 + h * d13, s14 + h * d14,
+        s15 + h * d15, s16 + h * d16, c1, c2, c3, c4, w0, w1, w2, aero, flap, ground, dist, torque, SIN, fgroup,
+        j, 12)
     h6 = h / 6.0
-    for i in range(17):
-        s[i] = s[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-    qn = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
-    s[6] = s[6] / qn
-    s[7] = s[7] / qn
-    s[8] = s[8] / qn
-    s[9] = s[9] / qn
-    if ground and s[2] <= GROUND_Z:                  # rigid_body.ground_contact
+    s0 = s0 + h6 * (a0 + 2.0 * (b0 + d0) + e0)
+    s1 = s1 + h6 * (a1 + 2.0 * (b1 + d1) + e1)
+    s2 = s2 + h6 * (a2 + 2.0 * (b2 + d2) + e2)
+    s3 = s3 + h6 * (a3 + 2.0 * (b3 + d3) + e3)
+    s4 = s4 + h6 * (a4 + 2.0 * (b4 + d4) + e4)
+    s5 = s5 + h6 * (a5 + 2.0 * (b5 + d5) + e5)
+    s6 = s6 + h6 * (a6 + 2.0 * (b6 + d6) + e6)
+    s7 = s7 + h6 * (a7 + 2.0 * (b7 + d7) + e7)
+    s8 = s8 + h6 * (a8 + 2.0 * (b8 + d8) + e8)
+    s9 = s9 + h6 * (a9 + 2.0 * (b9 + d9) + e9)
+    s10 = s10 + h6 * (a10 + 2.0 * (b10 + d10) + e10)
+    s11 = s11 + h6 * (a11 + 2.0 * (b11 + d11) + e11)
+    s12 = s12 + h6 * (a12 + 2.0 * (b12 + d12) + e12)
+    s13 = s13 + h6 * (a13 + 2.0 * (b13 + d13) + e13)
+    s14 = s14 + h6 * (a14 + 2.0 * (b14 + d14) + e14)
+    s15 = s15 + h6 * (a15 + 2.0 * (b15 + d15) + e15)
+    s16 = s16 + h6 * (a16 + 2.0 * (b16 + d16) + e16)
+    qn = math.sqrt(s6 * s6 + s7 * s7 + s8 * s8 + s9 * s9)
+    s6 = s6 / qn
+    s7 = s7 / qn
+    s8 = s8 / qn
+    s9 = s9 / qn
+    if ground and s2 <= GROUND_Z:                    # rigid_body.ground_contact
         beta = p[RB_BETA]
-        s[2] = 0.0
-        if s[5] < 0.0:
-            s[5] = 0.0
-        s[3] *= 1.0 - beta
-        s[4] *= 1.0 - beta
-        s[10] = 0.0
-        s[11] = 0.0
-        s[12] = 0.0
-        _rotation(s[6], s[7], s[8], s[9], R)
-        heading = math.atan2(-R[0, 1], R[0, 0])
-        s[6] = 0.0
-        s[7] = 0.0
-        s[8] = math.sin(0.5 * heading)
-        s[9] = math.cos(0.5 * heading)
-    for i in range(13, 17):
-        v = s[i]
-        s[i] = lo if v < lo else (hi if v > hi else v)
-    _euler_state(z, R)
+        s2 = 0.0
+        if s5 < 0.0:
+            s5 = 0.0
+        s3 *= 1.0 - beta
+        s4 *= 1.0 - beta
+        s10 = 0.0
+        s11 = 0.0
+        s12 = 0.0
+        r00, r01 = _rotation(s6, s7, s8, s9)[0:2]
+        heading = math.atan2(-r01, r00)
+        s6 = 0.0
+        s7 = 0.0
+        s8 = math.sin(0.5 * heading)
+        s9 = math.cos(0.5 * heading)
+    z[b] = s0
+    z[b + 1] = s1
+    z[b + 2] = s2
+    z[b + 3] = s3
+    z[b + 4] = s4
+    z[b + 5] = s5
+    z[b + 6] = s6
+    z[b + 7] = s7
+    z[b + 8] = s8
+    z[b + 9] = s9
+    z[b + 10] = s10
+    z[b + 11] = s11
+    z[b + 12] = s12
+    z[b + 13] = lo if s13 < lo else (hi if s13 > hi else s13)
+    z[b + 14] = lo if s14 < lo else (hi if s14 > hi else s14)
+    z[b + 15] = lo if s15 < lo else (hi if s15 > hi else s15)
+    z[b + 16] = lo if s16 < lo else (hi if s16 > hi else s16)
+    return _euler_state(z)

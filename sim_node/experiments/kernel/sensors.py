@@ -16,29 +16,17 @@ from sim_node.experiments.kernel.build import compiled
 from sim_node.experiments.kernel.layout import (
     I_SD, I_SL, NZ_FIXED, SN_NOISE, SN_WALK, ZBIAS, ZPSIS, ZPSISET, ZRB,
 )
-from sim_node.experiments.kernel.rigid_body import _rotation
+from sim_node.experiments.kernel.rigid_body import odometry_attitude
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
-def record(z, M, L, k, R):
+def record(z, M, L, k):
     """Slot ``k % L`` of the history ring (from ``NZ_FIXED + 4 M``) = the true odometry fields of the flat
     state (``rigid_body.odometry_fields``: position, the unit quaternion, R^T v, body rates); at k = 0
     every slot (before t = 0 the sensor reports the initial value)."""
     at = NZ_FIXED + 4 * M
     s = ZRB
-    qx = z[s + 6]
-    qy = z[s + 7]
-    qz = z[s + 8]
-    qw = z[s + 9]
-    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    x = qx / n
-    y = qy / n
-    zz = qz / n
-    w = qw / n
-    _rotation(x, y, zz, w, R)
-    vx = z[s + 3]
-    vy = z[s + 4]
-    vz = z[s + 5]
+    x, y, zz, w, lu, lv, lw = odometry_attitude(z)
     o = at + 13 * (k % L)
     z[o] = z[s]
     z[o + 1] = z[s + 1]
@@ -47,9 +35,9 @@ def record(z, M, L, k, R):
     z[o + 4] = y
     z[o + 5] = zz
     z[o + 6] = w
-    z[o + 7] = R[0, 0] * vx + R[1, 0] * vy + R[2, 0] * vz
-    z[o + 8] = R[0, 1] * vx + R[1, 1] * vy + R[2, 1] * vz
-    z[o + 9] = R[0, 2] * vx + R[1, 2] * vy + R[2, 2] * vz
+    z[o + 7] = lu
+    z[o + 8] = lv
+    z[o + 9] = lw
     z[o + 10] = z[s + 10]
     z[o + 11] = z[s + 11]
     z[o + 12] = z[s + 12]

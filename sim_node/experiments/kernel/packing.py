@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Sequence
 
 import numpy as np
@@ -128,15 +128,25 @@ def _pack_controller(cp: ControllerParams, M: int) -> tuple[np.ndarray, np.ndarr
     return P, I, Z
 
 
+def _unseeded(plant: PlantSetup) -> Any:
+    """``plant`` with its wind's and sensors' seeds at 0 (a rigid body; other plants as they are): runs that
+    differ only in those seeds are packed as one group (:func:`_pack_runs`' ``plants``)."""
+    if getattr(plant, "model", "eq5") != "rigid_body" or (plant.wind.seed == 0 and plant.sensors.seed == 0):
+        return plant
+    return replace(plant, wind=replace(plant.wind, seed=0), sensors=replace(plant.sensors, seed=0))
+
+
 def _pack_runs(plant: PlantSetup, cp: ControllerParams, variations: Sequence[Variation | None], M: int,
                controller: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+               plants: Sequence[PlantSetup] | None = None,
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(P, I, Z0, WS), one row per variation, of runs of one plant and one controller: the controller's part
     (``controller``: :func:`_pack_controller` of ``cp``, made here if not given) completed with the plant
     as each variation makes it — :meth:`Variation.apply`'s numbers (mass and inertia scaled, Eq. 42
     amplitudes and offsets times the disturbance scale, initial offsets added), computed for every row
     at once with the same floating-point operations.  A rigid body (:func:`_pack_rigid`) also fills WS,
-    its Dryden wind's random stream."""
+    its Dryden wind's random stream.  ``plants``: each row's own plant, ``plant`` but for the wind's and
+    sensors' seeds (:func:`_unseeded`), which only the rigid body's packing reads."""
     if abs(plant.h - cp.h) > 1e-15:
         raise ValueError(f"plant step_size {plant.h} s differs from controller control_period {cp.h} s")
     n = len(variations)
@@ -172,7 +182,7 @@ def _pack_runs(plant: PlantSetup, cp: ControllerParams, variations: Sequence[Var
     WS = np.zeros((n, 8), dtype=np.uint64)
     if getattr(plant, "model", "eq5") == "rigid_body":
         for r, v in enumerate(vs):
-            _pack_rigid(P[r], I[r], Z[r], WS[r], v.apply(plant))
+            _pack_rigid(P[r], I[r], Z[r], WS[r], v.apply(plant if plants is None else plants[r]))
     return P, I, Z, WS
 
 
@@ -396,7 +406,7 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) ->
         if id(c.cparams) not in controllers:
             controllers[id(c.cparams)] = _pack_controller(c.cparams, M)
         try:
-            key: tuple[Any, int] = (c.plant, id(c.cparams))
+            key: tuple[Any, int] = (_unseeded(c.plant), id(c.cparams))
             hash(key)
         except TypeError:                                          # a plant with unhashable fields: by identity
             key = (id(c.plant), id(c.cparams))
@@ -409,7 +419,8 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) ->
     for rows in groups_of.values():
         c0 = cases[rows[0]]
         P[rows], Iv[rows], Z[rows, :nz], WS[rows] = _pack_runs(c0.plant, c0.cparams, [cases[r].variation for r in rows],
-                                                          M, controllers[id(c0.cparams)])
+                                                          M, controllers[id(c0.cparams)],
+                                                          [cases[r].plant for r in rows])
     T = np.zeros((R, NT), dtype=np.int64)
     T[:, T_ACTIVE] = 1
     if np.any(P[:, H] != P[0, H]):

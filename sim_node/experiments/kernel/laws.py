@@ -54,7 +54,7 @@ def _pid_step(p, z, e, ed, ur, dh, eps, epsf, extra, cphm, cthm):
     ur[0] = (p[MG] + ur[0]) / (cphm * cthm)
 
 
-@compiled(cache=True, nogil=True, error_model="numpy")
+@compiled(cache=True, nogil=True, error_model="numpy", inline="always")
 def _ipid_step(p, z, M, use_rbf, use_rob, filtered, e, ed, ae, xd2, ur, dh, eps, epsf, extra, epb):
     """I-PID/TDE (Eq. 29) with the RBF term (Eqs. 11-12, weights adapted by Eq. 27) and the adaptive
     robust term (Eqs. 18-19, rho adapted by Eq. 28; Eq. 26's filter when ``filtered``), per

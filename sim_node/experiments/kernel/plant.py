@@ -45,7 +45,7 @@ def _sin_cos_at(s, c, a, b):
 
 
 
-@compiled(cache=True, nogil=True, error_model="numpy")
+@compiled(cache=True, nogil=True, error_model="numpy", inline="always")
 def eq5_step(p, z, w, xframe, SIN, fgroup, j, sph1, cph1, sth1, cth1, sps1, cps1):  # noqa: C901 - one flat step
     """Advance the true state ``z[0:12]`` by one step h = ``p[H]`` [s] under rotor speeds ``w`` [rad/s].
 

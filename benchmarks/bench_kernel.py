@@ -11,8 +11,9 @@ machine may be shared, timings are noisy; the kernel's goals are
 * whole process ``quadsil sim`` (20 s paper run, warm cache) <= 0.5 s and
   >= 100x RotorPy 3.0.0 (its own 20 s, 1 kHz circular-trajectory run);
 * batch >= 5 000 000 run-steps/s on this machine (all cores);
-* the rigid body (``--rigid-profile``): one run >= 1 000 000 steps/s in the loop, a batch (Dryden wind,
-  the sweep's variations) >= 3 000 000 run-steps/s on 2 cores;
+* the rigid body (``--rigid-profile``, default hummingbird: aerodynamics on): one run >= 1 000 000
+  steps/s in the loop, a batch (Dryden wind, the sweep's variations) >= 3 000 000 run-steps/s on 2 cores,
+  printed as ratios to these goals (``--only-rigid``: just these figures);
 * a 10 000-run sweep <= 1 minute; ``quadsil tune --trials 400`` for two
   controllers <= 2 minutes (``--robust 32``: <= 10 minutes).
 
@@ -64,6 +65,57 @@ def wall(cmd: list[str], env: dict[str, str] | None = None) -> float:
     return time.perf_counter() - t0
 
 
+def rigid_figures(a: argparse.Namespace, cores: int) -> None:
+    """Section 4b: the rigid-body figures against issue 25 §6's goals (1 M steps/s one run, 3 M batch)."""
+    from sim_node.experiments import kernel
+    from sim_node.experiments.variations import VariationSpec, draw_variation
+    from sim_node.plant.config import load, plant_from_profile
+
+    # What it measures: the profile's vehicle as configured (hummingbird: quaternion Newton-Euler, motor lag,
+    # RotorPy's aerodynamics on), the pid law; the batch adds Dryden wind (2 m/s mean, W20 5 m/s, a seed per
+    # run) and the sweep's variations, each run --rigid-durations long.  "stepping only" leaves out the
+    # per-run packing done in Python (about 0.5 ms a run: the reference's objects built once per run).
+    spec = VariationSpec()
+    if not a.rigid_profile:
+        return
+    from sim_node.plant.wind import WindParams
+
+    rprof = load(a.rigid_profile)
+    rplant, rcp = plant_from_profile(rprof), rprof.controller()
+    rpid = replace(rcp, variant="pid")               # one controller for every run (packed once)
+    rcase = kernel.Case(rplant, rpid)
+    kernel.simulate_many([rcase], steps=100, parallel=False)
+    one = []
+    for _ in range(a.rigid_reps):
+        t0 = time.perf_counter()
+        (r,) = kernel.simulate_many([rcase], parallel=False)
+        one.append(r.steps / (time.perf_counter() - t0))
+    aero = "aero on" if rplant.rigid_body.aero else "aero off"
+    line(f"rigid body: one run in the loop, {rprof.name} ({aero}) {rplant.duration:g} s pid [steps/s]",
+         f"{statistics.median(one):,.0f}", ">= 1,000,000",
+         f"{statistics.median(one) / 1e6:.2f}x the goal; median of {len(one)}, best {max(one):,.0f}")
+    gust = WindParams(type="dryden", velocity=(2.0, 0.0, 0.0), w20=5.0)
+    kernel.set_threads(cores)
+    for duration in dict.fromkeys(float(d) for d in a.rigid_durations.split(",") if d.strip()):
+        rpl = replace(rplant, duration=duration)
+        rcases = [kernel.Case(replace(rpl, wind=replace(gust, seed=i)), rpid, draw_variation(spec, 0, i))
+                  for i in range(a.runs)]
+        kernel.simulate_many(rcases[:4], steps=10)
+        rates, stepping = [], []
+        for _ in range(a.batch_reps):
+            t0 = time.perf_counter()
+            res = kernel.simulate_many(rcases)
+            steps = sum(r.steps for r in res)
+            rates.append(steps / (time.perf_counter() - t0))
+            stepping.append(steps / (res[0].wall_s * len(res)))     # wall_s: the stepping's share per run
+        line(f"rigid body: batch {a.runs} x {duration:g} s {rprof.name} pid, Dryden, variations, {cores} threads "
+             "[run-steps/s]", f"{statistics.median(rates):,.0f}", ">= 3,000,000",
+             f"{statistics.median(rates) / 3e6:.2f}x the goal; median of {len(rates)}, best {max(rates):,.0f}; "
+             f"{sum(r.diverged for r in res)} diverged")
+        line("  same, stepping only (no per-run packing) [run-steps/s]", f"{statistics.median(stepping):,.0f}",
+             ">= 3,000,000", f"{statistics.median(stepping) / 3e6:.2f}x the goal; best {max(stepping):,.0f}")
+
+
 def main() -> None:  # noqa: C901 - a flat script
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--profile", default="paper")
@@ -88,6 +140,10 @@ def main() -> None:  # noqa: C901 - a flat script
     ap.add_argument("--tune-robust", type=int, default=0, help="--robust N for the tune timing")
     ap.add_argument("--rigid-profile", default="hummingbird",
                     help="vehicle profile of the rigid-body figures (plant.model rigid_body; '' to skip)")
+    ap.add_argument("--rigid-reps", type=int, default=5, help="calls per rigid-body one-run figure (median and best)")
+    ap.add_argument("--rigid-durations", default="2,20",
+                    help="sim seconds per run of the rigid-body batch figures, comma-separated (default 2,20)")
+    ap.add_argument("--only-rigid", action="store_true", help="only the rigid-body figures (section 4b)")
     a = ap.parse_args()
 
     from sim_node.experiments import kernel
@@ -109,6 +165,9 @@ def main() -> None:  # noqa: C901 - a flat script
           + (f"the ahead-of-time build ({Path(aot.__file__).name}), one-core batches after the first "
              "parallel one on numba's JIT" if aot else "numba's JIT (no kernel_aot build)"))
     line("figure", "value", "goal", "ratio")
+    if a.only_rigid:
+        rigid_figures(a, cores)
+        return
 
     # 1. one run in the loop (law + plant; no series kept), and the reference loop on the same run
     case = kernel.Case(plant, cp)
@@ -203,35 +262,7 @@ def main() -> None:  # noqa: C901 - a flat script
     line("peak RSS of this process [MB]", f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f}", "",
          f"{kernel.state_bytes(cases, steps=pl.steps) / 1e6:.1f} MB kernel arrays for the batch")
 
-    # 4b. the rigid body (issue 25 §6): one run in the loop, and a batch in Dryden wind with the sweep's variations
-    if a.rigid_profile:
-        from sim_node.plant.wind import WindParams
-
-        rprof = load(a.rigid_profile)
-        rplant, rcp = plant_from_profile(rprof), rprof.controller()
-        rcase = kernel.Case(rplant, replace(rcp, variant="pid"))
-        kernel.simulate_many([rcase], steps=100, parallel=False)
-        one = []
-        for _ in range(5):
-            t0 = time.perf_counter()
-            (r,) = kernel.simulate_many([rcase], parallel=False)
-            one.append(r.steps / (time.perf_counter() - t0))
-        line(f"rigid body: one run in the loop, {rprof.name} {rplant.duration:g} s pid [steps/s]",
-             f"{statistics.median(one):,.0f}", ">= 1,000,000", f"median of {len(one)}, best {max(one):,.0f}")
-        gust = WindParams(type="dryden", velocity=(2.0, 0.0, 0.0), w20=5.0)
-        rpl = replace(rplant, duration=a.duration)
-        rcases = [kernel.Case(replace(rpl, wind=replace(gust, seed=i)), replace(rcp, variant="pid"),
-                              draw_variation(spec, 0, i)) for i in range(a.runs)]
-        kernel.set_threads(cores)
-        kernel.simulate_many(rcases[:4], steps=10)
-        rates = []
-        for _ in range(a.batch_reps):
-            t0 = time.perf_counter()
-            res = kernel.simulate_many(rcases)
-            rates.append(sum(r.steps for r in res) / (time.perf_counter() - t0))
-        line(f"rigid body: batch {a.runs} x {a.duration:g} s {rprof.name} pid, Dryden wind, variations, {cores} "
-             "threads [run-steps/s]", f"{statistics.median(rates):,.0f}", ">= 3,000,000",
-             f"median of {len(rates)}, best {max(rates):,.0f}; {sum(r.diverged for r in res)} diverged")
+    rigid_figures(a, cores)
 
     # 5. optional: whole sweep and tune commands
     env = {**os.environ}

@@ -85,10 +85,11 @@ def test_applied_feedback_reads_the_speeds_after_the_motor_lag(vehicles, variant
     assert_same(a.series, b.series)
 
 
-@pytest.mark.parametrize("case", ["ground", "no_aero", "off_diagonal", "slow_down_motor", "rotor_gyro"])
+@pytest.mark.parametrize("case", ["ground", "no_aero", "off_diagonal", "slow_down_motor", "rotor_gyro", "flapping"])
 def test_rigid_body_options(vehicles, case):
     """The switches the profiles leave off: ground contact (a start on the ground), aerodynamics off,
-    products of inertia, different up/down motor constants, Eq. 5's rotor gyroscopic term."""
+    products of inertia, different up/down motor constants, Eq. 5's rotor gyroscopic term, the rotors'
+    flapping moment (k_flap != 0; both profiles have 0, which the kernel skips)."""
     plant, cp = vehicles["hummingbird"]
     rb = plant.rigid_body
     if case == "ground":
@@ -102,6 +103,8 @@ def test_rigid_body_options(vehicles, case):
                                                                     (-1e-4, 3e-4, iz))))
     elif case == "slow_down_motor":
         plant = replace(plant, rigid_body=replace(rb, tau_m_up_s=0.02, tau_m_down_s=0.05))
+    elif case == "flapping":
+        plant = replace(plant, rigid_body=replace(rb, k_flap=2e-6), wind=WINDS["constant"])
     else:
         plant = replace(plant, rigid_body=replace(rb, rotor_inertia_kgm2=3e-5))
     a = reference(plant, cp, steps=1500)

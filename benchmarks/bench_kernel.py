@@ -91,7 +91,8 @@ def rigid_figures(a: argparse.Namespace, cores: int) -> None:
         (r,) = kernel.simulate_many([rcase], parallel=False)
         one.append(r.steps / (time.perf_counter() - t0))
     aero = "aero on" if rplant.rigid_body.aero else "aero off"
-    line(f"rigid body: one run in the loop, {rprof.name} ({aero}) {rplant.duration:g} s pid [steps/s]",
+    build = "numba's JIT" if kernel.engines._one_core_build() is None else "AOT build"
+    line(f"rigid body: one run in the loop, {rprof.name} ({aero}) {rplant.duration:g} s pid, {build} [steps/s]",
          f"{statistics.median(one):,.0f}", ">= 1,000,000",
          f"{statistics.median(one) / 1e6:.2f}x the goal; median of {len(one)}, best {max(one):,.0f}")
     gust = WindParams(type="dryden", velocity=(2.0, 0.0, 0.0), w20=5.0)

@@ -220,6 +220,29 @@ def wind_now(p, z, kind, gust, jn, W):
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
+def euler_rates(ph, th, ps, lu, lv, lw, pr, qr, rr):
+    """The rest of ``odom_fields_to_state`` once the ZYX angles [rad] are known: the body-frame velocity
+    ``lu, lv, lw`` [m/s] rotated to the world by the angles' matrix, the body rates ``pr, qr, rr`` [rad/s] as
+    Euler rates; then sin and cos of roll, pitch and yaw (12 scalars: the three velocities, the three rates,
+    sph, cph, sth, cth, sps, cps).  Shared by the plant's 12-vector (:func:`_euler_state`) and the odometry
+    sensor's measurement (``sensors.measure``)."""
+    cph = math.cos(ph)                                                               # rotation_matrix
+    sph = math.sin(ph)
+    cth = math.cos(th)
+    sth = math.sin(th)
+    cps = math.cos(ps)
+    sps = math.sin(ps)
+    a = qr * sph + rr * cph                                                          # body_rates_to_euler_rates
+    return (cps * cth * lu + (cps * sth * sph - sps * cph) * lv + (cps * sth * cph + sps * sph) * lw,
+            sps * cth * lu + (sps * sth * sph + cps * cph) * lv + (sps * sth * cph - cps * sph) * lw,
+            -sth * lu + cth * sph * lv + cth * cph * lw,
+            pr + a * math.tan(th),
+            qr * cph - rr * sph,
+            a / cth,
+            sph, cph, sth, cth, sps, cps)
+
+
+@compiled(cache=True, nogil=True, error_model="numpy")
 def _euler_state(z):
     """``z[0:12]`` = the rig's 12-vector of the flat state ``z[ZRB:ZRB + 17]``, the yaw unwrapped to the one
     closest to the previous ``z[5]``: what a controller decodes from the state's odometry
@@ -237,28 +260,20 @@ def _euler_state(z):
     m = round((z[5] - ps) / two_pi)
     if m != 0:
         ps = ps + m * two_pi
-    cph = math.cos(ph)                                                               # rotation_matrix
-    sph = math.sin(ph)
-    cth = math.cos(th)
-    sth = math.sin(th)
-    cps = math.cos(ps)
-    sps = math.sin(ps)
-    pr = z[s + 10]
-    qr = z[s + 11]
-    rr = z[s + 12]
-    a = qr * sph + rr * cph                                                          # body_rates_to_euler_rates
+    v0, v1, v2, e0, e1, e2, sph, cph, sth, cth, sps, cps = euler_rates(ph, th, ps, lu, lv, lw, z[s + 10],
+                                                                       z[s + 11], z[s + 12])
     z[0] = z[s]
     z[1] = z[s + 1]
     z[2] = z[s + 2]
     z[3] = ph
     z[4] = th
     z[5] = ps
-    z[6] = cps * cth * lu + (cps * sth * sph - sps * cph) * lv + (cps * sth * cph + sps * sph) * lw
-    z[7] = sps * cth * lu + (sps * sth * sph + cps * cph) * lv + (sps * sth * cph - cps * sph) * lw
-    z[8] = -sth * lu + cth * sph * lv + cth * cph * lw
-    z[9] = pr + a * math.tan(th)
-    z[10] = qr * cph - rr * sph
-    z[11] = a / cth
+    z[6] = v0
+    z[7] = v1
+    z[8] = v2
+    z[9] = e0
+    z[10] = e1
+    z[11] = e2
     return sph, cph, sth, cth, sps, cps
 
 

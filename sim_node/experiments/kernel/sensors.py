@@ -16,7 +16,7 @@ from sim_node.experiments.kernel.build import compiled
 from sim_node.experiments.kernel.layout import (
     I_SD, I_SL, NZ_FIXED, SN_NOISE, SN_WALK, ZBIAS, ZPSIS, ZPSISET, ZRB,
 )
-from sim_node.experiments.kernel.rigid_body import odometry_attitude
+from sim_node.experiments.kernel.rigid_body import euler_rates, odometry_attitude
 
 
 @compiled(cache=True, nogil=True, error_model="numpy")
@@ -113,22 +113,16 @@ def measure(p, z, I, r, M, k, nrm, sm):  # noqa: C901 - one flat step
             ps = ps + m * two_pi
     z[ZPSIS] = ps
     z[ZPSISET] = 1.0
-    cph = math.cos(ph)
-    sph = math.sin(ph)
-    cth = math.cos(th)
-    sth = math.sin(th)
-    cps = math.cos(ps)
-    sps = math.sin(ps)
-    aa = rq * sph + rr * cph
+    v0, v1, v2, e0, e1, e2 = euler_rates(ph, th, ps, lu, lv, lw, rp, rq, rr)[0:6]
     sm[0] = px
     sm[1] = py
     sm[2] = pz
     sm[3] = ph
     sm[4] = th
     sm[5] = ps
-    sm[6] = cps * cth * lu + (cps * sth * sph - sps * cph) * lv + (cps * sth * cph + sps * sph) * lw
-    sm[7] = sps * cth * lu + (sps * sth * sph + cps * cph) * lv + (sps * sth * cph - cps * sph) * lw
-    sm[8] = -sth * lu + cth * sph * lv + cth * cph * lw
-    sm[9] = rp + aa * math.tan(th)
-    sm[10] = rq * cph - rr * sph
-    sm[11] = aa / cth
+    sm[6] = v0
+    sm[7] = v1
+    sm[8] = v2
+    sm[9] = e0
+    sm[10] = e1
+    sm[11] = e2

@@ -61,6 +61,29 @@ def test_vehicle_parts_follow_attitude():
     assert parts[3].orientation == pytest.approx((0, 0, math.sin(math.pi / 4), math.cos(math.pi / 4)))
 
 
+@pytest.mark.parametrize("vehicle", ["hummingbird", "crazyflie"])
+def test_a_vehicle_is_drawn_with_its_own_rotors_and_size(vehicle):
+    """A rigid-body vehicle (doc/vehicles.md) is drawn as its x frame at its arm length, rotors coloured
+    against its own hover speed sqrt(m g / 4 k_eta), not as the Eq. 40 + frame of the mixer defaults."""
+    from sim_node.plant.config import PLANT_SCHEMA, load, plant_from_profile
+    from sim_node.rig.display import geometry_of
+    from sim_node.rig.visuals import CYLINDER, speed_colour, vehicle_parts
+
+    prof = load(vehicle)
+    setup = plant_from_profile(prof)
+    rb = setup.rigid_body
+    values = prof.values("plant", PLANT_SCHEMA)
+    g = geometry_of(values, setup)
+    assert g.hover_speed == pytest.approx(math.sqrt(rb.mass_kg * rb.g / (4 * rb.k_eta)))
+    assert g.arm_length == pytest.approx(math.hypot(*rb.rotors[0].position_m[:2]))
+    state = (1.0, 2.0, 3.0) + (0.0,) * 9
+    rotors = [p for p in vehicle_parts(state, (g.hover_speed,) * 4, rb.mass_kg * rb.g, g) if p.kind == CYLINDER]
+    for p, r in zip(rotors, rb.rotors):
+        assert p.position == pytest.approx(tuple(a + b for a, b in zip(state[:3], r.position_m)))
+        assert p.colour == speed_colour(1.0)                  # hover: green on this vehicle's own scale
+    assert geometry_of(values, None).rotor_positions is None  # no setup: the Eq. 40 + frame, as before
+
+
 def test_marker_array_encoder_matches_rclpy():
     from rclpy.serialization import deserialize_message, serialize_message
     from visualization_msgs.msg import MarkerArray

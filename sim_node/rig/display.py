@@ -52,6 +52,18 @@ def marker_array_class() -> Any | None:
     return MarkerArray
 
 
+def geometry_of(values: Mapping[str, Any], setup: Any = None) -> VehicleGeometry:
+    """What the drawing needs of the plant: the Eq. 40 + frame of ``mixer.l`` / ``mass`` / ``mixer.b``, or, for a
+    rigid-body plant (``setup``: :class:`sim_node.plant.config.PlantSetup` with ``model == "rigid_body"``), the
+    vehicle's own rotor positions, mass and k_eta (so an x frame is drawn as one, at its size)."""
+    rb = getattr(setup, "rigid_body", None)
+    if getattr(setup, "model", "eq5") == "rigid_body" and rb is not None:
+        pos = [r.position_m for r in rb.rotors]
+        arm = max(math.hypot(p[0], p[1]) for p in pos)
+        return vehicle_geometry(arm, rb.mass_kg, rb.g, rb.k_eta, rotor_positions=pos)
+    return vehicle_geometry(values["mixer.l"], values["mass"], values["gravity"], values["mixer.b"])
+
+
 def decimation(rate_hz: float, h: float) -> int:
     """Steps between drawn samples for ``rate_hz`` [Hz] at step ``h`` [s]; 0 = off (rate 0)."""
     if not (math.isfinite(rate_hz) and rate_hz >= 0.0) or not (math.isfinite(h) and h > 0.0):
@@ -77,7 +89,7 @@ class DisplayPublisher:
     its step index reaches :attr:`next_k` (one integer compare per step otherwise).
     """
 
-    def __init__(self, node: Any, values: Mapping[str, Any], h: float) -> None:
+    def __init__(self, node: Any, values: Mapping[str, Any], h: float, setup: Any = None) -> None:
         from nav_msgs.msg import Path
 
         from quad_rbf_ipid.ros_runtime import LazyPublisher
@@ -86,8 +98,7 @@ class DisplayPublisher:
         self.h_ns = int(round(h * NS_PER_S))
         self.every = decimation(values["display_rate"], h)
         self.trail_every = decimation(values["trail_rate"], h) if self.every else 0
-        self.geom: VehicleGeometry = vehicle_geometry(values["mixer.l"], values["mass"], values["gravity"],
-                                                      values["mixer.b"])
+        self.geom: VehicleGeometry = geometry_of(values, setup)
         keep = max(1, int(round(values["trail_length"] / (self.trail_every * h)))) if self.trail_every else 1
         self.trail = PathEncoder(WORLD_FRAME, max_poses=keep)
         qos = display_qos()

@@ -121,7 +121,7 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
         self._applied = LazyPublisher(self, JointState, "rotor_speeds/applied", wqos)
         self._timing_codec = LabelledCodec(TIMING_LABELS)
         self._timing = LazyPublisher(self, JointState, "plant/timing", wqos)
-        self.display = DisplayPublisher(self, self.values, self.h)     # vehicle/markers, vehicle/path, /tf
+        self.display = DisplayPublisher(self, self.values, self.h, self.setup)     # vehicle/markers, vehicle/path, /tf
         self.speed_limit = rotor_speed_limit(self.values)
         for key in ("log_path", "summary_path", "progress_path"):
             if self.values[key]:

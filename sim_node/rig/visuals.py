@@ -7,7 +7,8 @@ vehicle's parts are posed in ``odom`` directly (not relative to
 wheel-based venv has no ``tf2_msgs`` and so publishes no ``/tf``.
 
 Rotor layout (Eq. 40, :mod:`quad_rbf_ipid.mixer`): rotor 1 at +y, 2 at +x,
-3 at -y, 4 at -x of the body, at arm length ``l``.
+3 at -y, 4 at -x of the body, at arm length ``l``; a rigid-body vehicle (doc/vehicles.md) is drawn with
+its own rotor positions (an x frame: :attr:`VehicleGeometry.rotor_positions`).
 
 * :func:`vehicle_parts` -> :class:`Part` list (pure numbers; no ROS import):
   two arms, a hub, four rotor discs coloured by speed (:func:`speed_colour`)
@@ -50,7 +51,8 @@ class VehicleGeometry:
 
     arm_length l [m]; hover_speed sqrt(m g / 4 b) [rad/s] (rotor colour scale); hover_thrust
     m g [N] (thrust arrow scale); rotor_radius [m]; arrow_per_hover: thrust arrow length [m]
-    at U_z = m g.
+    at U_z = m g; rotor_positions: the four rotors in the body frame (FLU) [m], rotor i at index i - 1,
+    or None for the Eq. 40 + frame at ``arm_length``.
     """
 
     arm_length: float
@@ -58,21 +60,30 @@ class VehicleGeometry:
     hover_thrust: float
     rotor_radius: float = 0.06
     arrow_per_hover: float = 0.3
+    rotor_positions: tuple[Vec3, ...] | None = None
 
     def __post_init__(self) -> None:
         for name in ("arm_length", "hover_speed", "hover_thrust", "rotor_radius", "arrow_per_hover"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"VehicleGeometry.{name}: expected a finite number > 0, got {v!r}")
+        if self.rotor_positions is not None and (len(self.rotor_positions) != 4 or not all(
+                len(r) == 3 and all(math.isfinite(c) for c in r) for r in self.rotor_positions)):
+            raise ValueError(f"VehicleGeometry.rotor_positions: expected four finite (x, y, z), got "
+                             f"{self.rotor_positions!r}")
 
 
-def vehicle_geometry(arm_length: float, mass: float, gravity: float, thrust_factor: float) -> VehicleGeometry:
-    """Geometry from plant parameters: l [m], m [kg], g [m/s²], b [N·s²] (Eq. 40)."""
+def vehicle_geometry(arm_length: float, mass: float, gravity: float, thrust_factor: float,
+                     rotor_positions: Sequence[Vec3] | None = None) -> VehicleGeometry:
+    """Geometry from plant parameters: l [m], m [kg], g [m/s²], b [N·s²] (Eq. 40; a rigid body's k_eta), and
+    optionally the rotors' body-frame positions [m] (a rigid body's, drawn as they are)."""
     if not all(math.isfinite(v) and v > 0.0 for v in (arm_length, mass, gravity, thrust_factor)):
         raise ValueError(f"expected finite positive l, m, g, b; got {arm_length!r}, {mass!r}, {gravity!r}, "
                          f"{thrust_factor!r}")
     return VehicleGeometry(arm_length=arm_length, hover_speed=math.sqrt(mass * gravity / (4.0 * thrust_factor)),
-                           hover_thrust=mass * gravity, rotor_radius=0.35 * arm_length)
+                           hover_thrust=mass * gravity, rotor_radius=0.35 * arm_length,
+                           rotor_positions=None if rotor_positions is None else
+                           tuple(tuple(float(c) for c in r) for r in rotor_positions))
 
 
 @dataclass(frozen=True)
@@ -120,7 +131,8 @@ def vehicle_parts(state: Sequence[float], rotor_speeds: Sequence[float], thrust:
     p = (x, y, z)
     l = geom.arm_length
     grey: Rgba = (0.25, 0.25, 0.25, 1.0)
-    rotors = [(d[0] * l, d[1] * l, d[2] * l) for d in ROTOR_DIRECTIONS]
+    rotors = list(geom.rotor_positions) if geom.rotor_positions is not None else \
+        [(d[0] * l, d[1] * l, d[2] * l) for d in ROTOR_DIRECTIONS]
     parts = [
         Part(ARMS_ID, LINE_LIST, p, q, (0.02 * l / 0.17, 0.0, 0.0), grey,
              (rotors[0], rotors[2], rotors[1], rotors[3])),

@@ -1,6 +1,6 @@
 """Seeing it fly (issue 12): display topics in a recorded run, viewer layouts, progress, live path.
 
-Domain ids 51-54 (+ QUAD_TEST_DOMAIN_OFFSET).  Nothing here asserts a speed: the display
+Domain ids 51-54 and 56 (+ QUAD_TEST_DOMAIN_OFFSET).  Nothing here asserts a speed: the display
 cost is a benchmark (benchmarks/bench_display.py).
 """
 
@@ -292,6 +292,34 @@ def test_layouts_name_topics_of_a_demo_bag(demo_bag):
     assert rviz["Visualization Manager"]["Global Options"]["Fixed Frame"] == "odom"
     named = {d["Topic"]["Value"] for d in rviz["Visualization Manager"]["Displays"] if "Topic" in d}
     assert named <= topics and "/vehicle/markers" in named
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.dds
+def test_layout_names_topics_of_a_vehicle_bag(tmp_path):
+    """`quadsil run --profile hummingbird` (rigid body, issue 25): the shipped Foxglove layout's topics are
+    in its bag, and the recorded vehicle markers are the Hummingbird's x frame (rotor 1 at +45 degrees,
+    0.17 m from the hub), not the Eq. 40 + frame."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from sim_node.bag.layouts import layout_topics
+    from sim_node.rig.sil import SilConfig, run_sil
+
+    r = run_sil(SilConfig("hummingbird", "proposed", 0.5, "lockstep", tmp_path / "run", record=True,
+                          sample_log=True, domain_id=DOMAIN_OFFSET + 56))
+    assert r.ok, (r.exit_codes, [p.read_text()[-1500:] for p in r.logs.values()])
+    layout = json.loads((REPO / "config" / "foxglove_layout.json").read_text())
+    with AnyReader([r.bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as rd:
+        counts = {c.topic: c.msgcount for c in rd.connections}
+        conn = [c for c in rd.connections if c.topic == "/vehicle/markers"]
+        first = next(rd.deserialize(raw, c.msgtype) for c, _, raw in rd.messages(connections=conn))
+    assert layout_topics(layout) <= set(counts), layout_topics(layout) - set(counts)
+    assert all(counts[t] > 0 for t in layout_topics(layout)), counts
+    hub, rotor1 = first.markers[1].pose.position, first.markers[2].pose.position
+    dx, dy = rotor1.x - hub.x, rotor1.y - hub.y
+    assert math.hypot(dx, dy) == pytest.approx(0.17, abs=0.01)
+    assert math.degrees(math.atan2(dy, dx)) == pytest.approx(45.0, abs=5.0)
 
 
 @pytest.mark.timeout(240)

@@ -514,7 +514,7 @@ def config_dirs() -> list[Path]:
 
 
 #: YAML files in config/ that are not parameter files
-NOT_PROFILES = {"search_spaces"}
+NOT_PROFILES = {"search_spaces", "search_spaces_hummingbird", "search_spaces_crazyflie"}   # the vehicles' (doc/vehicles.md)
 
 
 def resolve_profile_path(profile: str) -> Path:

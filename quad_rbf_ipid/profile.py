@@ -513,8 +513,8 @@ def config_dirs() -> list[Path]:
     return dirs
 
 
-#: YAML files in config/ that are not parameter files
-NOT_PROFILES = {"search_spaces", "search_spaces_hummingbird", "search_spaces_crazyflie"}   # the vehicles' (doc/vehicles.md)
+#: YAML files in config/ that are not parameter files (the search spaces: the paper's, the vehicles')
+NOT_PROFILES = {"search_spaces", "search_spaces_hummingbird", "search_spaces_crazyflie"}
 
 
 def resolve_profile_path(profile: str) -> Path:

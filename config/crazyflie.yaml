@@ -14,7 +14,7 @@
 # x frame (b = k_eta, d = k_m, l = arm) and the motor limit w_max.  What only the plant has: the full
 # inertia, the motor lag, every aerodynamic coefficient, the rotor limits' effect on the dynamics.
 # The law gains are paper.yaml's (acceleration level, so they carry over); they are NOT tuned for this
-# vehicle: the tuned profile is `quadsil tune --profile crazyflie`'s.
+# vehicle: config/crazyflie_tuned.yaml has every law tuned for it (doc/vehicles.md, "Tuned profiles").
 controller:
   ros__parameters:
     variant: proposed               # a law: proposed | pid | ipid | ipid_rbf | robust_unfiltered | adrc |

@@ -32,7 +32,7 @@ SCALED = ("m_bar_", "pid_")
 def _fly(profile: str):
     prof = load(profile)
     plant, cp = plant_from_profile(prof), prof.controller()
-    laws = registry.names()
+    laws = tuple(registry.SOURCE_TREE_LAWS)          # the laws this package ships (setup.py registers the same)
     return laws, K.simulate_many([K.Case(plant, replace(cp, variant=v)) for v in laws])
 
 

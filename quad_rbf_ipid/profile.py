@@ -513,8 +513,14 @@ def config_dirs() -> list[Path]:
     return dirs
 
 
-#: YAML files in config/ that are not parameter files (the search spaces: the paper's, the vehicles')
-NOT_PROFILES = {"search_spaces", "search_spaces_hummingbird", "search_spaces_crazyflie"}
+#: YAML files in config/ that are not parameter files: the search spaces (``search_spaces.yaml``, the
+#: vehicles' ``search_spaces_<vehicle>.yaml``), named by this prefix
+NOT_PROFILE_PREFIX = "search_spaces"
+
+
+def profile_names(directory: Path) -> set[str]:
+    """The names of the profiles in ``directory``: its YAML files' stems, but the search spaces'."""
+    return {f.stem for f in directory.glob("*.yaml") if not f.stem.startswith(NOT_PROFILE_PREFIX)}
 
 
 def resolve_profile_path(profile: str) -> Path:
@@ -528,7 +534,7 @@ def resolve_profile_path(profile: str) -> Path:
         cand = d / f"{profile}.yaml"
         if cand.is_file():
             return cand
-    known = sorted({f.stem for d in config_dirs() if d.is_dir() for f in d.glob("*.yaml")} - NOT_PROFILES)
+    known = sorted(set().union(*(profile_names(d) for d in config_dirs() if d.is_dir())))
     raise ProfileError(f"unknown profile {profile!r}; known: {', '.join(known) or 'none found'}")
 
 

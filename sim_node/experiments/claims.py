@@ -403,13 +403,10 @@ def committed_profiles() -> list[str]:
     """Names of the profiles found where named profiles are looked up (config/): ``paper``, ``tuned``, then by
     name; only those on the paper's plant model (Eq. 5): the claims are about the paper's scenario, and a
     vehicle profile (``plant.model: rigid_body``, doc/vehicles.md) is asked for by name."""
-    from quad_rbf_ipid.profile import NOT_PROFILES, config_dirs
+    from quad_rbf_ipid.profile import config_dirs, profile_names
     from sim_node.plant.config import load, plant_from_profile
 
-    names: set[str] = set()
-    for d in config_dirs():
-        if d.is_dir():
-            names |= {f.stem for f in d.glob("*.yaml")} - NOT_PROFILES
+    names = set().union(*(profile_names(d) for d in config_dirs() if d.is_dir()))
     names = {n for n in names if plant_from_profile(load(n)).model == "eq5"}
     return sorted(names, key=lambda n: (n != "paper", n != "tuned", n))
 

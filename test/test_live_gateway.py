@@ -11,6 +11,7 @@ run to end and checks it did not notice anything).
 from __future__ import annotations
 
 import json
+import signal
 import socket
 import subprocess
 import sys
@@ -18,6 +19,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+from quad_rbf_ipid.exit_codes import EXIT_INTERRUPTED
 
 from conftest import REPO, make_ros_env, next_domain_id, starts_dds, start_module, stop_process, wait_for_text
 
@@ -27,9 +30,10 @@ pytest.importorskip("websockets", reason="the test client needs websockets (requ
 import foxglove_ws_client as fws  # noqa: E402
 
 KP = "/controller.ipid.kp"
-#: sim seconds, paced at half real time: ~24 s for the tests to talk to the gateway, and a run whose own
-#: timeout (sim_node.rig.sil: 120 s + 8 s per sim second at this pacing) holds on a very busy machine
-RUN_S = 12.0
+#: sim seconds, paced at half real time: longer than the tests ever need to talk to the gateway (with a core
+#: busy they took over 60 s, and a 12 s run, 24 s of wall time, had ended before the later tests); the last
+#: test stops it with SIGINT, as Ctrl-C does, when the others are done
+RUN_S = 600.0
 PACE = 0.5
 #: what every live run advertises (the shipped layout's topics are checked on top)
 EXPECTED = {"/odom": "nav_msgs/msg/Odometry", "/rotor_speeds": "sensor_msgs/msg/JointState",
@@ -88,11 +92,7 @@ def run(tmp_path_factory: pytest.TempPathFactory):
     finally:
         for c in r.clients:
             c.close()
-        if proc.poll() is None:
-            try:
-                proc.wait(RUN_S * 20 + 120)
-            except subprocess.TimeoutExpired:
-                stop_process(proc)
+        stop_process(proc, timeout=60)       # normally stopped already by the last test
 
 
 def test_channels_and_schemas_are_advertised_as_foxglove_bridge_does(run: Run) -> None:
@@ -210,6 +210,8 @@ def test_a_read_only_gateway_refuses_sets(run: Run, tmp_path: Path) -> None:
 
 def test_a_stalled_client_and_a_second_client_do_not_disturb_each_other(run: Run) -> None:
     a, b = run.client(), run.client()
+    for topic in EXPECTED:                             # everything advertised first (as the first test waits)
+        a.channel(topic, timeout=40)
     ids = [c["id"] for c in a.wait(lambda g: list(g.channels.values()), what="channels")]
     stalled = fws.stalled_client(run.port, ids)        # subscribes to everything, then never reads
     try:
@@ -230,12 +232,14 @@ def test_the_run_noticed_nothing_and_the_bytes_are_the_plants(run: Run) -> None:
     from rcl_interfaces.msg import ParameterEvent
     from rclpy.serialization import deserialize_message
 
-    code = run.proc.wait(RUN_S * 20 + 120)          # lockstep slows down on a busy machine
-    assert code == 0, run.log.read_text()[-3000:]
+    assert run.proc.poll() is None, "the run ended before the tests were done: " + run.log.read_text()[-3000:]
+    run.proc.send_signal(signal.SIGINT)             # the tests are done: Ctrl-C
+    code = run.proc.wait(120)
+    assert code == EXIT_INTERRUPTED, run.log.read_text()[-3000:]
     sil = json.loads((run.out / "sil.json").read_text())
-    assert sil["exit_codes"].get("live") == 0, sil
+    assert sil["interrupted"] and sil["exit_codes"].get("live") == 0, sil
     summary = json.loads((run.out / "summary.json").read_text())
-    assert summary["missed_commands"] == 0 and summary["steps"] == summary["steps_planned"]
+    assert summary["missed_commands"] == 0 and summary["interrupted"] and summary["steps"] > 0, summary
     (mcap_file,) = (run.out / "bag").glob("*.mcap")
     recorded, events = {}, []
     with open(mcap_file, "rb") as f:

@@ -41,7 +41,7 @@ Output folder::
     OUT/summary.json     the plant's run summary (steps, missed commands, rates, latency)
     OUT/controller_summary.json  the controller's (steps, skipped samples, TDE feedback counts)
     OUT/metrics.json     doc/equations.md §15 metrics
-    OUT/sil.json         what ran: profile, variant, mode, domain id, exit codes
+    OUT/sil.json         what ran: profile, variant, mode, domain id, exit codes (also after Ctrl-C)
     OUT/logs/NAME.log    stdout + stderr of each process
 """
 
@@ -117,6 +117,8 @@ class SilResult:
     bag: Path | None = None
     #: a supervised process that exited while the plant ran: name, exit_code, its last error lines
     died: dict[str, Any] | None = None
+    #: the run was stopped by SIGINT / SIGTERM (Ctrl-C): what was collected is up to that moment
+    interrupted: bool = False
 
     @property
     def plant_exit(self) -> int | None:
@@ -423,17 +425,24 @@ def run_sil(config: SilConfig) -> SilResult:
     except ValueError:  # not in the main thread
         old_term = None
     t0 = time.monotonic()
+    main_name = None
     try:
         main_name = _start(plan, config, res, children, say)
         if main_name is None:
             return res
         _run_events(plan, config, res, children, main_name, say)
+    except KeyboardInterrupt:            # stopped as a finished run is, collected, then re-raised
+        res.interrupted = True
+        if main_name is not None:
+            _stop_in_order(children, main_name, res)
     finally:
         children.stop_all()
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
     res.wall_s = time.monotonic() - t0
     _collect(plan, config, res, say)
+    if res.interrupted:
+        raise KeyboardInterrupt
     return res
 
 
@@ -617,8 +626,13 @@ def _run_events(plan: _Plan, config: SilConfig, res: SilResult, children: "_Chil
             say(f"sil: {describe_death(res.died)}; stopping the others (what was recorded is kept)")
     except subprocess.TimeoutExpired:
         say(f"sil: {main_name} did not finish within {timeout:.0f} s; stopping everything")
-    # the main process first, then the others in start order: the recorder (an extra process)
-    # before the controller, whose reliable writers must live until the recorder has drained
+    _stop_in_order(children, main_name, res)
+
+
+def _stop_in_order(children: _Children, main_name: str, res: SilResult) -> None:
+    """Stop the main process first, then the others in start order (the recorder, an extra process, before
+    the controller, whose reliable writers must live until the recorder has drained); their exit codes
+    into ``res``."""
     res.exit_codes[main_name] = children.stop(main_name)
     for name in children.procs:
         if name != main_name:
@@ -671,6 +685,7 @@ def _collect(plan: _Plan, config: SilConfig, res: SilResult, say: Callable[[str]
         "profile": plan.profile_name, "profile_path": plan.params_file, "controller": plan.variant,
         "mode": config.mode, "composed": config.composed, "duration_s": plan.duration_s,
         "domain_id": plan.domain_id, "exit_codes": res.exit_codes, "wall_s": res.wall_s, "died": res.died,
+        "interrupted": res.interrupted,
         "plant_parameters": plan.plant_params, "controller_parameters": plan.ctl_params,
         "extra_processes": [{"name": p.name, "argv": p.argv} for p in plan.extra_processes],
     }, indent=2) + "\n")

@@ -281,3 +281,71 @@ def test_port_in_use_is_a_clear_error_and_nothing_is_left_running(tmp_path: Path
         g = subprocess.run([sys.executable, "-m", "sim_node.rig.live_gateway", "--address", f"127.0.0.1:{port}"],
                            env=env, capture_output=True, text=True, timeout=60, cwd=REPO, stdin=subprocess.DEVNULL)
         assert g.returncode == 2 and "in use" in g.stderr, g.stderr
+
+
+@pytest.mark.dds
+@pytest.mark.timeout(120)
+def test_a_gateway_that_fell_behind_forwards_the_newest_message_not_a_backlog() -> None:
+    """A gateway that got no CPU while the loop published 300 messages (here: never spun) forwards the
+    newest one when it runs again, not the ones it missed: its readers keep one message and nothing
+    calls back per message (with per-message callbacks, a starved gateway fell minutes behind)."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.experimental import EventsExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+
+    from sim_node.bag.storage import cdr_stamp_ns
+    from sim_node.rig.live_gateway import Gateway
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=next_domain_id(), signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        loop = rclpy.create_node("loop", context=ctx)
+        pub = loop.create_publisher(Odometry, "/odom", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        seen: list[int] = []                              # an observer that takes every message
+        loop.create_subscription(Odometry, "/odom", lambda m: seen.append(m.header.stamp.nanosec),
+                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT))
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(loop)
+        node = rclpy.create_node("live_gateway", context=ctx, start_parameter_services=False)
+        gw = Gateway(node, max_rate_hz=100.0, tf_channel=False)
+        end = time.monotonic() + 30
+        while "/odom" not in gw.topics and time.monotonic() < end:
+            gw.poll_graph()
+            time.sleep(0.05)
+        t = gw.topics["/odom"]
+        sent: list[bytes] = []
+
+        class Channel:                                    # what the clients would get
+            def id(self) -> int:
+                return ch_id
+
+            def log(self, data: bytes, log_time: int) -> None:
+                sent.append(bytes(data))
+
+        ch_id = t.channel.id()
+        t.channel = Channel()
+        gw.client_subscribed(ch_id, +1)                   # a client subscribes to /odom
+        gw.tick()
+        assert t.sub is not None and all(s.topic_name != "/odom" for s in node.subscriptions)
+        while pub.get_subscription_count() < 2 and time.monotonic() < end:
+            time.sleep(0.05)
+        msg = Odometry()
+        for i in range(1, 301):                           # the loop runs on; the gateway gets no CPU
+            msg.header.stamp.nanosec = i * 1000
+            pub.publish(msg)
+        while (not seen or seen[-1] != 300_000) and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        assert seen and seen[-1] == 300_000, "the observer did not get the burst"
+        while (not sent or cdr_stamp_ns(sent[-1]) != 300_000) and time.monotonic() < end:
+            gw.poll()                                     # the gateway runs again
+            time.sleep(0.01)
+        assert sent and cdr_stamp_ns(sent[-1]) == 300_000
+        assert len(sent) <= 2, f"forwarded {len(sent)} old messages first"   # 2: the burst's very end raced
+        for _ in range(5):
+            gw.poll()
+        assert len(sent) <= 2 and t.forwarded == len(sent)                  # nothing new: nothing sent
+        gw.close()
+    finally:
+        rclpy.try_shutdown(context=ctx)

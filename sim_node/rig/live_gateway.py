@@ -23,7 +23,14 @@ It does what ``foxglove_bridge`` does, on the Foxglove WebSocket protocol (subpr
 * each client has a bounded backlog (``--backlog`` messages, default 1024) that drops the oldest
   for a client that reads too slowly; ``--max-rate HZ`` limits each channel (default 100 Hz of
   wall time, 0: every message; the loop's topics run at 1 kHz); the process runs at CPU niceness
-  ``--nice`` (15), so the nodes' DDS threads get the CPU first.
+  ``--nice`` (10), so the nodes' DDS threads get the CPU first.
+* the gateway's work is bounded by ``--max-rate``, not by how fast the loop publishes: with a
+  rate set, the forwarded topics' readers keep only their newest message (depth 1) and are read
+  by a timer at that rate (:meth:`Gateway.poll`), never by a per-message callback.  A gateway
+  starved of CPU (a busy machine, its niceness) therefore forwards less often, but never builds
+  a backlog of callbacks that outlives the load (with one callback per message, a client
+  subscribed to every channel on a busy machine left the gateway minutes behind and deaf to
+  Ctrl-C).  ``--max-rate 0`` forwards every message through callbacks, as foxglove_bridge does.
 * parameters of every node in the graph: get, set and subscribe, named ``/node.parameter``
   (``/controller.ipid.kp``) as foxglove_bridge names them (:mod:`sim_node.rig.live_params`).
   A set goes through the node's ``SetParameters`` service, so the node's validator decides; a
@@ -80,8 +87,9 @@ TF_TOPIC = "/tf"
 WALL_STAMP_NS = 10**17
 #: each topic at most this often to the clients by default [Hz wall] (the loop's topics run at 1 kHz)
 DEFAULT_MAX_RATE_HZ = 100.0
-#: the gateway's CPU niceness by default (it yields the CPU to the nodes' DDS threads, see main())
-DEFAULT_NICE = 15
+#: the gateway's CPU niceness by default (it yields the CPU to the nodes' DDS threads, see main());
+#: 10, not 19: a gateway that gets almost no CPU on a busy machine also stops late on Ctrl-C
+DEFAULT_NICE = 10
 
 
 def foxglove_available() -> bool:
@@ -105,10 +113,9 @@ class _Topic:
     stamp: str                       # "first" (header/Time first), "element" (first element's), "none"
     clients: int = 0                 # client subscriptions to the channel
     sub: Any = None
+    handle: Any = None               # what a message goes to (:meth:`Gateway._handler`), once subscribed
     last: bytes | None = None        # latched: the last message (re-sent when a client subscribes)
     resend: bool = False
-    min_period_ns: int = 0
-    next_ns: int = 0
     forwarded: int = 0
 
 
@@ -130,11 +137,16 @@ class Gateway:
     ``server`` is a started foxglove WebSocketServer (or anything with its ``broadcast_time``,
     ``publish_parameter_values`` and ``publish_status``); the SDK calls the ``on_*`` methods of
     :class:`_Listener` from its own threads, everything else runs on the node's executor.
+
+    With ``max_rate_hz`` > 0 the forwarded topics' subscriptions live on a second node, ``readers``,
+    that no executor spins: nothing calls back per message; :meth:`poll` (a timer of ``node`` at
+    ``max_rate_hz``) takes each one's newest message.  :meth:`close` destroys that node.
     """
 
     def __init__(self, node: Any, *, read_only: bool = False, max_rate_hz: float = 0.0,
                  tf_channel: bool | None = None) -> None:
         self.node = node
+        self.readers: Any = None
         self.server: Any = None
         self.read_only = read_only
         self.max_rate_hz = max(0.0, float(max_rate_hz))
@@ -166,7 +178,23 @@ class Gateway:
         self._events = node.create_subscription(
             ParameterEvent, "/parameter_events", self._on_param_event,
             QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
-        self._timer = node.create_timer(TICK_S, self._tick)
+        self._timer = node.create_timer(TICK_S, self.tick)
+        self._poll_timer = None
+        if self.max_rate_hz > 0:
+            from rclpy.node import Node
+
+            # hidden (leading underscore): `ros2 node list` and this gateway's own graph poll skip it
+            self.readers = Node("_" + node.get_name() + "_readers", namespace=node.get_namespace(),
+                                context=node.context, start_parameter_services=False)
+            self._poll_timer = node.create_timer(1.0 / self.max_rate_hz, self.poll)
+
+    def close(self) -> None:
+        """Destroy the readers' node (the gateway's subscriptions go with it)."""
+        if self.readers is not None:
+            for t in self.topics.values():
+                t.sub = t.handle = None
+            self.readers.destroy_node()
+            self.readers = None
 
     # ------------------------------------------------------------------ graph
     def poll_graph(self) -> None:
@@ -206,8 +234,7 @@ class Gateway:
         latched = bool(pubs) and all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
         ch = foxglove.Channel(name, message_encoding="cdr",
                               schema=foxglove.Schema(name=msgtype, encoding=encoding, data=text.encode()))
-        t = _Topic(name, msgtype, ch, latched, stamp,
-                   min_period_ns=int(1e9 / self.max_rate_hz) if self.max_rate_hz > 0 else 0)
+        t = _Topic(name, msgtype, ch, latched, stamp)
         with self._lock:
             self.topics[name] = t
             self.by_channel[ch.id()] = t
@@ -224,7 +251,9 @@ class Gateway:
                 self._tf_clients = max(0, self._tf_clients + delta)
 
     # ------------------------------------------------------------------ housekeeping (executor)
-    def _tick(self) -> None:
+    def tick(self) -> None:
+        """Housekeeping (every TICK_S): poll the graph, follow the clients' subscriptions on DDS,
+        re-send latched messages to new subscribers, send the server time."""
         now = time.monotonic()
         if now - self._last_poll >= GRAPH_POLL_S:
             self._last_poll = now
@@ -243,8 +272,8 @@ class Gateway:
             if name in want and t.sub is None:
                 self._subscribe(t)
             elif name not in want and t.sub is not None:
-                self.node.destroy_subscription(t.sub)
-                t.sub = None
+                (self.readers or self.node).destroy_subscription(t.sub)
+                t.sub = t.handle = None
         for t in resend:
             if t.last is not None:
                 t.channel.log(t.last, log_time=self.now_ns)
@@ -261,11 +290,29 @@ class Gateway:
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         else:
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
-                             durability=DurabilityPolicy.VOLATILE)
-        t.sub = self.node.create_subscription(msg_class(t.msgtype), t.name, self._callback(t), qos, raw=True)
+            # polled: only the newest message matters; per-message callbacks: a little slack
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1 if self.readers is not None else 10,
+                             reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+        t.handle = self._handler(t)
+        t.sub = (self.readers or self.node).create_subscription(msg_class(t.msgtype), t.name, t.handle, qos,
+                                                                raw=True)
 
-    def _callback(self, t: _Topic):
+    def poll(self) -> None:
+        """Take the newest message of every subscribed topic (``/clock`` first, the time base) and
+        forward it: one take per topic per call, whatever the loop published meanwhile."""
+        if self.readers is None:
+            return
+        subscribed = [t for t in self.topics.values() if t.sub is not None]
+        subscribed.sort(key=lambda t: t.name != "/clock")
+        for t in subscribed:
+            sub, handle = t.sub, t.handle
+            with sub.handle:
+                got = sub.handle.take_message(sub.msg_type, True)
+            if got is not None:
+                handle(got[0])
+
+    def _handler(self, t: _Topic):
+        """What one message of ``t`` goes through: the time base, the latched copy, /tf, the clients."""
         from sim_node.bag.storage import cdr_first_element_stamp_ns, cdr_stamp_ns
 
         log = t.channel.log
@@ -289,11 +336,6 @@ class Gateway:
                 gw._forward_tf(data)
             if not t.clients:
                 return
-            if t.min_period_ns:
-                wall = time.monotonic_ns()
-                if wall < t.next_ns:
-                    return
-                t.next_ns = wall + t.min_period_ns
             t.forwarded += 1
             log(data, log_time=ts)
 
@@ -655,6 +697,7 @@ def main(argv: list[str] | None = None) -> int:
             if gw.server is not None:
                 gw.server.stop()
                 gw.server = None
+            gw.close()
             forwarded = {t.name: t.forwarded for t in gw.topics.values() if t.forwarded}
             print(f"live: stopped; forwarded {sum(forwarded.values())} messages"
                   + (": " + ", ".join(f"{k} {v}" for k, v in sorted(forwarded.items())) if forwarded else ""),

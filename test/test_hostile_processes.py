@@ -84,3 +84,20 @@ def test_parent_watch_execs_the_command():
                           sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=REPO)
     out, _ = p.communicate(timeout=30)
     assert p.returncode == 7 and int(out.strip()) == p.pid
+
+
+def test_a_run_that_outlives_its_wall_clock_limit_is_a_failure_that_keeps_what_was_recorded(tmp_path):
+    """The rig's wall-clock limit (SilConfig.timeout; by default generous, from the duration and pace) ends
+    a run that would not finish: stopped in order, exit code 1 (not 0 with a truncated run), sil.json
+    says so, the samples so far are kept."""
+    import json
+
+    from sim_node.rig.sil import SilConfig, run_sil
+
+    out = tmp_path / "run"
+    r = run_sil(SilConfig("paper", "proposed", 60.0, "lockstep", out, domain_id=next_domain_id(60, 70),
+                          real_time_factor=1.0, timeout=4.0, record=False))
+    assert r.timed_out_s == 4.0 and r.exit_code() == 1 and not r.ok
+    assert r.exit_codes["plant"] == 0 and r.summary is not None and 0 < r.summary["steps"] < 60_000
+    assert json.loads((out / "sil.json").read_text())["timed_out_s"] == 4.0
+    assert (out / "samples.npz").is_file()

@@ -105,6 +105,10 @@ def main(args: argparse.Namespace) -> int:
             print(f"quadsil run: {r.controller}: {describe_death(r.died)}; stopped the others, kept what was "
                   f"recorded in {r.out_dir}; its last error lines ({r.died['log']}):\n"
                   + "\n".join(f"  {ln}" for ln in r.died["lines"]), file=sys.stderr)
+        elif r.timed_out_s is not None:
+            print(f"quadsil run: {r.controller}: the run did not finish within its wall-clock limit "
+                  f"({r.timed_out_s:.0f} s; a very busy machine, or a stuck process); stopped it and kept "
+                  f"{s.get('steps', 0)} of {s.get('steps_planned', '?')} samples in {r.out_dir}", file=sys.stderr)
         elif not r.ok:
             print(f"quadsil run: {r.controller}: process exit codes {r.exit_codes}; logs in {r.out_dir / 'logs'}",
                   file=sys.stderr)

@@ -119,6 +119,8 @@ class SilResult:
     died: dict[str, Any] | None = None
     #: the run was stopped by SIGINT / SIGTERM (Ctrl-C): what was collected is up to that moment
     interrupted: bool = False
+    #: the main process did not finish within the wall-clock limit [s] (None: it did): stopped, a failure
+    timed_out_s: float | None = None
 
     @property
     def plant_exit(self) -> int | None:
@@ -130,11 +132,12 @@ class SilResult:
 
     @property
     def ok(self) -> bool:
-        """Every process exited 0, or the plant reported a divergence (3) and the rest 0."""
+        """Every process exited 0, or the plant reported a divergence (3) and the rest 0; and the run
+        ended by itself (no child died, no timeout)."""
         codes = dict(self.exit_codes)
         main = codes.pop("plant", None) if "plant" in codes else codes.pop("composed", None)
         return (main in (EXIT_OK, EXIT_DIVERGED) and all(c == EXIT_OK for c in codes.values())
-                and self.died is None)
+                and self.died is None and self.timed_out_s is None)
 
     def exit_code(self) -> int:
         """quadsil exit code: 3 diverged, 1 any process failed, 2 bad usage (parameters, bag path), 0 ok."""
@@ -625,6 +628,7 @@ def _run_events(plan: _Plan, config: SilConfig, res: SilResult, children: "_Chil
             res.died = death_report(dead[0], children.procs[dead[0]].returncode, res.logs.get(dead[0]))
             say(f"sil: {describe_death(res.died)}; stopping the others (what was recorded is kept)")
     except subprocess.TimeoutExpired:
+        res.timed_out_s = timeout
         say(f"sil: {main_name} did not finish within {timeout:.0f} s; stopping everything")
     _stop_in_order(children, main_name, res)
 
@@ -685,7 +689,7 @@ def _collect(plan: _Plan, config: SilConfig, res: SilResult, say: Callable[[str]
         "profile": plan.profile_name, "profile_path": plan.params_file, "controller": plan.variant,
         "mode": config.mode, "composed": config.composed, "duration_s": plan.duration_s,
         "domain_id": plan.domain_id, "exit_codes": res.exit_codes, "wall_s": res.wall_s, "died": res.died,
-        "interrupted": res.interrupted,
+        "interrupted": res.interrupted, "timed_out_s": res.timed_out_s,
         "plant_parameters": plan.plant_params, "controller_parameters": plan.ctl_params,
         "extra_processes": [{"name": p.name, "argv": p.argv} for p in plan.extra_processes],
     }, indent=2) + "\n")

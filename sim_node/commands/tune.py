@@ -152,8 +152,9 @@ def main(args: argparse.Namespace) -> int:
             merged = T.merge_overrides(have["proposed"], have["pid"], laws)
             merged_path = Path(args.write_tuned) if args.write_tuned else out / "tuned.yaml"
             T.write_profile(merged_path, base, merged, header=[
-                f"Profile `{merged_path.stem}`: each controller with its own tuned values, so that",
-                f"`quadsil sim --compare --profile {merged_path.stem}` runs tuned proposed against tuned pid:",
+                f"Profile `{merged_path.stem}`, tuned on profile `{args.profile}`: each controller with its own",
+                f"tuned values, so that `quadsil sim --compare --profile {merged_path}` runs tuned proposed",
+                "against tuned pid:",
                 "ipid.* / rbf.* / robust.* from the best trial of the `proposed` study (they are used by the",
                 "I-PID family only) and pid.* from the best trial of the `pid` study (used by variant pid only);",
                 "the position loop and everything else are shared and equal (the base profile's)."

@@ -39,7 +39,14 @@ def test_sigkill_of_quadsil_run_ends_every_child_and_keeps_the_bag(tmp_path):
     kids: list = []
     try:
         wait_for_text(out / "logs" / "plant.log", "peers matched", timeout=90)
-        time.sleep(1.5)                                     # some recorded sim time
+        from sim_node.rig.progress import read_progress
+
+        deadline = time.monotonic() + 90                    # 1.5 s of sim time recorded (not of wall time:
+        while time.monotonic() < deadline:                  # on a busy machine the loop runs slower)
+            pr = read_progress(out / "progress.json")
+            if pr is not None and pr.sim_s >= 1.5:
+                break
+            time.sleep(0.1)
         kids = psutil.Process(p.pid).children(recursive=True)
         names = {" ".join(k.cmdline()) for k in kids}
         for module in ("sim_node.rig.plant_node", "quad_rbf_ipid.controller_node", "sim_node.bag.recorder"):
@@ -65,7 +72,7 @@ def test_sigkill_of_quadsil_run_ends_every_child_and_keeps_the_bag(tmp_path):
     # the recorder got SIGINT and closed its bag: complete and intact, no recovery needed
     assert needs_recovery(bag) is None and damage(bag) is None
     run = read_run(bag, recover=False)
-    assert run.steps > 500 and not run.recovered          # > 0.5 s of the 1.5+ s recorded at real time
+    assert run.steps > 500 and not run.recovered          # > 0.5 s of the 1.5+ s of sim time
 
 
 def test_parent_watch_refuses_to_start_when_the_parent_is_gone():

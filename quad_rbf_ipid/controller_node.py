@@ -564,7 +564,8 @@ def main(argv: list[str] | None = None) -> int:
         for node in s.nodes:
             node.finish()
 
-    return run_executable(argv, parser, make_nodes, run, label="controller", on_exit=on_exit)
+    return run_executable(argv, parser, make_nodes, run, label="controller", on_exit=on_exit,
+                          node_transport=True)
 
 
 if __name__ == "__main__":

@@ -287,6 +287,7 @@ def run_executable(
     interrupts: str = RAISE,
     on_interrupt: Callable[[Session], int] | None = None,
     on_exit: Callable[[Session], None] | None = None,
+    node_transport: bool = False,
 ) -> int:
     """One executable, from its arguments to its exit code.
 
@@ -300,6 +301,9 @@ def run_executable(
     ``on_interrupt(session)`` gives the code (default :data:`EXIT_OK`).  Then, whatever
     happened: ``on_exit(session)`` (reports, summary files), the executor is shut down before
     the nodes are destroyed, ``rclpy.try_shutdown()``, and signal handlers of ``COUNT`` restored.
+    ``node_transport``: before ``rclpy.init``, give the process's participant the rig's UDP-only Fast
+    DDS transport unless the user chose a profile (:mod:`quad_rbf_ipid.dds_transport`; the loop's
+    nodes: plant, controller, recorder), and log which transport it got, once.
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -308,6 +312,11 @@ def run_executable(
     full = [sys.argv[0], *(sys.argv[1:] if argv is None else argv)]
     session = Session(full, parser.parse_args(non_ros_args(full)[1:]))
     old: dict[int, Any] = {}
+    transport = None
+    if node_transport:
+        from quad_rbf_ipid.dds_transport import apply_node_transport
+
+        transport = apply_node_transport()
     if interrupts == RAISE:
         init_ros(full)
     else:
@@ -316,6 +325,8 @@ def run_executable(
 
         old = {s: signal.signal(s, _count) for s in (signal.SIGINT, signal.SIGTERM)}
         rclpy.init(args=full, signal_handler_options=SignalHandlerOptions.NO)
+    if transport is not None:
+        rclpy.logging.get_logger(label).info(transport.reason)
     code = EXIT_OK
     try:
         try:

@@ -606,7 +606,8 @@ def main(argv: list[str] | None = None) -> int:
         return code
 
     parser = build_arg_parser("recorder", __doc__.split("\n\n")[0])
-    return run_executable(argv, parser, make_nodes, run, label="recorder", interrupts=COUNT)
+    return run_executable(argv, parser, make_nodes, run, label="recorder", interrupts=COUNT,
+                          node_transport=True)
 
 
 if __name__ == "__main__":

@@ -664,7 +664,7 @@ def run_plant_process(argv: list[str] | None, prog: str, description: str, epilo
                 n.finish()                      # a composed controller: its log line and summary
 
     return run_executable(argv, build_arg_parser(prog, description, epilog), make_nodes, run, label=label,
-                          on_interrupt=on_interrupt, on_exit=on_exit)
+                          on_interrupt=on_interrupt, on_exit=on_exit, node_transport=True)
 
 
 def main(argv: list[str] | None = None) -> int:

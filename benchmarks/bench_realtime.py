@@ -14,7 +14,10 @@ quadsil DDS profile), or ``both`` (default: alternating, one row each per run). 
 (default 1 s; 0: off) runs a client process beside either that, every S seconds, joins the graph as a
 new participant (as each ``ros2`` CLI call does), lists the nodes and sets a controller parameter to
 its current value through SetParameters (``ros2 param set``).  "Worst tick" is the largest deviation
-of a plant tick interval from the 1 ms period (how late a tick came after the one before).
+of a plant tick interval from the 1 ms period (how late a tick came after the one before).  Both ways,
+the nodes come up on the rig's UDP-only Fast DDS transport (:mod:`quad_rbf_ipid.dds_transport`);
+``--shm`` gives every process a profile "of the user's own" instead, so they keep Fast DDS's shared
+memory (the state before issue #23's fix, for comparison).
 
 Load options reproduce a busy machine: ``--busy N`` starts N plain busy-loop
 processes, ``--odom-reader`` a second node that reads ``odom`` (RELIABLE,
@@ -24,6 +27,7 @@ and controller under SCHED_FIFO priority P (0: normal scheduling).
     python benchmarks/bench_realtime.py                   # 10 x 10 s, quadsil and by hand, poked each second
     python benchmarks/bench_realtime.py --runs 10 --duration 10 --how quadsil --poke-every 0
     python benchmarks/bench_realtime.py --runs 5 --busy 1 --odom-reader --json out.json
+    python benchmarks/bench_realtime.py --shm             # the nodes on shared memory, as before issue #23's fix
 
 Nothing is asserted: the machine may be shared, the figures are what they are.
 """
@@ -268,6 +272,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--by-hand-params", nargs="*", default=[], metavar="NAME:=VALUE",
                     help="more parameters for plant and controller started by hand (e.g. the defaults before "
                     "issue #23: cpu_priority:=0 cpu_core:=-1 cpu_latency_us:=-1)")
+    ap.add_argument("--shm", action="store_true",
+                    help="the nodes keep Fast DDS's shared-memory transport, as before issue #23's fix (a copy of "
+                    "config/fastdds_sil.xml as the user's own profile: quad_rbf_ipid.dds_transport then changes "
+                    "nothing)")
     ap.add_argument("--busy", type=int, default=0, help="busy-loop processes to run alongside (default 0)")
     ap.add_argument("--odom-reader", action="store_true", help="a second node reading odom at 1 kHz")
     ap.add_argument("--cpu-priority", type=int, default=None,
@@ -280,6 +288,14 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     hows = ("quadsil", "by-hand") if args.how == "both" else (args.how,)
+    if args.shm:            # a profile "of the user's own": every process of the run keeps shared memory
+        import os
+
+        from sim_node.rig.dds_profile import fastdds_profile
+
+        own = Path(tempfile.mkdtemp(prefix="bench-realtime-shm-")) / "users_profile.xml"
+        own.write_text(Path(fastdds_profile()).read_text())
+        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(own)
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.busy)]
     rows = []
     try:
@@ -314,7 +330,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nrealtime, profile {args.profile}, {args.runs} recorded runs of {args.duration:g} s per way, {load}; "
           + ("quadsil with run_sil's realtime scheduling" if args.cpu_priority is None
              else f"quadsil with cpu_priority {args.cpu_priority}") + "; by hand with the executables' defaults"
-          + (f" and {' '.join(args.by_hand_params)}" if args.by_hand_params else "") + "\n")
+          + (f" and {' '.join(args.by_hand_params)}" if args.by_hand_params else "")
+          + ("; nodes on Fast DDS's shared-memory transport (--shm)" if args.shm
+             else "; nodes on the rig's UDP-only transport") + "\n")
     _table(rows)
     print()
     for how in hows:

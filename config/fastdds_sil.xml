@@ -2,6 +2,8 @@
 <!--
   Fast DDS participant profile for quad_rbf_ipid SIL runs (quadsil sets it through
   FASTRTPS_DEFAULT_PROFILES_FILE unless you set that variable yourself; the launch file too).
+  The plant, controller and recorder executables replace it in their own process by the profile of
+  quad_rbf_ipid/dds_transport.py: the same lease, UDP only (doc/scheduling.md says why).
 
   Why: a process killed without a goodbye (SIGKILL, crash, OOM) stays "alive" to its peers
   until its participant lease expires, 20 s by default.  Measured here (quadsil faults, recorder

@@ -71,7 +71,8 @@ def node_profile_xml(localhost: bool, static_peers: list[str] | tuple[str, ...] 
     if localhost:
         addresses = ["127.0.0.1", *[p for p in static_peers if p and p != "127.0.0.1"]]
         peers = "<initialPeersList>" + "".join(
-            f"<locator><udpv4><address>{escape(a)}</address></udpv4></locator>" for a in addresses) + "</initialPeersList>"
+            f"<locator><udpv4><address>{escape(a)}</address></udpv4></locator>" for a in addresses
+        ) + "</initialPeersList>"
         # a unicast list without a multicast one: no multicast locator is made (what rmw's LOCALHOST does)
         locators = "<metatrafficUnicastLocatorList><locator><udpv4/></locator></metatrafficUnicastLocatorList>"
     return f"""<?xml version="1.0" encoding="UTF-8" ?>

@@ -12,7 +12,9 @@ subscriptions before step 0: 2 with the recorder, 1 without.  When the plant
 finishes, the whole launch is shut down (the controller and recorder get
 SIGINT and exit cleanly).  `quadsil run` (sim_node.rig.sil) does the same without
 the launch system.  Unless you set FASTRTPS_DEFAULT_PROFILES_FILE yourself, the
-nodes get the package's config/fastdds_sil.xml (2 s participant lease).
+plant, controller and recorder replace the package's config/fastdds_*.xml set here
+with the rig's UDP-only profile (the same 2 s participant lease, no shared memory:
+quad_rbf_ipid.dds_transport, doc/scheduling.md).
 
 If ``ros2 launch`` itself is killed (even with SIGKILL, which gives it no
 chance to stop its processes), the nodes do not run on: each is started

@@ -47,6 +47,11 @@ LEASE_S = 2.0
 ANNOUNCE_S = 0.5
 #: rmw_fastrtps's LOCALHOST setting: participants per host reached by unicast discovery
 MAX_INITIAL_PEERS_RANGE = 32
+#: UDP socket receive buffer asked for [bytes] (the kernel caps it at net.core.rmem_max).  The default
+#: (net.core.rmem_default, 208 KiB here) overflowed on a burst such as a 5 MB parameter set: 2159 UDP
+#: receive-buffer drops in three runs of test_nodes' parameter test, each dropped sample of a reliable
+#: lockstep topic then waiting for a repair, once past the plant's 1 s command_timeout
+RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
 
 
 @dataclass(frozen=True)
@@ -85,6 +90,7 @@ def node_profile_xml(localhost: bool, static_peers: list[str] | tuple[str, ...] 
         <transport_id>quad_rbf_ipid_udp</transport_id>
         <type>UDPv4</type>
         <maxInitialPeersRange>{MAX_INITIAL_PEERS_RANGE}</maxInitialPeersRange>
+        <receiveBufferSize>{RECEIVE_BUFFER_BYTES}</receiveBufferSize>
       </transport_descriptor>
     </transport_descriptors>
     <participant profile_name="quad_rbf_ipid_node" is_default_profile="true">

@@ -50,6 +50,8 @@ def test_localhost_node_gets_udp_only_with_localhost_discovery(tmp_path):
     path = env["FASTRTPS_DEFAULT_PROFILES_FILE"]
     assert got.profile == path and Path(path).parent == tmp_path and "UDP only" in got.reason
     assert _transport_types(path) == ["UDPv4"]                  # no SHM descriptor
+    (rcv,) = ET.parse(path).getroot().findall(".//d:transport_descriptor/d:receiveBufferSize", NS)
+    assert int(rcv.text) >= 4 * 1024 * 1024                     # a burst does not overflow the socket
     part = _participant(path)
     assert part.find("./d:rtps/d:useBuiltinTransports", NS).text == "false"   # no built-in SHM either
     # rmw would add its own SHM transport for LOCALHOST: the process asks for SYSTEM_DEFAULT instead and

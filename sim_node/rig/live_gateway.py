@@ -112,8 +112,7 @@ class _Topic:
     latched: bool
     stamp: str                       # "first" (header/Time first), "element" (first element's), "none"
     clients: int = 0                 # client subscriptions to the channel
-    sub: Any = None
-    handle: Any = None               # what a message goes to (:meth:`Gateway._handler`), once subscribed
+    sub: Any = None                  # its callback is :meth:`Gateway._handler`'s function for this topic
     last: bytes | None = None        # latched: the last message (re-sent when a client subscribes)
     resend: bool = False
     forwarded: int = 0
@@ -192,7 +191,7 @@ class Gateway:
         """Destroy the readers' node (the gateway's subscriptions go with it)."""
         if self.readers is not None:
             for t in self.topics.values():
-                t.sub = t.handle = None
+                t.sub = None
             self.readers.destroy_node()
             self.readers = None
 
@@ -273,7 +272,7 @@ class Gateway:
                 self._subscribe(t)
             elif name not in want and t.sub is not None:
                 (self.readers or self.node).destroy_subscription(t.sub)
-                t.sub = t.handle = None
+                t.sub = None
         for t in resend:
             if t.last is not None:
                 t.channel.log(t.last, log_time=self.now_ns)
@@ -293,9 +292,8 @@ class Gateway:
             # polled: only the newest message matters; per-message callbacks: a little slack
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1 if self.readers is not None else 10,
                              reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
-        t.handle = self._handler(t)
-        t.sub = (self.readers or self.node).create_subscription(msg_class(t.msgtype), t.name, t.handle, qos,
-                                                                raw=True)
+        t.sub = (self.readers or self.node).create_subscription(msg_class(t.msgtype), t.name, self._handler(t),
+                                                                qos, raw=True)
 
     def poll(self) -> None:
         """Take the newest message of every subscribed topic (``/clock`` first, the time base) and
@@ -305,11 +303,11 @@ class Gateway:
         subscribed = [t for t in self.topics.values() if t.sub is not None]
         subscribed.sort(key=lambda t: t.name != "/clock")
         for t in subscribed:
-            sub, handle = t.sub, t.handle
+            sub = t.sub
             with sub.handle:
                 got = sub.handle.take_message(sub.msg_type, True)
             if got is not None:
-                handle(got[0])
+                sub.callback(got[0])
 
     def _handler(self, t: _Topic):
         """What one message of ``t`` goes through: the time base, the latched copy, /tf, the clients."""

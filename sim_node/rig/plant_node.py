@@ -130,7 +130,8 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
                 except ValueError as exc:
                     raise ProfileError(str(exc), key=key) from None
         self.log_path = self.values["log_path"]
-        self.progress = ProgressWriter(self.values["progress_path"], self.n_steps, self.h)
+        self.progress = ProgressWriter(self.values["progress_path"], self.n_steps, self.h, background=True)
+        self._draw_due: tuple | None = None          # the display's draw owed for the last integration (_chores)
         self._log = SampleLog(self.n_steps, len(REFERENCE_LABELS)) if self.log_path else None
         self._signal_subs: list[Any] = []
         if self.log_path:   # created before rotor_speeds, so the controller discovers them first
@@ -236,6 +237,8 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
                 self.late += 1
         if k >= self._cmd_k:
             self._cmd_k, self._cmd_w = k, w
+        if k == self._expect:
+            self._chores()                           # answered: the slack before the next tick
 
     def _on_reference(self, data: bytes) -> None:
         try:
@@ -322,22 +325,29 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
             self._applied.publish(self._cmd.encode_speeds(self.integrations * self.h_ns, w))
         uz, up, ut, us, om = mix.forward(self.setup.mixer, w)
         if self.integrations == self.display.next_k:        # display_rate, in sim time
-            self.display.draw(self.integrations, self.dyn.state, w, uz)
+            self._draw_due = (self.integrations, self.dyn.state, w, uz)
         self.dyn.step((uz, up, ut, us), om)
         self.integrations += 1
-        if self.integrations == self.progress.next_k:
-            self.progress.tick(self.integrations)
 
     def _integrate_rigid(self, w: tuple[float, float, float, float]) -> None:
         if self.integrations == self.display.next_k:        # thrust of the actual rotor speeds
             k_eta = self.setup.thrust_coefficient
-            self.display.draw(self.integrations, self.dyn.state, w,
-                              k_eta * sum(o * o for o in self.dyn.rotor_speeds))
+            self._draw_due = (self.integrations, self.dyn.state, w, k_eta * sum(o * o for o in self.dyn.rotor_speeds))
         self.dyn.step_rotors(w)
         if self._applied.active():       # published before odom k+1, so it normally arrives first
             self._applied.publish(self._cmd.encode_speeds(self.integrations * self.h_ns, self.dyn.rotor_speeds))
         self.integrations += 1
-        if self.integrations == self.progress.next_k:
+
+    def _chores(self) -> None:
+        """What a step owes that the loop does not wait for: the display's draw of the sample it integrated
+        (captured by :meth:`_integrate`) and the progress report.  Called once the sample just published
+        is answered (realtime: the slack before the next tick; lockstep: before integrating), never between
+        a tick and its sample's publication, where it would eat the controller's time to answer."""
+        due = self._draw_due
+        if due is not None:
+            self._draw_due = None
+            self.display.draw(*due)
+        if 0 <= self.progress.next_k <= self.integrations:
             self.progress.tick(self.integrations)
 
     # -- the run ----------------------------------------------------------------
@@ -394,6 +404,7 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
                         self._run_realtime(executor)
                 finally:
                     self.wall_s = time.perf_counter() - t0
+                    self._chores()
                     self.progress.finish(self.integrations)
                 t1 = time.perf_counter()
                 self._close_answers()
@@ -445,6 +456,7 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
                     if self.values["missing_command_policy"] == "stop":
                         self.stopped = f"missing command at t = {k * self.h:.3f} s"
                         return
+            self._chores()
             self._integrate(self._cmd_w)
             if k % 1000 == 999 and self._timing.active():
                 self._publish_timing()
@@ -468,6 +480,7 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
         now = time.perf_counter_ns()
         self.rt_stats.tick(now)
         j = self._tick_j
+        self._chores()                                # still owed if sample j - 1 was not answered in time
         if j > 0:
             if self._cmd_k != j - 1 and (j - 1) % self._period == 0:
                 self.missed += 1                      # command for j-1 not (yet) here: the newest is held

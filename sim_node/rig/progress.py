@@ -7,7 +7,7 @@ read; a third KEEP_ALL ``odom`` reader is one more acknowledgement per step).
 Instead the plant (parameter ``progress_path``) rewrites one small JSON file
 a few times a second of wall time (:class:`ProgressWriter`: one integer
 compare per step, a clock read every :data:`CHECK_EVERY` steps, an atomic
-rename every :data:`WRITE_PERIOD_S`), and the orchestrator polls it while it
+rename every :data:`WRITE_PERIOD_S` on a thread of its own), and the orchestrator polls it while it
 waits for the plant (:func:`wait_reporting`).  Nothing goes into the logs.
 
 File: ``{"k": steps done, "n": steps planned, "h": step [s], "wall_s": wall time since
@@ -24,6 +24,7 @@ import math
 import os
 import subprocess
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -73,14 +74,22 @@ class Progress:
 
 class ProgressWriter:
     """Plant side: call :meth:`start` when stepping starts, :meth:`tick` when the step count
-    reaches :attr:`next_k`, :meth:`finish` at the end.  ``path`` '' or None: off (``next_k`` -1)."""
+    reaches :attr:`next_k`, :meth:`finish` at the end.  ``path`` '' or None: off (``next_k`` -1).
 
-    def __init__(self, path: str | os.PathLike | None, n_steps: int, h: float) -> None:
+    ``background``: the writes between start and finish happen on a thread of their own at normal
+    scheduling (:class:`_Writer`), so a realtime loop's thread never waits for the file system (a write
+    and rename here took 0.3 ms typically and 3 ms in one of a hundred; inline, each one made the
+    controller's answer to that sample late).  The first and the last write are made by the caller.
+    """
+
+    def __init__(self, path: str | os.PathLike | None, n_steps: int, h: float, background: bool = False) -> None:
         self.path = Path(path) if path else None
         self.n, self.h = int(n_steps), float(h)
         self.next_k = -1
         self._t0 = 0.0
         self._next_write = 0.0
+        self._background = background
+        self._writer: _Writer | None = None
 
     def start(self) -> None:
         if self.path is None:
@@ -89,6 +98,8 @@ class ProgressWriter:
         self._next_write = self._t0 + WRITE_PERIOD_S
         self.write(0)
         self.next_k = CHECK_EVERY
+        if self._background:
+            self._writer = _Writer(self.write)
 
     def tick(self, k: int) -> None:
         """Steps done: ``k``; writes the file if :data:`WRITE_PERIOD_S` passed since the last write."""
@@ -96,10 +107,16 @@ class ProgressWriter:
         now = time.monotonic()
         if now >= self._next_write:
             self._next_write = now + WRITE_PERIOD_S
-            self.write(k)
+            if self._writer is not None:
+                self._writer.put(k)
+            else:
+                self.write(k)
 
     def finish(self, k: int) -> None:
         if self.path is not None:
+            if self._writer is not None:
+                self._writer.close()
+                self._writer = None
             self.write(k, done=True)
             self.next_k = -1
 
@@ -115,6 +132,47 @@ class ProgressWriter:
             os.replace(tmp, self.path)
         except OSError:
             pass
+
+
+class _Writer:
+    """A daemon thread that calls ``write(k)`` with the newest ``k`` handed to :meth:`put` (older ones
+    not yet written are dropped: only the newest progress matters).  The thread puts itself under normal
+    scheduling first (a realtime node's threads are SCHED_FIFO, and a thread inherits its creator's
+    policy): any of the loop's threads preempts it."""
+
+    def __init__(self, write: Callable[[int], None]) -> None:
+        self._write = write
+        self._cv = threading.Condition()
+        self._k: int | None = None
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="progress", daemon=True)
+        self._thread.start()
+
+    def put(self, k: int) -> None:
+        with self._cv:
+            self._k = k
+            self._cv.notify()
+
+    def close(self, timeout_s: float = 2.0) -> None:
+        """Stop the thread (a pending write is dropped: the caller writes the final report)."""
+        with self._cv:
+            self._closed = True
+            self._cv.notify()
+        self._thread.join(timeout_s)
+
+    def _run(self) -> None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))    # this thread only (Linux)
+        except (AttributeError, OSError):
+            pass
+        while True:
+            with self._cv:
+                while self._k is None and not self._closed:
+                    self._cv.wait()
+                if self._closed:
+                    return
+                k, self._k = self._k, None
+            self._write(k)
 
 
 def read_progress(path: str | os.PathLike) -> Progress | None:

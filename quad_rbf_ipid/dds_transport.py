@@ -24,6 +24,16 @@ A profile of the user's own wins: ``FASTRTPS_DEFAULT_PROFILES_FILE`` (or Fast DD
 ``DEFAULT_FASTRTPS_PROFILES.xml`` in the working directory (Fast DDS loads that one too); then nothing
 here changes.  The rig's profile keeps ``config/fastdds_sil.xml``'s participant lease (2 s, announced
 every 0.5 s).  Pure: no ROS imports; :func:`apply_node_transport` must run before ``rclpy.init``.
+
+The profile's default data writer heartbeats every :data:`HEARTBEAT_PERIOD_S`.  Why: a VOLATILE
+reliable writer removes each sample from its history once every reader has acknowledged it
+(``DataWriterImpl::onWriterChangeReceivedByAll`` -> ``remove_change_g``), and readers acknowledge when
+the writer sends a HEARTBEAT.  With Fast DDS's default period (3 s) the only heartbeats of a 1 kHz
+writer were the piggybacked ones (``StatefulWriter::send_heartbeat_piggyback_nts_``: one each time the
+bytes sent pass the socket's send buffer size), every ~0.55 s here, so each ACKNACK made the receiving
+thread remove ~550 samples at once: ~1 ms in the thread that also delivers the loop's next sample.
+In realtime runs that made one or two answers late every 0.55-0.61 s (the period moved with the number
+of readers), about half of all late answers.  At 20 ms each acknowledgement removes ~20.
 """
 
 from __future__ import annotations
@@ -52,6 +62,8 @@ MAX_INITIAL_PEERS_RANGE = 32
 #: receive-buffer drops in three runs of test_nodes' parameter test, each dropped sample of a reliable
 #: lockstep topic then waiting for a repair, once past the plant's 1 s command_timeout
 RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
+#: the node's writers' HEARTBEAT period [s] (the module docstring says why; Fast DDS's default is 3 s)
+HEARTBEAT_PERIOD_S = 0.02
 
 
 @dataclass(frozen=True)
@@ -107,6 +119,9 @@ def node_profile_xml(localhost: bool, static_peers: list[str] | tuple[str, ...] 
         </builtin>
       </rtps>
     </participant>
+    <data_writer profile_name="quad_rbf_ipid_writer" is_default_profile="true">
+      <times><heartbeatPeriod>{_seconds(HEARTBEAT_PERIOD_S)}</heartbeatPeriod></times>
+    </data_writer>
   </profiles>
 </dds>
 """

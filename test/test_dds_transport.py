@@ -44,6 +44,14 @@ def _lease(path: str) -> tuple[str, ...]:
                  for f in ("sec", "nanosec"))
 
 
+def _heartbeat_s(path: str) -> float:
+    """The default data writer profile's HEARTBEAT period [s]."""
+    writers = ET.parse(path).getroot().findall(".//d:data_writer", NS)
+    (w,) = [w for w in writers if w.get("is_default_profile") == "true"]
+    hb = w.find("./d:times/d:heartbeatPeriod", NS)
+    return int(hb.find("./d:sec", NS).text) + int(hb.find("./d:nanosec", NS).text) * 1e-9
+
+
 def test_localhost_node_gets_udp_only_with_localhost_discovery(tmp_path):
     env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "FASTRTPS_DEFAULT_PROFILES_FILE": str(SIL_XML)}
     got = apply_node_transport(env, cwd=tmp_path, folder=str(tmp_path))
@@ -62,6 +70,7 @@ def test_localhost_node_gets_udp_only_with_localhost_discovery(tmp_path):
     assert builtin.find("./d:metatrafficUnicastLocatorList", NS) is not None
     assert builtin.find("./d:metatrafficMulticastLocatorList", NS) is None
     assert _lease(path) == _lease(str(SIL_XML))                 # quadsil's short lease kept
+    assert _heartbeat_s(path) == 0.02       # acknowledgements often: a writer never frees ~550 samples at once
 
 
 def test_static_peers_and_the_deprecated_localhost_only_are_honoured(tmp_path):
@@ -79,6 +88,7 @@ def test_subnet_node_gets_udp_only_and_keeps_rmw_discovery(tmp_path):
     assert _transport_types(path) == ["UDPv4"]
     assert "ROS_AUTOMATIC_DISCOVERY_RANGE" not in env           # rmw's SUBNET (multicast, static peers) as is
     assert _peers(_participant(path)) == []
+    assert _heartbeat_s(path) == 0.02
 
 
 @pytest.mark.parametrize("var", ["FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"])

@@ -23,6 +23,8 @@ CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"
 REALTIME_CPU_PRIORITY = 50
 #: the parameters' "as ``quadsil run`` gives it" values (their defaults): see :func:`resolve_auto`
 AUTO = {"cpu_priority": -1, "cpu_core": -2, "cpu_latency_us": -2}
+#: how much lower the middleware's housekeeping threads run than the loop's (:func:`set_fifo_priority`)
+HOUSEKEEPING_PRIORITY_DROP = 10
 #: the core index of each node's role among the process's cores, as ``quadsil run`` pins them
 ROLE_CORE_INDEX = {"plant": 0, "controller": 1}
 
@@ -53,8 +55,40 @@ def set_cpu_core(core: int) -> str | None:
     return None
 
 
-def set_fifo_priority(priority: int) -> str | None:
-    """Put every thread of this process under SCHED_FIFO at ``priority`` (1-99; 0 does nothing).
+def _thread_name(tid: int) -> str:
+    try:
+        with open(f"/proc/self/task/{tid}/comm", encoding="utf-8", errors="replace") as f:
+            return f.read().strip()
+    except OSError:
+        return ""
+
+
+def user_data_ports(domain_id: int, participants: int = 120) -> range:
+    """The UDP ports on which a Fast DDS participant of ROS domain ``domain_id`` receives user data (the
+    DDS-RTPS 2.2 §9.6.1.1 well-known ports: 7400 + 250 domain + 11 + 2 participant_id), as a range."""
+    first = 7400 + 250 * int(domain_id) + 11
+    return range(first, first + 2 * participants, 2)
+
+
+def is_housekeeping_thread(name: str, domain_id: int) -> bool:
+    """A Fast DDS thread that the loop does not wait for: discovery and the other metatraffic receivers
+    (``dds.udp.<port>`` on any port but a user-data one), the event thread (``dds.ev.*``: announcements,
+    heartbeats, lease checks), the asynchronous writers (``dds.asyn.*``).  The user-data receiver, which
+    delivers the loop's samples, and every thread that is not the middleware's are not."""
+    if not name.startswith("dds."):
+        return False
+    if name.startswith("dds.udp."):
+        port = name[len("dds.udp."):]
+        return not (port.isdigit() and int(port) in user_data_ports(domain_id))
+    return True
+
+
+def set_fifo_priority(priority: int, domain_id: int | None = None) -> str | None:
+    """Put every thread of this process under SCHED_FIFO at ``priority`` (1-99; 0 does nothing), the
+    middleware's housekeeping threads (:func:`is_housekeeping_thread`) at ``priority`` -
+    :data:`HOUSEKEEPING_PRIORITY_DROP`: still above all normal work, but a new participant's discovery (every
+    ``ros2`` CLI call) waits while a loop's sample is being delivered or answered, instead of the other way
+    round.  ``domain_id``: the ROS domain (default ``ROS_DOMAIN_ID``, else 0).
 
     Threads created later (by the middleware) inherit the policy from the
     thread that creates them.  Returns None on success (or for 0), else why
@@ -64,10 +98,15 @@ def set_fifo_priority(priority: int) -> str | None:
         return None
     if not hasattr(os, "sched_setscheduler"):
         return "SCHED_FIFO is not available on this system"
+    if domain_id is None:
+        env = os.environ.get("ROS_DOMAIN_ID", "").strip()
+        domain_id = int(env) if env.isdigit() else 0
     param = os.sched_param(int(priority))
+    low = os.sched_param(max(1, int(priority) - HOUSEKEEPING_PRIORITY_DROP))
     for tid in _threads():
         try:
-            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+            os.sched_setscheduler(tid, os.SCHED_FIFO,
+                                  low if is_housekeeping_thread(_thread_name(tid), domain_id) else param)
         except ProcessLookupError:          # a thread that ended meanwhile
             continue
         except OSError as exc:

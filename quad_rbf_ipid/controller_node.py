@@ -114,6 +114,8 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         self.mode = self.values["mode"]
         self._staged: dict[str, Any] = {}
         self._staged_law: tuple[str, Any] | None = None    # (variant, its law, built when the set came)
+        self._staged_params: Any = None        # ControllerParams of values + staged, built when the set came
+        self._applied_note: str | None = None  # the log line of changes applied this step (said after it)
         self.add_on_set_parameters_callback(make_on_set_callback(
             self.schema, lambda: {**self.values, **self._staged}, self._stage, self._check_set,
             may_import=bool(self.values["allow_live_imports"])))
@@ -213,16 +215,25 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         """Accepted by the on-set callback: applied at the next step boundary.  A trajectory change
         republishes the reference path now (stamped with the last sample's time)."""
         self._staged.update(changes)
+        try:         # built now, so the step that applies them does not (the set was checked: this succeeds)
+            self._staged_params = controller_params({**self.values, **self._staged})
+        except Exception:  # noqa: BLE001 - then the step builds them, and says why they cannot apply
+            self._staged_params = None
         if touches_path(changes):
             ns = 0 if self._last_k is None else self._last_k * self.h_ns
             self.ref_path.publish({**self.values, **self._staged}, ns)
 
     def _apply_staged(self) -> None:
+        """The staged changes into the law, at a step boundary: only what must happen there (the law's
+        new parameters); building them happened when the set came (:meth:`_stage`) and the log line is
+        said after the step's command is out (:meth:`_step`), so a live set costs the answer ~nothing."""
         changes, self._staged = self._staged, {}
         staged_law, self._staged_law = self._staged_law, None
+        p, self._staged_params = self._staged_params, None
         values = {**self.values, **changes}
         try:
-            p = controller_params(values)
+            if p is None:
+                p = controller_params(values)
             built = staged_law[1] if staged_law is not None and staged_law[0] == p.variant else None
             self.law.set_params(p, built)
         except Exception as exc:  # noqa: BLE001 - validated already; a plug-in failing late keeps the old law
@@ -234,9 +245,8 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         if labels != self._int.names:            # another law: other signals on controller/internals
             self._int = LabelledCodec(labels)
         k = 0 if self._last_k is None else self._last_k + 1
-        self.get_logger().info(
-            f"parameters applied at step k = {k} (t = {k * self.h:.3f} s): "
-            + ", ".join(f"{n} = {format_value(v)}" for n, v in changes.items()))
+        self._applied_note = (f"parameters applied at step k = {k} (t = {k * self.h:.3f} s): "
+                              + ", ".join(f"{n} = {format_value(v)}" for n, v in changes.items()))
 
     # -- the step ------------------------------------------------------------
     def _step(self, k: int, ns: int, state: Sequence[float], samples: int) -> bytes:
@@ -295,6 +305,9 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         self.steps += 1
         self._last_k = k
         self._last_cmd = cmd
+        if self._applied_note is not None:      # after the command: logging is not the answer's business
+            note, self._applied_note = self._applied_note, None
+            self.get_logger().info(note)
         return cmd
 
     def _publish(self, pub: Any, data: bytes) -> None:

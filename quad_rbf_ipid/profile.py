@@ -263,7 +263,8 @@ _AX = PER_AXIS
 #: How a node's threads are scheduled (:mod:`quad_rbf_ipid.scheduling`): declared by the controller and
 #: the plant alike (doc/explanation/realtime.md).
 SCHEDULING_SPECS: tuple[ParamSpec, ...] = (
-    _P("cpu_priority", INTEGER, -1, "SCHED_FIFO priority of the node's threads (1-99; 0: normal scheduling; -1: "
+    _P("cpu_priority", INTEGER, -1, "SCHED_FIFO priority of the node's threads, the middleware's discovery and "
+       "event threads 10 below (1-99; 0: normal scheduling; -1: "
        "as quadsil run: 50 in realtime, normal in lockstep, when the node has its process to itself); if the "
        "system refuses, the node says so and runs at normal priority", -1, 99, read_only=True),
     _P("cpu_core", INTEGER, -2, "pin the node's threads to this CPU core (-1: any core; -2: as quadsil run: the "

@@ -113,6 +113,10 @@ class DisplayPublisher:
         self.tf_pub = LazyPublisher(node, tf_cls, TF_TOPIC, qos) if tf_cls is not None else None
         self._tf_msg = self._new_tf(tf_cls) if tf_cls is not None else None
         self._encoder: MarkerArrayEncoder | None = None
+        if self.markers_pub is not None and self.every:
+            # built now, not at the first draw inside a realtime run (serializing its template once took
+            # milliseconds there: a late tick); the parts keep their ids, kinds and point counts
+            self._encoder = MarkerArrayEncoder(vehicle_parts((0.0,) * 12, (0.0,) * 4, 0.0, self.geom))
         self.next_k = 0 if self.every else -1          # -1: never (off)
         self.drawn = 0                                 # marker arrays published
         self.trail_published = 0

@@ -1,6 +1,7 @@
 """Micro-benchmark (issue #25 §6, idea 3): the rigid body's RK4 step for many runs at once, SIMD across runs.
 
-    PYTHONPATH=. python benchmarks/bench_rigid_lanes.py [--lanes 16] [--steps 200000] [--reps 7]
+    PYTHONPATH=. python benchmarks/bench_rigid_lanes.py [--profile hummingbird] [--lanes 16] [--switches-on] \
+        [--steps 200000] [--reps 7]
 
 A PROTOTYPE, not the kernel: ``build(nb, L)`` compiles a loop that advances the flat 17-state of ``L`` runs
 by RK4 steps of :func:`sim_node.experiments.kernel.rigid_body.rigid_step` (the same operations in the same
@@ -236,6 +237,10 @@ def build(nb: Any, L: int) -> Callable:  # noqa: C901 - the prototype is one fla
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=200_000, help="4-lane steps per timing (default 200 000)")
+    ap.add_argument("--profile", default="hummingbird", help="rigid-body vehicle profile (default hummingbird)")
+    ap.add_argument("--switches-on", action="store_true",
+                    help="give every run a flapping coefficient and a rotor inertia (both 0 in the shipped profiles) "
+                         "so that those terms are checked too")
     ap.add_argument("--lanes", type=int, default=LANES, help=f"runs stepped together (default {LANES})")
     ap.add_argument("--reps", type=int, default=7, help="timings (best and median printed)")
     a = ap.parse_args()
@@ -251,7 +256,7 @@ def main() -> None:
     from sim_node.experiments.variations import VariationSpec, draw_variation
     from sim_node.plant.config import load, plant_from_profile
 
-    prof = load("hummingbird")
+    prof = load(a.profile)
     plant, cp = plant_from_profile(prof), replace(prof.controller(), variant="pid")
     cases = [K.Case(plant, cp, draw_variation(VariationSpec(), 0, i)) for i in range(lanes)]
     arr = _alloc(cases, 100, False)
@@ -259,6 +264,9 @@ def main() -> None:
     aero, ground, dist = bool(I[0, LY.I_AERO]), bool(I[0, LY.I_GROUND]), bool(I[0, LY.I_DIST])
     if not aero or ground or dist:
         sys.exit("the prototype covers aero on, no ground contact, no Eq. 42 terms only")
+    if a.switches_on:
+        P[:, LY.RB_KFLAP] = 2e-6 * (1.0 + 0.1 * np.arange(lanes))
+        P[:, LY.RB_JR] = 3e-5 * (1.0 + 0.1 * np.arange(lanes))
     flap = bool(P[0, LY.RB_KFLAP] != 0.0)
     jr_on = bool(P[0, LY.RB_JR] != 0.0)
     rng = np.random.default_rng(1)
@@ -328,7 +336,7 @@ def main() -> None:
     ymm = asm.count("ymm")
     best = lambda xs: min(xs) * 1e9  # noqa: E731
     med = lambda xs: float(np.median(xs)) * 1e9  # noqa: E731
-    print(f"lanes {lanes}; flap {flap}, rotor inertia {jr_on}; {a.reps} timings of {n} steps")
+    print(f"{a.profile}: lanes {lanes}; flap {flap}, rotor inertia {jr_on}; {a.reps} timings of {n} steps")
     print(f"{lanes} scalar rigid_step (RK4, ground test, decode): best {best(ts):7.1f} ns, median {med(ts):7.1f} ns "
           f"({best(ts) / lanes:.1f} ns a run)")
     print(f"{lanes} scalar _euler_state (the decode alone)    : best {best(td):7.1f} ns, median {med(td):7.1f} ns "

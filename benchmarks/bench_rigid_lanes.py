@@ -1,6 +1,6 @@
 """Micro-benchmark (issue #25 §6, idea 3): the rigid body's RK4 step for many runs at once, SIMD across runs.
 
-    PYTHONPATH=. python benchmarks/bench_rigid_lanes.py [--profile hummingbird] [--lanes 16] [--switches-on] \
+    PYTHONPATH=. python benchmarks/bench_rigid_lanes.py [--profile hummingbird] [--lanes 16] [--switches-on]
         [--steps 200000] [--reps 7]
 
 A PROTOTYPE, not the kernel: ``build(nb, L)`` compiles a loop that advances the flat 17-state of ``L`` runs

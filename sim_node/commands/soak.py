@@ -15,6 +15,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 from quad_rbf_ipid.exit_codes import EXIT_FAIL, EXIT_OK, EXIT_USAGE
 from sim_node.commands.common import ABS_MAX_DURATION_S, MAX_DURATION_S, add_force, duration, number, out_dir
@@ -38,16 +39,24 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 class RssSampler:
-    """Samples the RSS [MiB] of this process' children (the nodes) once per ``period`` seconds."""
+    """Samples the RSS [MiB] of this process' children (the nodes) once per ``period`` seconds.
+    :meth:`mark_stepping` notes when the run began stepping (:attr:`stepping_s`, on the samples' clock):
+    samples before it may be of a node still importing its modules."""
 
     def __init__(self, period: float = 1.0) -> None:
         import psutil
 
         self._psutil, self.period = psutil, period
         self.samples: list[tuple[float, dict[str, float]]] = []
+        self.stepping_s: float | None = None
         self._stop = threading.Event()
         self._t0 = time.monotonic()
         self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def mark_stepping(self) -> None:
+        """The run is stepping now (its first progress report past step 0); only the first call counts."""
+        if self.stepping_s is None:
+            self.stepping_s = time.monotonic() - self._t0
 
     def _run(self) -> None:
         me = self._psutil.Process()
@@ -82,11 +91,17 @@ def leftover_processes() -> list[str]:
     return [" ".join(c.cmdline()) for c in psutil.Process().children(recursive=True) if c.is_running()]
 
 
-def growth(curve: list[tuple[float, float]], skip_s: float = 5.0, tail_s: float = 3.0) -> dict[str, float | None]:
+def growth(curve: list[tuple[float, float]], skip_s: float = 5.0, tail_s: float = 3.0,
+           stepping_s: float | None = None) -> dict[str, float | None]:
     """RSS start (first sample after ``skip_s`` of warm-up), end (last sample before the final
-    ``tail_s``, i.e. before shutdown), and end/start - 1."""
+    ``tail_s``, i.e. before shutdown), and end/start - 1.  ``stepping_s``: when the run began stepping
+    (:meth:`RssSampler.mark_stepping`): the warm-up counts from there, and a run too short for the window
+    takes its samples from there on, never one of a node still starting (a sample 1 s after the start
+    found the plant at 8.6 MiB, importing, with a core busy: a +600 % "growth")."""
     t_end = curve[-1][0] if curve else 0.0
-    pts = [v for t, v in curve if skip_s <= t <= t_end - tail_s] or [v for _, v in curve]
+    t0 = stepping_s or 0.0
+    pts = ([v for t, v in curve if t0 + skip_s <= t <= t_end - tail_s]
+           or [v for t, v in curve if t >= t0] or [v for _, v in curve])
     if not pts:
         return {"start_mib": None, "end_mib": None, "growth": None}
     return {"start_mib": pts[0], "end_mib": pts[-1], "growth": pts[-1] / pts[0] - 1.0}
@@ -124,14 +139,21 @@ def main(args: argparse.Namespace) -> int:
     result["quadsil_rss_growth"] = parent.memory_info().rss / rss0 - 1.0 if rss0 else 0.0
     if args.realtime_duration > 0:
         with RssSampler() as rss, showing(not args.quiet, "soak: realtime") as pr:
+            def progress(p: Any) -> None:
+                if p.k > 0:
+                    rss.mark_stepping()
+                if pr is not None:
+                    pr(p)
+
             # no in-memory sample log (it grows by design); the recorder keeps the data on disk
             r = run_sil(SilConfig(args.profile, args.controller, args.realtime_duration, "realtime",
                                   out / "realtime", record=True, sample_log=False,
-                                  timeout=args.realtime_duration + 120.0, progress=pr))
+                                  timeout=args.realtime_duration + 120.0, progress=progress))
         s = r.summary or {}
         rt = {"exit_code": r.exit_code(), "realtime": s.get("realtime"), "steps": s.get("steps"),
               "leftover_processes": leftover_processes(),
-              "rss": {n: growth(rss.curve(n)) for n in ("plant_node", "controller_node", "recorder")},
+              "rss": {n: growth(rss.curve(n), stepping_s=rss.stepping_s)
+                      for n in ("plant_node", "controller_node", "recorder")},
               "rss_curve": rss.samples[:: max(1, len(rss.samples) // 30)]}
         result["realtime"] = rt
         ok &= rt["exit_code"] == 0 and not rt["leftover_processes"] and all(

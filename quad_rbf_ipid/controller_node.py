@@ -115,6 +115,7 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         self._staged: dict[str, Any] = {}
         self._staged_law: tuple[str, Any] | None = None    # (variant, its law, built when the set came)
         self._staged_params: Any = None        # ControllerParams of values + staged, built when the set came
+        self._checked_params: Any = None       # ... as the set's check built them, until the set is staged
         self._applied_note: str | None = None  # the log line of changes applied this step (said after it)
         self.add_on_set_parameters_callback(make_on_set_callback(
             self.schema, lambda: {**self.values, **self._staged}, self._stage, self._check_set,
@@ -207,6 +208,7 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         its signals checked, the law contract) before the set is accepted: a law that cannot be built
         refuses the set with the reason and the old law keeps running (all-or-nothing)."""
         p = controller_params(values)
+        self._checked_params = p                               # the last check before a set is staged
         if p.variant != self.law.params.variant:
             law = make_law(p)                                  # LawError (a ValueError): the set is refused
             self._staged_law = (p.variant, law)
@@ -215,10 +217,9 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         """Accepted by the on-set callback: applied at the next step boundary.  A trajectory change
         republishes the reference path now (stamped with the last sample's time)."""
         self._staged.update(changes)
-        try:         # built now, so the step that applies them does not (the set was checked: this succeeds)
-            self._staged_params = controller_params({**self.values, **self._staged})
-        except Exception:  # noqa: BLE001 - then the step builds them, and says why they cannot apply
-            self._staged_params = None
+        # the parameters :meth:`_check_set` built of exactly these values (values + staged + changes), so
+        # the step that applies them does not build them again
+        self._staged_params, self._checked_params = self._checked_params, None
         if touches_path(changes):
             ns = 0 if self._last_k is None else self._last_k * self.h_ns
             self.ref_path.publish({**self.values, **self._staged}, ns)

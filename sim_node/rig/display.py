@@ -112,7 +112,7 @@ class DisplayPublisher:
             node.get_logger().info(f"display: {', '.join(missing)} not installed; running without")
         self.tf_pub = LazyPublisher(node, tf_cls, TF_TOPIC, qos) if tf_cls is not None else None
         self._tf_msg = self._new_tf(tf_cls) if tf_cls is not None else None
-        self._encoder: MarkerArrayEncoder | None = None
+        self._encoder: MarkerArrayEncoder | None = None      # set wherever draw() publishes markers
         if self.markers_pub is not None and self.every:
             # built now, not at the first draw inside a realtime run (serializing its template once took
             # milliseconds there: a late tick); the parts keep their ids, kinds and point counts
@@ -148,8 +148,6 @@ class DisplayPublisher:
         if self.every and k % self.every == 0:
             if self.markers_pub is not None and self.markers_pub.active():
                 parts = vehicle_parts(state, rotor_speeds, thrust, self.geom)
-                if self._encoder is None:
-                    self._encoder = MarkerArrayEncoder(parts)
                 self.markers_pub.publish(self._encoder.encode(parts, ns))
                 self.drawn += 1
             if self.tf_pub is not None and self.tf_pub.active():

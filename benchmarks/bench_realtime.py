@@ -28,6 +28,17 @@ and controller under SCHED_FIFO priority P (0: normal scheduling).
     python benchmarks/bench_realtime.py --runs 10 --duration 10 --how quadsil --poke-every 0
     python benchmarks/bench_realtime.py --runs 5 --busy 1 --odom-reader --json out.json
     python benchmarks/bench_realtime.py --shm             # the nodes on shared memory, as before issue #23's fix
+    python benchmarks/bench_realtime.py --noise-probe     # + how many late samples fell in a stall of the machine
+
+``--noise-probe`` asks how much of the lateness is the machine's own.  Beside each run, one probe process
+per core (pinned, SCHED_FIFO 99, above everything of the rig) does nothing but sleep to a 1 ms
+grid and note each wake-up more than 100 us late (what cyclictest measures).  Nothing in user space can
+delay it, so a late wake-up is time the core was taken away (the hypervisor's other guests, the
+kernel).  Each late sample (from the plant's sample log: the command held over [t_k, t_k+1) does not
+answer sample k) is then matched against those stalls: "during a stall" if a probe on either core lost
+>= 200 us within [t_k - 0.2 ms, t_k + 1.2 ms] (tick times from the bag's odometry: t_k = origin + k h,
+origin the 1st percentile of receive time - k h).  The probe costs each core a few us a millisecond;
+by hand, the plant then also writes its sample log (``log_path``).
 
 Nothing is asserted: the machine may be shared, the figures are what they are.
 """
@@ -61,6 +72,91 @@ except KeyboardInterrupt:
     pass
 print(count[0], file=sys.stderr)
 """
+
+
+#: the noise probe (``--noise-probe``): one core, SCHED_FIFO 99, a 1 ms sleep grid; on SIGTERM it writes
+#: ``[[wall_ns, late_ns], ...]`` of every wake-up more than ``THRESHOLD`` ns late (CLOCK_REALTIME, as the bag's
+#: receive times) to the file named by argv[2]
+PROBE = r"""
+import gc, json, os, signal, sys, time
+core, path, threshold = int(sys.argv[1]), sys.argv[2], int(sys.argv[3])
+os.sched_setaffinity(0, {core})
+os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(99))
+gc.disable()
+stop = []
+signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
+ev, h = [], 1_000_000
+nxt = time.monotonic_ns() + h
+wakes = 0
+while not stop:
+    d = nxt - time.monotonic_ns()
+    if d > 0:
+        time.sleep(d / 1e9)
+    now = time.monotonic_ns()
+    wakes += 1
+    if now - nxt > threshold:
+        ev.append((time.time_ns(), now - nxt))
+    nxt += h
+    if nxt < now:                      # a stall longer than the grid: re-grid instead of bursting
+        nxt = now + h
+open(path, "w").write(json.dumps({"wakes": wakes, "events": ev}))
+"""
+
+PROBE_THRESHOLD_NS = 100_000        # a wake-up later than this is noted
+STALL_NS = 200_000                  # ... and counted as a stall of the core from this
+
+
+def _start_probes(out: Path) -> list[tuple[subprocess.Popen, Path]]:
+    """One :data:`PROBE` per core of this process's affinity."""
+    import os
+
+    out.mkdir(parents=True, exist_ok=True)
+    return [(subprocess.Popen([sys.executable, "-c", PROBE, str(c), str(out / f"probe{c}.json"),
+                               str(PROBE_THRESHOLD_NS)]), out / f"probe{c}.json")
+            for c in sorted(os.sched_getaffinity(0))]
+
+
+def _stop_probes(probes: list[tuple[subprocess.Popen, Path]]) -> list[tuple[int, int]]:
+    """Stop the probes; their stalls (wall ns at the wake-up, ns lost), all cores."""
+    ev: list[tuple[int, int]] = []
+    for p, path in probes:
+        p.terminate()
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+        if path.is_file():
+            ev += [(int(w), int(d)) for w, d in json.loads(path.read_text())["events"]]
+    return ev
+
+
+def _late_in_stalls(out: Path, stalls: list[tuple[int, int]], first_tick_wall_ns: int | None,
+                    h_ns: int = 1_000_000) -> dict[str, Any]:
+    """Match the run's late samples (``out/samples.npz``) against the probes' stalls during the run (see the
+    module docstring); sample k went out at ``first_tick_wall_ns + k h`` (the plant's summary)."""
+    import numpy as np
+
+    res: dict[str, Any] = {"stalls": None, "stall_worst_us": None, "late_samples": None, "late_in_stall": None,
+                           "chance_pct": None}
+    samples = out / "samples.npz"
+    if not samples.is_file() or first_tick_wall_ns is None:
+        return res
+    ck = np.load(samples)["command_k"]
+    t0, t1 = first_tick_wall_ns, first_tick_wall_ns + len(ck) * h_ns
+    run = [(w - d, w) for w, d in stalls if w > t0 and w - d < t1]          # stalls while the loop ran
+    big = np.asarray([(a, b) for a, b in run if b - a >= STALL_NS], float).reshape(-1, 2)
+
+    def during(ks: np.ndarray) -> np.ndarray:
+        lo = t0 + ks * h_ns - 200_000
+        hi = t0 + (ks + 1) * h_ns + 200_000
+        return ((big[None, :, 0] < hi[:, None]) & (big[None, :, 1] > lo[:, None])).any(axis=1)
+
+    late = np.flatnonzero(ck != np.arange(len(ck)))          # the command held over [t_k, t_k+1) does not answer k
+    res.update(stalls=len(big), stall_worst_us=max((w - s for s, w in run), default=0) / 1e3,
+               late_samples=int(len(late)), late_in_stall=int(during(late).sum()),
+               chance_pct=100.0 * float(during(np.arange(len(ck))).mean()) if len(ck) else 0.0)
+    return res
 
 
 #: ``ros2 node list`` + ``ros2 param set /controller NAME VALUE`` every PERIOD s, each from a new participant
@@ -130,11 +226,13 @@ def _by_hand_env(domain_id: int) -> dict[str, str]:
 
 
 def by_hand(out: Path, profile: str, duration: float, domain_id: int,
-            extra: tuple[str, ...] = ()) -> tuple[dict[str, int | None], dict]:
+            extra: tuple[str, ...] = (), sample_log: bool = False) -> tuple[dict[str, int | None], dict]:
     """recorder, controller and plant as ``ros2 run quad_rbf_ipid ...`` starts them (this environment's
     installed executables), the plant waiting for the controller and the recorder; the plant's summary.
-    ``extra``: more ``NAME:=VALUE`` parameters for plant and controller."""
+    ``extra``: more ``NAME:=VALUE`` parameters for plant and controller; ``sample_log``: the plant also
+    writes ``out/samples.npz``."""
     more = [a for kv in extra for a in ("-p", kv)]
+    log = ["-p", f"log_path:={out / 'samples.npz'}"] if sample_log else []
     from quad_rbf_ipid.profile import resolve_profile_path
 
     lib = Path(sys.prefix) / "lib" / "quad_rbf_ipid"
@@ -153,7 +251,7 @@ def by_hand(out: Path, profile: str, duration: float, domain_id: int,
         procs["plant"] = subprocess.Popen([str(lib / "plant"), "--ros-args", "--params-file", prof,
                                            "-p", "mode:=realtime", "-p", f"duration:={duration}",
                                            "-p", "wait_for_subscribers:=2", "-p", "wait_for_nodes:=recorder",
-                                           "-p", f"summary_path:={out / 'summary.json'}", *more], env=env,
+                                           "-p", f"summary_path:={out / 'summary.json'}", *log, *more], env=env,
                                           stdout=logs["plant"], stderr=subprocess.STDOUT, cwd=out)
         try:
             procs["plant"].wait(120 + 3 * duration)
@@ -169,7 +267,7 @@ def by_hand(out: Path, profile: str, duration: float, domain_id: int,
 
 def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priority: int | None,
             odom_reader: bool, how: str = "quadsil", poke_every: float = 0.0,
-            by_hand_params: tuple[str, ...] = ()) -> dict[str, Any]:
+            by_hand_params: tuple[str, ...] = (), noise_probe: bool = False) -> dict[str, Any]:
     from sim_node.rig.sil import child_env, SilConfig, run_sil
 
     env = child_env(domain_id) if how == "quadsil" else _by_hand_env(domain_id)
@@ -181,6 +279,7 @@ def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priori
         out.mkdir(parents=True, exist_ok=True)
         poker = subprocess.Popen([sys.executable, "-c", POKER, str(poke_every), POKED_PARAMETER], env=env,
                                  stdout=subprocess.DEVNULL, stderr=open(out / "poker.log", "wb"))
+    probes = _start_probes(out) if noise_probe else []
     over = None if cpu_priority is None else (
         {"cpu_priority": cpu_priority} if cpu_priority else {"cpu_priority": 0, "cpu_core": -1, "cpu_latency_us": -1})
     try:
@@ -189,10 +288,11 @@ def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priori
                         controller_overrides=over, plant_overrides=over))
             codes, s = r.exit_codes, (r.summary or {})
         else:
-            codes, s = by_hand(out, profile, duration, domain_id, by_hand_params)
+            codes, s = by_hand(out, profile, duration, domain_id, by_hand_params, sample_log=noise_probe)
     finally:
         _stop(reader)
         _stop(poker)
+        stalls = _stop_probes(probes)
     n = s.get("steps") or 0
     a = s.get("answers")
     if a is None:       # a plant from before the answer accounting: missed = not there by the next tick
@@ -205,7 +305,9 @@ def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priori
             "answer_p50_us": at.get("p50_us"), "answer_p99_us": at.get("p99_us"), "answer_max_us": at.get("max_us"),
             "tick_jitter_p99_us": (s.get("realtime") or {}).get("jitter_p99_us"),
             "tick_worst_us": (s.get("realtime") or {}).get("jitter_max_us"),
-            "rate_hz": (s.get("realtime") or {}).get("rate_hz")}
+            "rate_hz": (s.get("realtime") or {}).get("rate_hz"),
+            **({"probe": _late_in_stalls(out, stalls, (s.get("realtime") or {}).get("first_tick_wall_ns"))}
+               if noise_probe else {})}
 
 
 class _Kept:
@@ -227,17 +329,31 @@ def _n(v: float | None, scale: float = 1.0, fmt: str = ".0f") -> str:
     return "-" if v is None else format(v / scale, fmt)
 
 
+def _probe_cells(r: dict[str, Any]) -> str:
+    """The ``--noise-probe`` columns: the cores' stalls >= 200 us, the worst, late samples during one."""
+    pr = r.get("probe")
+    if pr is None:
+        return ""
+    during = "" if pr["late_samples"] is None else f"{pr['late_in_stall']} of {pr['late_samples']}"
+    if pr["stalls"] is None:
+        return " | | |"
+    return f" {pr['stalls']} | {pr['stall_worst_us']:.0f} | {during} ({pr['chance_pct']:.1f} % of all) |"
+
+
 def _table(rows: list[dict[str, Any]]) -> None:
-    print("| run | how | in time | late | never | late or never | answer p50 / p99 / max [us] | worst tick [ms] |")
-    print("|---|---|---|---|---|---|---|---|")
+    probed = any("probe" in r for r in rows)
+    print("| run | how | in time | late | never | late or never | answer p50 / p99 / max [us] | worst tick [ms] |"
+          + (" core stalls >= 200 us | worst stall [us] | late samples during a stall (all samples) |"
+             if probed else ""))
+    print("|---|---|---|---|---|---|---|---|" + ("---|---|---|" if probed else ""))
     for i, r in enumerate(rows):
         if r["late_or_never_pct"] is None:
             print(f"| {r['run']} | {r['how']} | FAILED: exit codes {r['exit_codes']} (folder {r.get('kept')}) "
-                  "| | | | | |")
+                  "| | | | | |" + (" | | |" if probed else ""))
             continue
         print(f"| {r['run']} | {r['how']} | {r['in_time']} | {r['late']} | {r['never']} | "
               f"{r['late_or_never_pct']:.2f} % | {_n(r['answer_p50_us'])} / {_n(r['answer_p99_us'])} / "
-              f"{_n(r['answer_max_us'])} | {_n(r['tick_worst_us'], 1000, '.1f')} |")
+              f"{_n(r['answer_max_us'])} | {_n(r['tick_worst_us'], 1000, '.1f')} |" + _probe_cells(r))
 
 
 def _summary(rows: list[dict[str, Any]], how: str) -> bool:
@@ -256,6 +372,14 @@ def _summary(rows: list[dict[str, Any]], how: str) -> bool:
           f"{statistics.median(p99):.0f} us, worst {max(p99):.0f} us; worst tick {worst_tick:.1f} ms"
           + (f"; {len(mine) - len(done)} of {len(mine)} runs FAILED" if len(done) < len(mine) else "")
           + f"  [goals median <= 0.2 %, worst <= 1 %, tick <= 20 ms: {'met' if ok else 'NOT met'}]")
+    probed = [r["probe"] for r in done if (r.get("probe") or {}).get("late_samples") is not None]
+    if probed:
+        late, hit = sum(p["late_samples"] for p in probed), sum(p["late_in_stall"] for p in probed)
+        chance = statistics.median(p["chance_pct"] for p in probed)
+        print(f"{'':8s}  noise probe: {sum(p['stalls'] for p in probed)} core stalls >= 200 us in {len(probed)} runs "
+              f"(worst {max(p['stall_worst_us'] for p in probed):.0f} us); {hit} of {late} late samples "
+              f"({100.0 * hit / late if late else 0.0:.0f} %) fell within one, against {chance:.1f} % of all samples "
+              "(chance)")
     return ok
 
 
@@ -282,6 +406,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="SCHED_FIFO priority of plant and controller under quadsil (default: run_sil's realtime "
                     "settings: priority 50, one core each, CPU wake-up latency request 0; 0 = normal scheduling, "
                     "unpinned, no latency request)")
+    ap.add_argument("--noise-probe", action="store_true",
+                    help="beside each run, a SCHED_FIFO 99 sleep loop on each core notes the machine's own stalls; "
+                    "late samples are matched against them (see above)")
     ap.add_argument("--domain-id", type=int, default=141)
     ap.add_argument("--json", default=None, help="also write the rows here")
     ap.add_argument("--keep", default=None, help="keep the run folders (bags, logs) under this folder")
@@ -305,7 +432,8 @@ def main(argv: list[str] | None = None) -> int:
                     t0 = time.monotonic()
                     folder = Path(tmp) / f"run{i}-{how}"
                     row = one_run(folder, args.profile, args.duration, args.domain_id, args.cpu_priority,
-                                  args.odom_reader, how, args.poke_every, tuple(args.by_hand_params))
+                                  args.odom_reader, how, args.poke_every, tuple(args.by_hand_params),
+                                  args.noise_probe)
                     row["wall_s"], row["run"] = time.monotonic() - t0, i + 1
                     rows.append(row)
                     if row["late_or_never_pct"] is None:         # the run did not finish: keep what it left

@@ -66,6 +66,7 @@ import time
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from quad_rbf_ipid import loop_log
 from quad_rbf_ipid.exit_codes import EXIT_FAIL
 from quad_rbf_ipid.laws.contract import LawStepError
 from quad_rbf_ipid.laws.controller import Controller, make_law
@@ -308,7 +309,7 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         self._last_cmd = cmd
         if self._applied_note is not None:      # after the command: logging is not the answer's business
             note, self._applied_note = self._applied_note, None
-            self.get_logger().info(note)
+            loop_log.info(self.get_logger(), note)      # ~12 us; rclpy's own info() ~350 us (loop_log)
         return cmd
 
     def _publish(self, pub: Any, data: bytes) -> None:
@@ -317,8 +318,8 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
             pub.publish(data)
         except Exception as exc:  # noqa: BLE001 - rclpy RCLError (e.g. writer history full)
             self.publish_errors += 1
-            self.get_logger().error(f"publish failed ({exc}); {self.publish_errors} so far",
-                                    throttle_duration_sec=1.0)
+            loop_log.error(self.get_logger(), f"publish failed ({exc}); {self.publish_errors} so far",
+                           throttle_s=1.0)
 
     def _wait_matched(self, timeout_s: float = 5.0) -> None:
         """Before the first command: make sure our rotor_speeds writer knows a reader.
@@ -344,9 +345,10 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
     def _skip_malformed(self, data: bytes, exc: MalformedMessage) -> None:
         """Count and log an unusable odometry sample; the law is not stepped (its state stays clean)."""
         self.malformed += 1
-        self.get_logger().warning(
+        loop_log.warn(
+            self.get_logger(),
             f"skipping malformed odometry ({exc}); {self.malformed} so far, holding the last valid command",
-            throttle_duration_sec=1.0)
+            throttle_s=1.0)
         try:
             ns = decode_stamp(data)
         except Exception:  # noqa: BLE001 - no readable stamp: nothing to answer
@@ -374,11 +376,12 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         if not verdict.accepted:
             self.implausible += 1
             last = self._last_k if self._last_k is not None else self.guard.last
-            self.get_logger().warning(
+            loop_log.warn(
+                self.get_logger(),
                 f"skipping odometry stamped {ns / 1e9:.9f} s (k = {k}): "
                 + (f"{k - last} samples ahead of the last one (k = {last}; max_sample_gap "
                    f"{self.values['max_sample_gap']:g} s)" if kind == JUMP else f"behind the last one (k = {last})")
-                + f"; {self.implausible} implausible stamps so far", throttle_duration_sec=1.0)
+                + f"; {self.implausible} implausible stamps so far", throttle_s=1.0)
             return
         if kind == RESYNC_BACK:
             self.get_logger().warning(f"odometry went back in time (k {self._last_k} -> {k}) for "
@@ -442,8 +445,8 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
             why = str(exc)
         if why is not None:
             self.applied_malformed += 1
-            self.get_logger().warning(f"skipping malformed rotor_speeds/applied ({why}); "
-                                      f"{self.applied_malformed} so far", throttle_duration_sec=1.0)
+            loop_log.warn(self.get_logger(), f"skipping malformed rotor_speeds/applied ({why}); "
+                          f"{self.applied_malformed} so far", throttle_s=1.0)
             return
         j = step_index(ns, self.h_ns, strict=False)
         slot = j % APPLIED_RING

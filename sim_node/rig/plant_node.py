@@ -52,6 +52,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from quad_rbf_ipid import mixer as mix
+from quad_rbf_ipid import loop_log
 from quad_rbf_ipid.exit_codes import EXIT_DIVERGED, EXIT_FAIL, EXIT_OK
 from quad_rbf_ipid.messages import (
     REFERENCE_LABELS, LabelledCodec, OdometryCodec, RotorSpeedsCodec, decode_stamp, encode_clock, internals_labels,
@@ -165,6 +166,7 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
         self.stopped: str | None = None
         self.interrupted = False
         self.rt_stats = PeriodStats(self.h)
+        self._first_tick_wall_ns: int | None = None   # realtime: CLOCK_REALTIME of tick 0 (sample 0's publication)
         self.get_logger().info(
             f"plant ready: mode {self.mode}, h = {self.h:g} s, duration {self.setup.duration:g} s "
             f"({self.n_steps} samples), real_time_factor {self.values['real_time_factor']:g}, "
@@ -186,7 +188,7 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
 
     def _apply_live(self, changes: dict[str, Any]) -> None:
         self.values = {**self.values, **changes}
-        self.get_logger().info("parameters changed: " + ", ".join(
+        loop_log.info(self.get_logger(), "parameters changed: " + ", ".join(
             f"{k} = {format_value(v)}" for k, v in changes.items()))
 
     # -- subscriptions ---------------------------------------------------------
@@ -205,8 +207,8 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
             # lockstep a rejected answer to the awaited sample releases the step
             # with the held command instead of waiting for command_timeout.
             self.rejected += 1
-            self.get_logger().warning(f"rejecting rotor command: {why}; {self.rejected} so far, "
-                                      f"holding the last valid command", throttle_duration_sec=1.0)
+            loop_log.warn(self.get_logger(), f"rejecting rotor command: {why}; {self.rejected} so far, "
+                          f"holding the last valid command", throttle_s=1.0)
             if ns is not None and self._t_pub is None and step_index(ns, self.h_ns, strict=False) == self._expect:
                 self._cmd_k = self._expect
             return
@@ -224,9 +226,10 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
         # controller's safe output re-answers its last sample)
         if k > self._expect:
             self.implausible += 1
-            self.get_logger().warning(
+            loop_log.warn(
+                self.get_logger(),
                 f"rejecting rotor command stamped {ns / 1e9:.6f} s (k = {k}): after the newest published "
-                f"sample (k = {self._expect}); {self.implausible} so far", throttle_duration_sec=1.0)
+                f"sample (k = {self._expect}); {self.implausible} so far", throttle_s=1.0)
             return
         t = self._t_pub.pop(k, None)
         if t is not None:                            # first answer to sample k
@@ -274,8 +277,8 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
     def _skip_signal(self, topic: str, exc: Exception) -> None:
         """A controller signal for the sample log that cannot be read: counted and skipped (NaN row)."""
         self.bad_signals += 1
-        self.get_logger().warning(f"skipping malformed {topic} ({exc}); {self.bad_signals} so far",
-                                  throttle_duration_sec=1.0)
+        loop_log.warn(self.get_logger(), f"skipping malformed {topic} ({exc}); {self.bad_signals} so far",
+                      throttle_s=1.0)
 
     # -- publishing ------------------------------------------------------------
     def _publish_sample(self, k: int) -> bool:
@@ -480,6 +483,8 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
         now = time.perf_counter_ns()
         self.rt_stats.tick(now)
         j = self._tick_j
+        if j == 0:
+            self._first_tick_wall_ns = time.time_ns()    # sample k goes out at ~ this + k h (the summary says it)
         self._chores()                                # still owed if sample j - 1 was not answered in time
         if j > 0:
             if self._cmd_k != j - 1 and (j - 1) % self._period == 0:
@@ -565,7 +570,8 @@ class PlantNode(NodeBase):  # type: ignore[misc,valid-type]
             "rotor_speed_limit": self.speed_limit, "malformed_signals": self.bad_signals,
             "wall_s": self.wall_s, "end_wait_s": self.end_wait_s,
             "steps_per_s": self.integrations / self.wall_s if self.wall_s > 0 else None,
-            "realtime": {**st, "ticks": self.rt_stats.count} if self.mode == "realtime" else None,
+            "realtime": {**st, "ticks": self.rt_stats.count, "first_tick_wall_ns": self._first_tick_wall_ns}
+            if self.mode == "realtime" else None,
             "latency": self.latency.summary(),
             "diverged": self.divergence is not None, "divergence": self.divergence,
             "divergence_time": self.divergence_time, "stopped": self.stopped, "interrupted": self.interrupted,

@@ -106,6 +106,41 @@ PROBE_THRESHOLD_NS = 100_000        # a wake-up later than this is noted
 STALL_NS = 200_000                  # ... and counted as a stall of the core from this
 
 
+def kernel_preemption() -> str:
+    """The running kernel's preemption model, as far as this process can read it: the active mode of
+    ``/sys/kernel/debug/sched/preempt`` (PREEMPT_DYNAMIC kernels), else ``preempt=`` on the kernel command
+    line, else the build (``uname -v``, ``/proc/config.gz``)."""
+    import gzip
+    import os
+    import re
+
+    try:
+        m = re.search(r"\((\w+)\)", Path("/sys/kernel/debug/sched/preempt").read_text())
+        if m:
+            return f"{m.group(1)} (sched/preempt)"
+    except OSError:
+        pass
+    try:
+        m = re.search(r"\bpreempt=(\w+)", Path("/proc/cmdline").read_text())
+        if m:
+            return f"{m.group(1)} (kernel command line)"
+    except OSError:
+        pass
+    version = os.uname().version
+    if "PREEMPT_RT" in version:
+        return "rt (PREEMPT_RT build)"
+    try:
+        config = gzip.decompress(Path("/proc/config.gz").read_bytes()).decode()
+        for key, mode in (("CONFIG_PREEMPT_NONE=y", "none"), ("CONFIG_PREEMPT_VOLUNTARY=y", "voluntary"),
+                          ("CONFIG_PREEMPT=y", "full"), ("CONFIG_PREEMPT_LAZY=y", "lazy")):
+            if key in config.splitlines():
+                dyn = ", PREEMPT_DYNAMIC" if "PREEMPT_DYNAMIC" in version else ""
+                return f"{mode} (the build's {key[:-2]}{dyn}, no preempt= at boot)"
+    except (OSError, EOFError):
+        pass
+    return "unknown (" + " ".join(w for w in version.split() if "PREEMPT" in w) + ")"
+
+
 def _start_probes(out: Path) -> list[tuple[subprocess.Popen, Path]]:
     """One :data:`PROBE` per core of this process's affinity."""
     import os
@@ -460,7 +495,7 @@ def main(argv: list[str] | None = None) -> int:
              else f"quadsil with cpu_priority {args.cpu_priority}") + "; by hand with the executables' defaults"
           + (f" and {' '.join(args.by_hand_params)}" if args.by_hand_params else "")
           + ("; nodes on Fast DDS's shared-memory transport (--shm)" if args.shm
-             else "; nodes on the rig's UDP-only transport") + "\n")
+             else "; nodes on the rig's UDP-only transport") + f"; kernel preemption: {kernel_preemption()}\n")
     _table(rows)
     print()
     for how in hows:

@@ -19,7 +19,8 @@ lockstep waits for the recorder" (counted in the truth file as
 the fake's parameter ``gain`` to 2.0 at step K (a /parameter_events entry).
 --truth FILE writes the published stamps, the metrics of the published series
 and the parameter change time as JSON.  Prints ``step K`` lines when
-``--progress`` (used by the kill tests).
+``--progress`` (used by the kill tests).  --history-depth N: KEEP_LAST(N) writers, as in realtime
+(a reader that falls further behind loses messages; the lost-message test).
 """
 
 from __future__ import annotations
@@ -168,6 +169,9 @@ def main(argv=None) -> int:
     ap.add_argument("--truth", default="")
     ap.add_argument("--progress", action="store_true")
     ap.add_argument("--node-name", default="fake_plant")
+    ap.add_argument("--history-depth", type=int, default=0,
+                    help="KEEP_LAST with this depth, as the realtime nodes' writers "
+                    "(0: KEEP_ALL, the lockstep contract)")
     ap.add_argument("--linger", type=float, default=0.0, help="keep the node alive this long after the last step")
     args = ap.parse_args(argv)
 
@@ -202,7 +206,9 @@ def main(argv=None) -> int:
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     spinner.start()
-    qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+    reliable = ReliabilityPolicy.RELIABLE
+    qos = (QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=args.history_depth, reliability=reliable)
+           if args.history_depth > 0 else QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=reliable))
     pubs = [node.create_publisher(Clock, "/clock", qos), node.create_publisher(Odometry, "odom", qos),
             node.create_publisher(JointState, "controller/reference", qos),
             node.create_publisher(JointState, "controller/internals", qos),

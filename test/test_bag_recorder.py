@@ -258,3 +258,42 @@ def test_unusable_output_dir_is_exit_2(tmp_path, case):
     assert str(out) in r.stderr and "recorder: error:" in r.stderr
     if case != "exists":
         assert not out.exists()
+
+
+@pytest.mark.dds
+@pytest.mark.timeout(120)
+def test_a_stalled_recorder_says_what_the_bag_lacks(tmp_path):
+    """A recorder stopped (SIGSTOP) for 4 s while realtime-style KEEP_LAST writers go on: what the writers
+    no longer held is lost; the recorder counts it (the middleware's "message lost" event), says so
+    at exit, stores it in the bag, and the report marks its metrics partial.  Every message is either
+    in the bag or counted lost."""
+    import os
+
+    from sim_node.bag.reader import lost_messages, read_run
+    from sim_node.bag.report import make_report
+
+    bag = tmp_path / "bag"
+    rec = start_recorder(bag, 49)
+    wait_line(rec, "recorder: recording to")
+    fake = start_fake(49, "--steps", 7000, "--rate", 1000, "--wait-subs", 1, "--progress", "--history-depth", 50)
+    wait_line(fake, "step 1000")
+    os.kill(rec.pid, signal.SIGSTOP)          # beyond the 4 MiB socket buffer and the writers' 50 samples
+    time.sleep(4.0)
+    os.kill(rec.pid, signal.SIGCONT)
+    code, out = finish(fake, 60)
+    assert code == 0, out
+    time.sleep(0.5)
+    rec.send_signal(signal.SIGINT)
+    rcode, rout = finish(rec)
+    assert rcode == 0, rout
+    assert_readable_by_both(bag)
+    lost = lost_messages(bag)
+    stamps = odom_stamps(bag)
+    assert lost.get("/odom", 0) > 0, (lost, rout[-1500:])
+    assert len(stamps) + lost["/odom"] == 7000, (len(stamps), lost)
+    assert "the bag lacks" in rout and "/odom" in rout
+    run = read_run(bag)
+    assert run.lost == lost and run.missing_steps
+    rep = make_report([bag], tmp_path / "report", plots=False)
+    assert "the recorder lost" in rep.metrics[0]["partial"] and rep.notes
+    assert "Partial data" in (tmp_path / "report" / "report.md").read_text()

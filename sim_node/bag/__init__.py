@@ -106,6 +106,8 @@ CD_PROFILE_PATH = "quadsil.profile_path"
 CD_PARAMETERS = "quadsil.parameters"
 CD_RUN_INFO = "quadsil.run_info"
 CD_RECOVERED = "quadsil.recovered"
+#: JSON {topic: messages the recorder never got (the middleware's "message lost" count)}; absent: none lost
+CD_LOST = "quadsil.lost_messages"
 
 
 def msg_class(msgtype: str):

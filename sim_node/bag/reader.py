@@ -34,8 +34,8 @@ import numpy as np
 from quad_rbf_ipid import CONTROL_AXES
 from quad_rbf_ipid import messages as _msgs
 from quad_rbf_ipid.messages import decode_stamp, odom_fields_to_state, state_to_odom_fields
-from sim_node.bag import (CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RECOVERED, CD_RUN_INFO, PARAMETERS_TOPIC,
-                          PROFILE_TOPIC, RUN_INFO_TOPIC)
+from sim_node.bag import (CD_LOST, CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RECOVERED, CD_RUN_INFO,
+                          PARAMETERS_TOPIC, PROFILE_TOPIC, RUN_INFO_TOPIC)
 from sim_node.bag.integrity import BagError
 from sim_node.experiments.series import STATE_WIDTH
 
@@ -146,6 +146,17 @@ def recovered_note(bag: str | Path) -> str | None:
     return "recovered by bag-recover" + (": " + "; ".join(parts) if parts else " (metadata rebuilt)")
 
 
+def lost_messages(bag: str | Path) -> dict[str, int]:
+    """Topic -> messages the recorder never got, as it counted them (custom_data); {} when none were lost."""
+    raw = bag_custom_data(bag).get(CD_LOST)
+    if not raw:
+        return {}
+    try:
+        return {str(k): int(v) for k, v in json.loads(raw).items()}
+    except (ValueError, AttributeError, TypeError):
+        return {}
+
+
 @dataclass
 class BagRun:
     """A run read back from a bag."""
@@ -157,6 +168,7 @@ class BagRun:
     counts: dict[str, int]
     missing_steps: list[int] = field(default_factory=list)
     recovered: str | None = None        # what bag-recover did to this bag (None: original)
+    lost: dict[str, int] = field(default_factory=dict)   # topic -> messages the recorder never got
     diverged: bool = False
     divergence: str | None = None
     controller: str = ""
@@ -166,6 +178,18 @@ class BagRun:
     @property
     def steps(self) -> int:
         return int(self.series["t"].shape[0])
+
+    @property
+    def partial(self) -> str | None:
+        """Why the metrics cover less than the run (a repaired bag, messages the recorder lost, steps
+        missing), one sentence; None for a complete bag."""
+        parts = [self.recovered] if self.recovered else []
+        if self.lost:
+            parts.append(f"the recorder lost {sum(self.lost.values())} messages ("
+                         + ", ".join(f"{k} {v}" for k, v in self.lost.items()) + ")")
+        if self.missing_steps:
+            parts.append(f"{len(self.missing_steps)} steps missing")
+        return "; ".join(parts) + "; metrics cover the recorded part only" if parts else None
 
     def metrics(self) -> dict[str, Any]:
         """doc/equations.md §15 metrics, computed exactly like the live run
@@ -436,6 +460,7 @@ def read_run(bag: str | Path, *, recover: bool = True) -> BagRun:
     with bag_errors(bag):
         run = _read_run(bag, recover)
         run.recovered = recovered_note(bag)
+        run.lost = lost_messages(bag)
         return run
 
 

@@ -44,6 +44,14 @@ recorder makes the lockstep wait instead of losing messages; ``/parameter_events
 TRANSIENT_LOCAL, depth 1000).  Subscriptions are raw (bytes): the recorder never
 deserializes; stamps are read from the CDR (see :mod:`sim_node.bag`).
 
+Lost messages: in realtime the nodes' writers keep 1 s (KEEP_LAST 1000, so a stuck reader never
+blocks the loop), so a recorder stalled for longer than that plus what its 4 MiB socket buffer holds
+loses messages.  It counts them per topic from the middleware's "message lost" event, prints
+``recorder: warning: the bag lacks N messages ...`` at exit, and stores the counts in custom_data
+``quadsil.lost_messages``; ``quadsil report`` (and so ``quadsil run``) then marks the metrics partial
+and says why (measured: a 10 s realtime run recorded beside another session's package installs lost
+3854 of 10000 odometry samples in nine gaps of 78-1149 ms, silently, before this).
+
 Exit codes: 0 bag closed; 2 output_dir unusable (exists, not creatable, not writable,
 too little free space, bad parameter) with a message naming the path; 1 a write error
 during the run (the bag is closed as far as possible and ``quadsil bag-recover`` repairs
@@ -67,8 +75,8 @@ from quad_rbf_ipid.ros_params import declare_schema, param_text
 from quad_rbf_ipid.ros_runtime import COUNT, Session, StartupError, build_arg_parser, run_executable
 from sim_node.bag.paths import check_inside
 from sim_node.bag import (
-    CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RUN_INFO, DEFAULT_TOPICS, KNOWN_TYPES, PARAMETERS_TOPIC,
-    PROFILE_TOPIC, RUN_INFO_TOPIC, msg_class,
+    CD_LOST, CD_PARAMETERS, CD_PROFILE_PATH, CD_PROFILE_YAML, CD_RUN_INFO, DEFAULT_TOPICS, KNOWN_TYPES,
+    PARAMETERS_TOPIC, PROFILE_TOPIC, RUN_INFO_TOPIC, msg_class,
 )
 
 AUX_TOPICS = ("parameter_events", "rosout")
@@ -232,7 +240,7 @@ def _qos_to_rosbags(q) -> list:
 
 
 class _Topic:
-    __slots__ = ("given", "name", "msgtype", "aux", "gate", "sub", "conn", "stamped", "elem_stamped")
+    __slots__ = ("given", "name", "msgtype", "aux", "gate", "sub", "conn", "stamped", "elem_stamped", "lost")
 
     def __init__(self, given: str, msgtype: str | None, aux: bool, gate: bool) -> None:
         self.given, self.msgtype, self.aux, self.gate = given, msgtype, aux, gate
@@ -241,6 +249,7 @@ class _Topic:
         self.conn = None
         self.stamped = False
         self.elem_stamped = False       # MarkerArray, TFMessage: the first element's stamp
+        self.lost = 0                   # messages the middleware says this subscription never got
 
 
 class Recorder:
@@ -446,7 +455,20 @@ class Recorder:
             t.gate = False
             t.sub = False  # type: ignore[assignment]
             return
-        t.sub = self.node.create_subscription(cls, t.name, self._callback(t), qos, raw=True)
+        t.sub = self.node.create_subscription(cls, t.name, self._callback(t), qos, raw=True,
+                                              event_callbacks=self._lost_callbacks(t))
+
+    @staticmethod
+    def _lost_callbacks(t: _Topic) -> Any:
+        """The subscription's "message lost" event (DDS SAMPLE_LOST: a reliable writer no longer held what
+        this reader never got, e.g. a realtime writer's KEEP_LAST history moved on while this process was
+        stalled) counted in ``t.lost``: the bag then says what it lacks (:meth:`Recorder.close`)."""
+        from rclpy.event_handler import SubscriptionEventCallbacks
+
+        def lost(info: Any) -> None:
+            t.lost += int(info.total_count_change)
+
+        return SubscriptionEventCallbacks(message_lost=lost)
 
     def _callback(self, t: _Topic):
         write = self.writer.write
@@ -538,6 +560,10 @@ class Recorder:
         self.writer.flush()
 
     # ------------------------------------------------------------------ close
+    def lost(self) -> dict[str, int]:
+        """Topic -> messages lost (the middleware's count; only topics that lost any)."""
+        return {t.name: t.lost for t in self.topics if t.lost}
+
     def summary(self) -> str:
         w = self.writer
         counts = {c.topic: w.counts[c.id] for c in w.connections}
@@ -545,7 +571,19 @@ class Recorder:
         return (f"recorder: wrote {w.message_count} messages to {self.path} in {wall:.1f} s: "
                 + ", ".join(f"{k} {v}" for k, v in counts.items()))
 
+    def lost_note(self) -> str | None:
+        """The warning for a bag that lacks messages (None when nothing was lost)."""
+        lost = self.lost()
+        if not lost:
+            return None
+        return (f"recorder: warning: the bag lacks {sum(lost.values())} messages the publishers sent ("
+                + ", ".join(f"{k} {v}" for k, v in lost.items()) + "): this process fell further behind than "
+                "the writers keep (realtime: 1 s); the bag says so in custom_data " + CD_LOST)
+
     def close(self) -> None:
+        lost = self.lost()
+        if lost:
+            self.writer.set_custom_data(CD_LOST, json.dumps(lost, sort_keys=True))
         self.writer.close()
 
 
@@ -603,6 +641,9 @@ def main(argv: list[str] | None = None) -> int:
             code = EXIT_WRITE_ERROR
         else:
             print(rec.summary(), file=sys.stderr, flush=True)
+            note = rec.lost_note()
+            if note is not None:
+                print(note, file=sys.stderr, flush=True)
         return code
 
     parser = build_arg_parser("recorder", __doc__.split("\n\n")[0])

@@ -93,8 +93,8 @@ def make_report(bags: Sequence[str | Path], out: str | Path, *, labels: Sequence
         raise ValueError(f"two runs share a label ({', '.join(names)}); give --labels")
     metrics = [r.metrics() for r in runs]
     for r, m in zip(runs, metrics):
-        if r.recovered:        # a repaired bag: the numbers are of what it kept, and say so
-            m["partial"] = f"{r.recovered}; metrics cover the intact part only"
+        if r.partial:          # a repaired or lossy bag: the numbers are of what it kept, and say so
+            m["partial"] = r.partial
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if len(runs) == 1:
@@ -103,7 +103,7 @@ def make_report(bags: Sequence[str | Path], out: str | Path, *, labels: Sequence
         doc = dict(zip(names, metrics))
     (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n")
     rep = Report(out=out, labels=names, metrics=metrics,
-                 notes=[f"{r.bag}: {r.recovered}; metrics cover the intact part only" for r in runs if r.recovered])
+                 notes=[f"{r.bag}: {r.partial}" for r in runs if r.partial])
     if plots:
         rep.figures = plot_runs(runs, names, out)
     rep.text = _markdown(runs, names, metrics, rep.figures) + _claims_markdown(runs, names, claims_profiles, out)
@@ -151,9 +151,8 @@ def _markdown(runs, names, metrics, figures: Sequence[Path]) -> str:
                   f"* steps: {r.steps} (h = {r.h:g} s, {r.steps * r.h:g} s of sim time)"
                   + (f", missing steps: {len(r.missing_steps)}" if r.missing_steps else ""),
                   "* messages: " + ", ".join(f"`{k}` {v}" for k, v in r.counts.items()), ""]
-        if r.recovered:
-            lines += [f"**Partial data:** this bag was {r.recovered}; the metrics cover the intact part only"
-                      + (f" ({len(r.missing_steps)} steps missing)." if r.missing_steps else "."), ""]
+        if r.partial:
+            lines += [f"**Partial data:** {r.partial}.", ""]
         if r.diverged:
             lines += [f"**Diverged:** {r.divergence}", ""]
         changes = [c for c in r.config.get("changes", []) if c["kind"] != "new"]

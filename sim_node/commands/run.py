@@ -151,9 +151,11 @@ def _report(bags: list[Path], out: Path, say) -> Path | None:
     from sim_node.bag.report import make_report
 
     try:
-        make_report(bags, out)
+        rep = make_report(bags, out)
     except Exception as exc:  # noqa: BLE001 - the run itself succeeded; say why there is no report
         print(f"quadsil run: no report for {', '.join(map(str, bags))}: {exc}", file=sys.stderr)
         return None
+    for note in rep.notes:      # a bag that lacks messages: its report's metrics cover less than the run
+        print(f"quadsil run: warning: {note}", file=sys.stderr)
     say(f"report: {out}/ (report.md, metrics.json, plots)")
     return out

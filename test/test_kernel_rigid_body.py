@@ -160,3 +160,81 @@ def test_sensors_at_a_rate_of_their_own_take_the_reference_path_and_say_so(vehic
     assert "plant sensors" in capsys.readouterr().err
     # what `quadsil sim` asks before a run: the vehicle runs compiled, the slow sensor on the reference
     assert K.engine_for(cp, None, plant) == "kernel" and K.engine_for(cp, None, slow) == "python"
+
+
+def _mixed_batch(vehicles):
+    """Runs of both vehicles and the paper's Eq. 5 plant in one batch: the sweep's variations (and none),
+    no / constant / Dryden wind with a seed per run, the odometry sensor on some, and the switches a
+    group's shared numbers come from (Eq. 42 on a rigid body as torques, initial rotor speeds, off-diagonal
+    inertia, a seed beyond what the fast path seeds: that group takes the readable path)."""
+    spec = VariationSpec()
+    sens = SensorParams(noise=(0.005, 0.002, 0.02, 0.01), bias_walk=(0.002, 0.001, 0.005, 0.002),
+                        latency=(0.005, 0.002, 0.0, 0.003), seed=11)
+    paper = load("paper")
+    bases = {**vehicles, "paper": (plant_from_profile(paper), paper.controller())}
+    hb, _ = vehicles["hummingbird"]
+    (ix, _, _), (_, iy, _), (_, _, iz) = hb.rigid_body.inertia_kgm2
+    special = [
+        replace(hb, disturbance=replace(hb.disturbance, scale=0.5, attitude_as_torque=True)),
+        replace(hb, initial_rotor_speeds=(500.0, 510.0, 520.0, 530.0)),
+        replace(hb, rigid_body=replace(hb.rigid_body, inertia_kgm2=((ix, 2e-4, -1e-4), (2e-4, iy, 3e-4),
+                                                                    (-1e-4, 3e-4, iz)), ground=True)),
+        replace(hb, wind=replace(WINDS["dryden"], w20=6.0, seed=2**64 + 5)),  # PCG64 takes it, the fast path not
+    ]
+    cases = []
+    for name, (plant, cp) in bases.items():
+        for i in range(12):
+            wind = list(WINDS.values())[i % 3]
+            pl = replace(plant, wind=replace(wind, seed=wind.seed + 10 * i))
+            if i % 2 and plant.model == "rigid_body":
+                pl = replace(pl, sensors=replace(sens, seed=i))
+            cases.append(K.Case(pl, cp, draw_variation(spec, 9, i) if i % 4 else None))
+    cp = vehicles["hummingbird"][1]
+    for j, pl in enumerate(special):
+        cases += [K.Case(pl, cp, draw_variation(spec, 5, 3 * j + i)) for i in range(3)]
+    return cases
+
+
+#: _alloc's buffers the kernel fills itself (each block's sines and references): not packed numbers
+UNPACKED = ("SIN", "REF")
+
+
+def test_fast_packing_is_the_readable_packing_byte_for_byte(vehicles, monkeypatch):
+    """The packing of rigid-body rows without the reference's objects per run (_pack_rigid_rows) makes
+    exactly the arrays the readable path makes from them (_pack_rigid of each run's Variation.apply):
+    dtype, shape and every byte, on a batch that mixes vehicles, models, winds, sensors and variations;
+    and it does pack those rows itself (the readable path serves only the group it does not vouch for)."""
+    from sim_node.experiments.kernel import packing
+
+    cases = _mixed_batch(vehicles)
+    readable = K._alloc(cases, 300, False, readable=True)
+    calls = []
+    real = packing._pack_rigid
+    monkeypatch.setattr(packing, "_pack_rigid", lambda *a: calls.append(1) or real(*a))
+    fast = K._alloc(cases, 300, False)
+    assert len(calls) == 3                       # the group with a seed beyond 2**64 only
+    assert set(fast) == set(readable)
+    for k in sorted(set(fast) - set(UNPACKED)):
+        a, b = fast[k], readable[k]
+        assert (a.dtype, a.shape) == (b.dtype, b.shape), k
+        assert a.tobytes() == b.tobytes(), (k, np.argwhere(a != b)[:5].tolist())
+    rigid = fast["I"][:, K.I_PLANT] == K.PLANT_RIGID
+    assert rigid.sum() == 24 + 12 and (fast["I"][:, K.I_WIND] == K.WIND_DRYDEN).sum() > 10
+    assert fast["I"][:, K.I_SENS].any() and fast["I"][:, K.I_TORQUE].any()
+
+
+@pytest.mark.parametrize("bad", [{"mass_scale": 0.0}, {"mass_scale": float("nan")}, {"mass_scale": float("inf")},
+                                 {"inertia_scale": (1.0, -0.5, 1.0)}, {"inertia_scale": (1.0, 1.0, 1e-30)}])
+def test_a_variation_no_vehicle_has_is_refused_as_by_the_reference(vehicles, bad):
+    """A variation that makes a vehicle no quadrotor is (mass 0, NaN or infinite, a negative or degenerate
+    inertia) is refused by packing with the reference's own error, as Variation.apply refuses it."""
+    plant, cp = vehicles["hummingbird"]
+    v = Variation(**bad)
+    with pytest.raises(ValueError) as ref:
+        v.apply(plant)
+    for readable in (False, True):
+        cases = [K.Case(replace(plant, wind=WINDS["dryden"]), cp, draw_variation(VariationSpec(), 1, 0)),
+                 K.Case(plant, cp, v)]
+        with pytest.raises(type(ref.value)) as exc:
+            K._alloc(cases, 100, False, readable=readable)
+        assert str(exc.value) == str(ref.value)

@@ -138,7 +138,7 @@ def _unseeded(plant: PlantSetup) -> Any:
 
 def _pack_runs(plant: PlantSetup, cp: ControllerParams, variations: Sequence[Variation | None], M: int,
                controller: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-               plants: Sequence[PlantSetup] | None = None,
+               plants: Sequence[PlantSetup] | None = None, readable: bool = False,
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(P, I, Z0, WS), one row per variation, of runs of one plant and one controller: the controller's part
     (``controller``: :func:`_pack_controller` of ``cp``, made here if not given) completed with the plant
@@ -146,7 +146,12 @@ def _pack_runs(plant: PlantSetup, cp: ControllerParams, variations: Sequence[Var
     amplitudes and offsets times the disturbance scale, initial offsets added), computed for every row
     at once with the same floating-point operations.  A rigid body (:func:`_pack_rigid`) also fills WS,
     its Dryden wind's random stream.  ``plants``: each row's own plant, ``plant`` but for the wind's and
-    sensors' seeds (:func:`_unseeded`), which only the rigid body's packing reads."""
+    sensors' seeds (:func:`_unseeded`), which only the rigid body's packing reads.
+
+    A rigid body's rows are packed by :func:`_pack_rigid_rows` (the numbers shared by the rows once, the
+    rest for all rows at once), the same bytes as ``readable``: :func:`_pack_rigid` of each row's
+    :meth:`Variation.apply` (the reference's own objects, one set per row; test_kernel holds the two
+    to each other), which also takes any row the fast path does not vouch for."""
     if abs(plant.h - cp.h) > 1e-15:
         raise ValueError(f"plant step_size {plant.h} s differs from controller control_period {cp.h} s")
     n = len(variations)
@@ -180,7 +185,8 @@ def _pack_runs(plant: PlantSetup, cp: ControllerParams, variations: Sequence[Var
     Z[:, 0:12] = np.asarray(plant.initial_state, dtype=float) + np.array([v.initial_offset for v in vs],
                                                                          dtype=float).reshape(n, 12)
     WS = np.zeros((n, 8), dtype=np.uint64)
-    if getattr(plant, "model", "eq5") == "rigid_body":
+    if getattr(plant, "model", "eq5") == "rigid_body" and (
+            readable or not _pack_rigid_rows(P, I, Z, WS, plant, vs, plants)):
         for r, v in enumerate(vs):
             _pack_rigid(P[r], I[r], Z[r], WS[r], v.apply(plant if plants is None else plants[r]))
     return P, I, Z, WS
@@ -241,6 +247,141 @@ def _pack_rigid(p: np.ndarray, i: np.ndarray, z: np.ndarray, ws: np.ndarray, pla
     else:                                          # constant: WindParams.make's velocity
         i[I_WIND] = WIND_CONSTANT
         p[WD_MEAN:WD_MEAN + 3] = wind(0.0, (0.0, 0.0, 0.0))
+
+
+def _pack_rigid_rows(P: np.ndarray, I: np.ndarray, Z: np.ndarray, WS: np.ndarray, plant: PlantSetup,
+                     vs: Sequence[Variation], plants: Sequence[PlantSetup] | None) -> bool:
+    """:func:`_pack_rigid` of every row of one group at once, the same bytes (test_kernel holds them so),
+    without building the reference's objects per row: what the rows share (the vehicle's constants, the
+    wind's filter coefficients, the sensor's delays) from one set of them, built from ``plant``; what a
+    variation changes (mass, inertia and its inverse, hover speed) for all rows at once with the very
+    floating-point operations of :meth:`Variation.apply`, :class:`RigidBodyParams` and
+    :func:`inertia_inverse`; per row only the initial state's trigonometry (the reference's own functions)
+    and the seeded random streams (wind's and sensor's seeds: ``plants[r]``, else ``plant``'s).
+
+    False, with nothing written, when a row needs the reference's objects to say what is wrong with it (a
+    scale that is not finite and positive, a scaled inertia its check would refuse, a seed outside
+    [0, 2**64)): the caller then packs the group the readable way, which raises the reference's error."""
+    from sim_node.plant.rigid_body import from_euler_state, to_euler_state
+    from sim_node.plant.sensors import Sensors
+    from sim_node.plant.wind import DrydenWind
+
+    rb = plant.rigid_body
+    n = len(vs)
+    if rb is None or n == 0:
+        return False
+    # --- Variation.apply's mass and inertia (every row; a row with scales 1 keeps rb's: x * 1.0 == x) ---
+    ms = np.array([v.mass_scale for v in vs], dtype=float)
+    sc = np.array([v.inertia_scale for v in vs], dtype=float).reshape(n, 3)
+    if not (np.all(np.isfinite(ms)) and np.all(ms > 0.0) and np.all(np.isfinite(sc)) and np.all(sc > 0.0)):
+        return False
+    with np.errstate(all="ignore"):
+        mass = float(rb.mass_kg) * ms
+        rt = np.sqrt(sc)
+        i0 = [[float(v) for v in row] for row in rb.inertia_kgm2]
+        a = [[i0[i][j] * (rt[:, i] * rt[:, j]) for j in range(3)] for i in range(3)]
+        # inertia_inverse: its checks, then the cofactors over the determinant, in its order of operations
+        scale = np.max(np.abs(np.array([a[i][j] for i in range(3) for j in range(3)])), axis=0)
+        d2 = a[0][0] * a[1][1] - a[0][1] * a[1][0]
+        det = (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+               - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+               + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]))
+        floor = np.array([1e-12 * s ** 3 for s in scale.tolist()])
+        ok = np.isfinite(mass) & (mass > 0.0) & (a[0][0] > 0.0) & (d2 > 0.0) & (det > 0.0) & (det > floor)
+        for i in range(3):
+            for j in range(3):
+                ok &= np.isfinite(a[i][j])
+                if j > i:
+                    ok &= ~(np.abs(a[i][j] - a[j][i]) > 1e-12 * scale)
+        inv = [[None] * 3 for _ in range(3)]
+        for i in range(3):
+            for j in range(3):
+                r0, r1 = [k for k in range(3) if k != j]
+                c0, c1 = [k for k in range(3) if k != i]
+                cof = a[r0][c0] * a[r1][c1] - a[r0][c1] * a[r1][c0]
+                inv[i][j] = float((-1) ** (i + j)) * cof / det
+    if not bool(np.all(ok)):
+        return False
+    # --- the seeds (int() as the reference's objects take them) ---
+    own = plants if plants is not None else [plant] * n
+    try:
+        wseeds = [int(p.wind.seed) for p in own]
+        sseeds = [int(p.sensors.seed) for p in own]
+    except (TypeError, ValueError, AttributeError):
+        return False
+    if not all(0 <= s < 1 << 64 for s in wseeds + sseeds):
+        return False
+    # --- from here on every row packs (errors are the reference's, raised by its own objects) ---
+    m64 = (1 << 64) - 1
+    h = plant.h
+    if plant.sensors.active:                       # rate 0 only (_plant_not_compiled)
+        sensor = Sensors(plant.sensors, h)
+        I[:, I_SENS] = 1
+        I[:, I_SD:I_SD + 4] = sensor.delays
+        I[:, I_SL] = sensor_ring(plant)
+        P[:, SN_NOISE:SN_NOISE + 4] = plant.sensors.noise
+        P[:, SN_WALK:SN_WALK + 4] = sensor._walk
+        for r, s in enumerate(sseeds):
+            bs = np.random.PCG64(s).state["state"]
+            WS[r, 4:8] = [bs["state"] >> 64, bs["state"] & m64, bs["inc"] >> 64, bs["inc"] & m64]
+    wind = plant.wind.make(h)                      # make_dynamics: built before the body
+    I[:, I_PLANT] = PLANT_RIGID
+    I[:, I_AERO], I[:, I_GROUND] = bool(rb.aero), bool(rb.ground)
+    dist = plant.disturbance is not None and plant.disturbance.scale != 0.0   # RigidBody._dist
+    I[:, I_DIST] = dist
+    I[:, I_TORQUE] = dist and bool(plant.disturbance.attitude_as_torque)
+    P[:, RB_M], P[:, RB_MINV], P[:, RB_G] = mass, 1.0 / mass, rb.g
+    for i in range(3):
+        for j in range(3):
+            P[:, RB_I + 3 * i + j] = a[i][j]
+            P[:, RB_IINV + 3 * i + j] = inv[i][j]
+    P[:, RB_R:RB_R + 12] = [float(c) for r in rb.rotors for c in r.position_m]
+    P[:, RB_DIR:RB_DIR + 4] = [float(r.direction) for r in rb.rotors]
+    P[:, RB_KETA], P[:, RB_KM], P[:, RB_KH] = rb.k_eta, rb.k_m, rb.k_h
+    P[:, RB_KD], P[:, RB_KZ], P[:, RB_KFLAP] = rb.k_d, rb.k_z, rb.k_flap
+    P[:, RB_JR], P[:, RB_KUP], P[:, RB_KDOWN] = rb.rotor_inertia_kgm2, 1.0 / rb.tau_m_up_s, 1.0 / rb.tau_m_down_s
+    P[:, RB_CDX], P[:, RB_CDY], P[:, RB_CDZ] = rb.c_dx, rb.c_dy, rb.c_dz
+    P[:, RB_WMIN], P[:, RB_WMAX], P[:, RB_BETA] = (rb.rotor_speed_min_rad_s, rb.rotor_speed_max_rad_s,
+                                                   rb.ground_friction_beta)
+    # RigidBodyDynamics: the flat state of the 12-vector at the hover speed sqrt(m g / (4 k_eta)) of each
+    # row's mass, or the plant's initial rotor speeds; the 12-vector of that flat state (its yaw unwrapped
+    # near its own: the same numbers when finite, else the reference's own call says what it says)
+    given = any(plant.initial_rotor_speeds)
+    hover = (np.sqrt(mass * rb.g / (len(rb.rotors) * rb.k_eta))).tolist()
+    starts = Z[:, 0:12].tolist()                   # initial state + offset (Variation.apply's sums)
+    for r in range(n):
+        om = tuple(plant.initial_rotor_speeds) if given else (hover[r],) * 4
+        full = from_euler_state(starts[r], om)
+        e = to_euler_state(full)
+        if not math.isfinite(e[5]):
+            e = to_euler_state(full, e[5])
+        Z[r, ZRB:ZRB + 17] = full
+        Z[r, 0:12] = e
+    if wind is None:
+        I[:, I_WIND] = WIND_NONE
+    elif isinstance(wind, DrydenWind):
+        I[:, I_WIND] = WIND_DRYDEN
+        P[:, WD_MEAN:WD_MEAN + 3] = wind.mean
+        P[:, WD_AU], P[:, WD_QU], P[:, WD_KU] = wind._au, wind._qu, wind._ku
+        P[:, WD_V:WD_V + 9] = wind._vw[0]
+        P[:, WD_W:WD_W + 9] = wind._vw[1]
+        (ax, ay), (cx, cy) = wind._axes
+        P[:, WD_AX:WD_AX + 4] = ax, ay, cx, cy
+        # DrydenWind.__init__ per row: its stream, 5 normals for the filters' stationary start
+        N = np.empty((n, 5))
+        for r, s in enumerate(wseeds):
+            g = np.random.Generator(np.random.PCG64(s))
+            N[r] = g.standard_normal(5)
+            bg = g.bit_generator.state["state"]
+            WS[r, 0:4] = [bg["state"] >> 64, bg["state"] & m64, bg["inc"] >> 64, bg["inc"] & m64]
+        fv, fw = wind._vw
+        Z[:, ZWIND] = wind._su * N[:, 0]
+        Z[:, ZWIND + 1], Z[:, ZWIND + 2] = fv[5] * N[:, 1], fv[6] * N[:, 1] + fv[7] * N[:, 2]
+        Z[:, ZWIND + 3], Z[:, ZWIND + 4] = fw[5] * N[:, 3], fw[6] * N[:, 3] + fw[7] * N[:, 4]
+    else:                                          # constant: WindParams.make's velocity
+        I[:, I_WIND] = WIND_CONSTANT
+        P[:, WD_MEAN:WD_MEAN + 3] = wind(0.0, (0.0, 0.0, 0.0))
+    return True
 
 
 def sensor_ring(plant: PlantSetup) -> int:
@@ -388,7 +529,8 @@ def _series(rec: np.ndarray, k_done: int, h: float, M: int,
 
 
 
-def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) -> dict[str, np.ndarray]:
+def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False,
+           readable: bool = False) -> dict[str, np.ndarray]:
     """Every array one :func:`simulate_many` call works on.
 
     Per run: parameters, loop state, metric accumulators, delay FIFO; the
@@ -396,7 +538,8 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) ->
     at a time).  Shared: the Eq. 42 sines of each forcing group and the reference
     of each trajectory group for one call's span of samples (the whole run when
     nothing happens between blocks and that fits :data:`TABLE_BYTES`, else :data:`BLOCK`).
-    ``blocks``: force block-wise stepping (a monitor).
+    ``blocks``: force block-wise stepping (a monitor).  ``readable``: pack rigid bodies from the
+    reference's objects, one set per run (:func:`_pack_runs`; the same bytes, slower).
     """
     M = len(cases[0].cparams.rbf.centers)
     R = len(cases)
@@ -420,7 +563,7 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False) ->
         c0 = cases[rows[0]]
         P[rows], Iv[rows], Z[rows, :nz], WS[rows] = _pack_runs(c0.plant, c0.cparams, [cases[r].variation for r in rows],
                                                           M, controllers[id(c0.cparams)],
-                                                          [cases[r].plant for r in rows])
+                                                          [cases[r].plant for r in rows], readable)
     T = np.zeros((R, NT), dtype=np.int64)
     T[:, T_ACTIVE] = 1
     if np.any(P[:, H] != P[0, H]):

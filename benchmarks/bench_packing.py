@@ -30,6 +30,7 @@ def main() -> None:
     ap.add_argument("--profile-calls", action="store_true", help="also cProfile one call")
     a = ap.parse_args()
 
+    from sim_node.experiments import kernel
     from sim_node.experiments.kernel import packing
     from sim_node.experiments.variations import VariationSpec, draw_variation
     from sim_node.plant.config import load, plant_from_profile
@@ -43,6 +44,7 @@ def main() -> None:
     cases = [packing.Case(replace(plant, wind=replace(gust, seed=i)), cp, draw_variation(spec, 0, i))
              for i in range(a.runs)]
     n = plant.steps
+    loaded = kernel.kernel_available()             # as simulate_many finds it before packing (seeding)
     packing._alloc(cases[:4], n, False, readable=a.readable)      # imports, first calls
     times = []
     for _ in range(a.reps):
@@ -51,7 +53,8 @@ def main() -> None:
         times.append(time.perf_counter() - t0)
     med, best = statistics.median(times), min(times)
     path = "readable" if a.readable else "default"
-    print(f"bench_packing: _alloc of {a.runs} x {a.duration:g} s hummingbird pid, Dryden, variations ({path} path)")
+    print(f"bench_packing: _alloc of {a.runs} x {a.duration:g} s hummingbird pid, Dryden, variations ({path} path; "
+          f"kernel {'loaded' if loaded else 'unavailable'})")
     print(f"  per call [ms]: median {med * 1e3:.1f}, best {best * 1e3:.1f} (of {a.reps}); goal <= 60 for 512 runs")
     print(f"  per run  [ms]: median {med * 1e3 / a.runs:.4f}, best {best * 1e3 / a.runs:.4f}")
     if a.profile_calls:

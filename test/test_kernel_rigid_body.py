@@ -180,6 +180,8 @@ def _mixed_batch(vehicles):
         replace(hb, rigid_body=replace(hb.rigid_body, inertia_kgm2=((ix, 2e-4, -1e-4), (2e-4, iy, 3e-4),
                                                                     (-1e-4, 3e-4, iz)), ground=True)),
         replace(hb, wind=replace(WINDS["dryden"], w20=6.0, seed=2**64 + 5)),  # PCG64 takes it, the fast path not
+        replace(hb, wind=replace(WINDS["dryden"], w20=7.0, seed=2**40 + 3),    # seeds of two 32-bit words
+                sensors=SensorParams(noise=(0.01, 0.0, 0.0, 0.0), seed=2**63 + 9)),
     ]
     cases = []
     for name, (plant, cp) in bases.items():
@@ -199,13 +201,22 @@ def _mixed_batch(vehicles):
 UNPACKED = ("SIN", "REF")
 
 
-def test_fast_packing_is_the_readable_packing_byte_for_byte(vehicles, monkeypatch):
+@pytest.mark.parametrize("compiled_seeding", [True, False])
+def test_fast_packing_is_the_readable_packing_byte_for_byte(vehicles, monkeypatch, compiled_seeding):
     """The packing of rigid-body rows without the reference's objects per run (_pack_rigid_rows) makes
     exactly the arrays the readable path makes from them (_pack_rigid of each run's Variation.apply):
-    dtype, shape and every byte, on a batch that mixes vehicles, models, winds, sensors and variations;
-    and it does pack those rows itself (the readable path serves only the group it does not vouch for)."""
+    dtype, shape and every byte, on a batch that mixes vehicles, models, winds, sensors and variations,
+    the wind's and sensor's streams seeded by the kernel's compiled seeding or by numpy's; and it does
+    pack those rows itself (the readable path serves only the group it does not vouch for)."""
     from sim_node.experiments.kernel import packing
 
+    from sim_node.experiments.kernel import engines
+
+    assert K.kernel_available()
+    monkeypatch.setattr(packing, "COMPILED_SEEDING", compiled_seeding)
+    fills: list[str] = []
+    real_fill = engines._fill
+    monkeypatch.setattr(engines, "_fill", lambda name: fills.append(name) or real_fill(name))
     cases = _mixed_batch(vehicles)
     readable = K._alloc(cases, 300, False, readable=True)
     calls = []
@@ -213,13 +224,14 @@ def test_fast_packing_is_the_readable_packing_byte_for_byte(vehicles, monkeypatc
     monkeypatch.setattr(packing, "_pack_rigid", lambda *a: calls.append(1) or real(*a))
     fast = K._alloc(cases, 300, False)
     assert len(calls) == 3                       # the group with a seed beyond 2**64 only
+    assert ("seed_streams" in fills) == compiled_seeding
     assert set(fast) == set(readable)
     for k in sorted(set(fast) - set(UNPACKED)):
         a, b = fast[k], readable[k]
         assert (a.dtype, a.shape) == (b.dtype, b.shape), k
         assert a.tobytes() == b.tobytes(), (k, np.argwhere(a != b)[:5].tolist())
     rigid = fast["I"][:, K.I_PLANT] == K.PLANT_RIGID
-    assert rigid.sum() == 24 + 12 and (fast["I"][:, K.I_WIND] == K.WIND_DRYDEN).sum() > 10
+    assert rigid.sum() == 24 + 15 and (fast["I"][:, K.I_WIND] == K.WIND_DRYDEN).sum() > 10
     assert fast["I"][:, K.I_SENS].any() and fast["I"][:, K.I_TORQUE].any()
 
 

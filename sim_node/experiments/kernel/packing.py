@@ -312,7 +312,6 @@ def _pack_rigid_rows(P: np.ndarray, I: np.ndarray, Z: np.ndarray, WS: np.ndarray
     if not all(0 <= s < 1 << 64 for s in wseeds + sseeds):
         return False
     # --- from here on every row packs (errors are the reference's, raised by its own objects) ---
-    m64 = (1 << 64) - 1
     h = plant.h
     if plant.sensors.active:                       # rate 0 only (_plant_not_compiled)
         sensor = Sensors(plant.sensors, h)
@@ -321,9 +320,7 @@ def _pack_rigid_rows(P: np.ndarray, I: np.ndarray, Z: np.ndarray, WS: np.ndarray
         I[:, I_SL] = sensor_ring(plant)
         P[:, SN_NOISE:SN_NOISE + 4] = plant.sensors.noise
         P[:, SN_WALK:SN_WALK + 4] = sensor._walk
-        for r, s in enumerate(sseeds):
-            bs = np.random.PCG64(s).state["state"]
-            WS[r, 4:8] = [bs["state"] >> 64, bs["state"] & m64, bs["inc"] >> 64, bs["inc"] & m64]
+        WS[:, 4:8] = _seeded_states(sseeds)        # Sensors' stream, nothing drawn yet
     wind = plant.wind.make(h)                      # make_dynamics: built before the body
     I[:, I_PLANT] = PLANT_RIGID
     I[:, I_AERO], I[:, I_GROUND] = bool(rb.aero), bool(rb.ground)
@@ -367,13 +364,18 @@ def _pack_rigid_rows(P: np.ndarray, I: np.ndarray, Z: np.ndarray, WS: np.ndarray
         P[:, WD_W:WD_W + 9] = wind._vw[1]
         (ax, ay), (cx, cy) = wind._axes
         P[:, WD_AX:WD_AX + 4] = ax, ay, cx, cy
-        # DrydenWind.__init__ per row: its stream, 5 normals for the filters' stationary start
+        # DrydenWind.__init__ per row: its stream, 5 normals for the filters' stationary start (one
+        # Generator for all rows, set to each row's seeded state: numpy's draws, without 512 seedings)
         N = np.empty((n, 5))
-        for r, s in enumerate(wseeds):
-            g = np.random.Generator(np.random.PCG64(s))
+        g = np.random.Generator(np.random.PCG64())
+        bg = g.bit_generator
+        m64 = (1 << 64) - 1
+        for r, (shi, slo, ihi, ilo) in enumerate(_seeded_states(wseeds).tolist()):
+            bg.state = {"bit_generator": "PCG64", "state": {"state": (shi << 64) | slo, "inc": (ihi << 64) | ilo},
+                        "has_uint32": 0, "uinteger": 0}
             N[r] = g.standard_normal(5)
-            bg = g.bit_generator.state["state"]
-            WS[r, 0:4] = [bg["state"] >> 64, bg["state"] & m64, bg["inc"] >> 64, bg["inc"] & m64]
+            st = bg.state["state"]
+            WS[r, 0:4] = [st["state"] >> 64, st["state"] & m64, st["inc"] >> 64, st["inc"] & m64]
         fv, fw = wind._vw
         Z[:, ZWIND] = wind._su * N[:, 0]
         Z[:, ZWIND + 1], Z[:, ZWIND + 2] = fv[5] * N[:, 1], fv[6] * N[:, 1] + fv[7] * N[:, 2]
@@ -382,6 +384,31 @@ def _pack_rigid_rows(P: np.ndarray, I: np.ndarray, Z: np.ndarray, WS: np.ndarray
         I[:, I_WIND] = WIND_CONSTANT
         P[:, WD_MEAN:WD_MEAN + 3] = wind(0.0, (0.0, 0.0, 0.0))
     return True
+
+
+#: seed with the kernel's compiled PCG64 seeding when the kernel is loaded (tests turn it off to hold
+#: numpy's path to the same bytes)
+COMPILED_SEEDING = True
+
+
+def _seeded_states(seeds: Sequence[int]) -> np.ndarray:
+    """``np.random.PCG64(seed)``'s state of each seed (0 <= seed < 2**64), as :func:`seed_streams` keeps it:
+    (state high, low, increment high, low) uint64.  The kernel's compiled seeding (numpy's SeedSequence
+    and PCG64 seeding, held to numpy's by test_kernel) when the kernel is already loaded (the
+    ahead-of-time build or numba's, as before a batch steps), else numpy's own, one seed at a time."""
+    from sim_node.experiments.kernel.build import _STATE
+
+    out = np.empty((len(seeds), 4), dtype=np.uint64)
+    if COMPILED_SEEDING and (_STATE["aot"] or (_STATE["jit"] and _STATE["warm"])):
+        from sim_node.experiments.kernel.engines import _fill
+
+        _fill("seed_streams")(np.array(seeds, dtype=np.uint64), out)
+        return out
+    m64 = (1 << 64) - 1
+    for r, s in enumerate(seeds):
+        st = np.random.PCG64(s).state["state"]
+        out[r] = [st["state"] >> 64, st["state"] & m64, st["inc"] >> 64, st["inc"] & m64]
+    return out
 
 
 def sensor_ring(plant: PlantSetup) -> int:

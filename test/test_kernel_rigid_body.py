@@ -250,3 +250,28 @@ def test_a_variation_no_vehicle_has_is_refused_as_by_the_reference(vehicles, bad
         with pytest.raises(type(ref.value)) as exc:
             K._alloc(cases, 100, False, readable=readable)
         assert str(exc.value) == str(ref.value)
+
+
+def test_runs_are_grouped_by_their_plant_but_for_the_seeds(vehicles):
+    """_alloc's groups (runs packed together) by a key made without building each plant's unseeded copy:
+    two plants share a key exactly when their _unseeded copies are equal (a rigid body's wind and sensor
+    seeds aside; an Eq. 5 plant's seeds count), equal parts of distinct identity included."""
+    from sim_node.experiments.kernel import packing
+
+    hb, _ = vehicles["hummingbird"]
+    cf, _ = vehicles["crazyflie"]
+    eq5 = plant_from_profile(load("paper"))
+    dry = WINDS["dryden"]
+    plants = [hb, replace(hb, wind=replace(dry, seed=3)), replace(hb, wind=replace(dry, seed=4)),
+              replace(hb, wind=replace(dry, seed=4), sensors=SensorParams(noise=(0.1, 0, 0, 0), seed=9)),
+              replace(hb, wind=replace(dry, seed=5), sensors=SensorParams(noise=(0.1, 0, 0, 0), seed=2)),
+              replace(hb, wind=replace(dry, w20=9.0, seed=3)), replace(hb, rigid_body=replace(hb.rigid_body)),
+              replace(hb, rigid_body=replace(hb.rigid_body, k_m=2e-7)), replace(hb, initial_state=(0.0,) * 12),
+              cf, replace(cf, wind=replace(dry, seed=3)), eq5, replace(eq5, wind=replace(dry, seed=3)),
+              replace(eq5, wind=replace(dry, seed=4))]
+    memo: tuple = ({}, {})
+    keys = [packing._group_key(p, memo) for p in plants]
+    for i, a in enumerate(plants):
+        for j, b in enumerate(plants):
+            assert (keys[i] == keys[j]) == (packing._unseeded(a) == packing._unseeded(b)), (i, j)
+    assert len(set(keys)) == 11

@@ -8,6 +8,8 @@ Constants are computed with the very expressions of the reference, so the kernel
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 import sys
 from dataclasses import dataclass, replace
@@ -134,6 +136,39 @@ def _unseeded(plant: PlantSetup) -> Any:
     if getattr(plant, "model", "eq5") != "rigid_body" or (plant.wind.seed == 0 and plant.sensors.seed == 0):
         return plant
     return replace(plant, wind=replace(plant.wind, seed=0), sensors=replace(plant.sensors, seed=0))
+
+
+@functools.lru_cache(maxsize=None)
+def _compared(cls: type) -> tuple[str, ...] | None:
+    """The fields a dataclass's ``==`` compares, in order; None for a class that is not a dataclass."""
+    if not dataclasses.is_dataclass(cls):
+        return None
+    return tuple(f.name for f in dataclasses.fields(cls) if f.compare)
+
+
+def _group_key(plant: PlantSetup, memo: tuple[dict[int, int], dict[Any, int]]) -> Any:
+    """A key equal for two plants exactly when their :func:`_unseeded` are, without building those
+    (3 ``replace`` a run): per compared field of a rigid body's plant its value interned (``memo``: by
+    identity, then by value; a batch's plants share most of their parts), for its wind and sensors their
+    compared fields but the seed.  Other plants: :func:`_unseeded`'s.  TypeError for an unhashable field."""
+    names = _compared(type(plant))
+    if names is None or getattr(plant, "model", "eq5") != "rigid_body":
+        return _unseeded(plant)
+    by_id, by_value = memo
+    key: list[Any] = [type(plant)]
+    for name in names:
+        v = getattr(plant, name)
+        if name in ("wind", "sensors"):
+            sub = _compared(type(v))
+            if sub is None:
+                return _unseeded(plant)
+            key.append((type(v),) + tuple(getattr(v, f) for f in sub if f != "seed"))
+            continue
+        i = by_id.get(id(v))
+        if i is None:
+            i = by_id[id(v)] = by_value.setdefault(v, len(by_value))
+        key.append(i)
+    return tuple(key)
 
 
 def _pack_runs(plant: PlantSetup, cp: ControllerParams, variations: Sequence[Variation | None], M: int,
@@ -572,11 +607,12 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False,
     R = len(cases)
     controllers: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}    # by id: the cases hold them
     groups_of: dict[tuple[Any, int], list[int]] = {}             # runs of one plant (by value) and controller
+    memo: tuple[dict[int, int], dict[Any, int]] = ({}, {})
     for r, c in enumerate(cases):
         if id(c.cparams) not in controllers:
             controllers[id(c.cparams)] = _pack_controller(c.cparams, M)
         try:
-            key: tuple[Any, int] = (_unseeded(c.plant), id(c.cparams))
+            key: tuple[Any, int] = (_group_key(c.plant, memo), id(c.cparams))
             hash(key)
         except TypeError:                                          # a plant with unhashable fields: by identity
             key = (id(c.plant), id(c.cparams))

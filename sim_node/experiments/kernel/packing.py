@@ -11,9 +11,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import operator
 import sys
 from dataclasses import dataclass, replace
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -139,11 +140,13 @@ def _unseeded(plant: PlantSetup) -> Any:
 
 
 @functools.lru_cache(maxsize=None)
-def _compared(cls: type) -> tuple[str, ...] | None:
-    """The fields a dataclass's ``==`` compares, in order; None for a class that is not a dataclass."""
+def _compared(cls: type, but: str = "") -> tuple[tuple[str, ...], Callable[[Any], tuple]] | None:
+    """The fields a dataclass's ``==`` compares, in order, but ``but``, and a getter of their values (a
+    tuple); None for a class that is not a dataclass."""
     if not dataclasses.is_dataclass(cls):
         return None
-    return tuple(f.name for f in dataclasses.fields(cls) if f.compare)
+    names = tuple(f.name for f in dataclasses.fields(cls) if f.compare and f.name != but)
+    return names, (lambda obj: (getattr(obj, names[0]),)) if len(names) == 1 else operator.attrgetter(*names)
 
 
 def _group_key(plant: PlantSetup, memo: tuple[dict[int, int], dict[Any, int]]) -> Any:
@@ -151,18 +154,17 @@ def _group_key(plant: PlantSetup, memo: tuple[dict[int, int], dict[Any, int]]) -
     (3 ``replace`` a run): per compared field of a rigid body's plant its value interned (``memo``: by
     identity, then by value; a batch's plants share most of their parts), for its wind and sensors their
     compared fields but the seed.  Other plants: :func:`_unseeded`'s.  TypeError for an unhashable field."""
-    names = _compared(type(plant))
-    if names is None or getattr(plant, "model", "eq5") != "rigid_body":
+    fields = _compared(type(plant))
+    if fields is None or getattr(plant, "model", "eq5") != "rigid_body":
         return _unseeded(plant)
     by_id, by_value = memo
     key: list[Any] = [type(plant)]
-    for name in names:
-        v = getattr(plant, name)
+    for name, v in zip(fields[0], fields[1](plant)):
         if name in ("wind", "sensors"):
-            sub = _compared(type(v))
+            sub = _compared(type(v), "seed")
             if sub is None:
                 return _unseeded(plant)
-            key.append((type(v),) + tuple(getattr(v, f) for f in sub if f != "seed"))
+            key.append((type(v), sub[1](v)))
             continue
         i = by_id.get(id(v))
         if i is None:
@@ -381,14 +383,17 @@ def _pack_rigid_rows(P: np.ndarray, I: np.ndarray, Z: np.ndarray, WS: np.ndarray
     given = any(plant.initial_rotor_speeds)
     hover = (np.sqrt(mass * rb.g / (len(rb.rotors) * rb.k_eta))).tolist()
     starts = Z[:, 0:12].tolist()                   # initial state + offset (Variation.apply's sums)
+    fulls, states = [], []
     for r in range(n):
         om = tuple(plant.initial_rotor_speeds) if given else (hover[r],) * 4
         full = from_euler_state(starts[r], om)
         e = to_euler_state(full)
         if not math.isfinite(e[5]):
             e = to_euler_state(full, e[5])
-        Z[r, ZRB:ZRB + 17] = full
-        Z[r, 0:12] = e
+        fulls.append(full)
+        states.append(e)
+    Z[:, ZRB:ZRB + 17] = fulls
+    Z[:, 0:12] = states
     if wind is None:
         I[:, I_WIND] = WIND_NONE
     elif isinstance(wind, DrydenWind):
@@ -405,12 +410,14 @@ def _pack_rigid_rows(P: np.ndarray, I: np.ndarray, Z: np.ndarray, WS: np.ndarray
         g = np.random.Generator(np.random.PCG64())
         bg = g.bit_generator
         m64 = (1 << 64) - 1
+        after = []
         for r, (shi, slo, ihi, ilo) in enumerate(_seeded_states(wseeds).tolist()):
             bg.state = {"bit_generator": "PCG64", "state": {"state": (shi << 64) | slo, "inc": (ihi << 64) | ilo},
                         "has_uint32": 0, "uinteger": 0}
             N[r] = g.standard_normal(5)
             st = bg.state["state"]
-            WS[r, 0:4] = [st["state"] >> 64, st["state"] & m64, st["inc"] >> 64, st["inc"] & m64]
+            after.append((st["state"] >> 64, st["state"] & m64, st["inc"] >> 64, st["inc"] & m64))
+        WS[:, 0:4] = np.array(after, dtype=np.uint64).reshape(n, 4)
         fv, fw = wind._vw
         Z[:, ZWIND] = wind._su * N[:, 0]
         Z[:, ZWIND + 1], Z[:, ZWIND + 2] = fv[5] * N[:, 1], fv[6] * N[:, 1] + fv[7] * N[:, 2]
@@ -633,15 +640,13 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False,
         raise ValueError("all runs of one call need the same step size")
     # forcing groups: runs with the same Eq. 42 frequencies and phases share one table of sines
     groups: dict[tuple, int] = {}
-    for r in range(R):
-        key = tuple(P[r, FF:FF + 6].tolist()) + tuple(P[r, FP:FP + 6].tolist())
-        Iv[r, I_FGROUP] = groups.setdefault(key, len(groups))
+    freq, phase = P[:, FF:FF + 6].tolist(), P[:, FP:FP + 6].tolist()
+    Iv[:, I_FGROUP] = [groups.setdefault(tuple(f) + tuple(p), len(groups)) for f, p in zip(freq, phase)]
     FPH = np.array(list(groups), dtype=float).reshape(len(groups), 12)
     # trajectory groups: runs with the same reference share one table of it
     tgroups: dict[tuple, int] = {}
-    for r in range(R):
-        key = (int(Iv[r, I_TRAJ]),) + tuple(P[r, TR:TSS + 4].tolist())
-        Iv[r, I_RGROUP] = tgroups.setdefault(key, len(tgroups))
+    kinds, shapes = Iv[:, I_TRAJ].tolist(), P[:, TR:TSS + 4].tolist()
+    Iv[:, I_RGROUP] = [tgroups.setdefault((k,) + tuple(t), len(tgroups)) for k, t in zip(kinds, shapes)]
     TRAJ = np.array([k[0] for k in tgroups], dtype=np.int64)
     TP = np.array([k[1:] for k in tgroups], dtype=float).reshape(len(tgroups), 13)
     # one kernel call for the whole run, unless something happens between blocks or the tables are big

@@ -45,11 +45,12 @@ def main() -> None:
              for i in range(a.runs)]
     n = plant.steps
     loaded = kernel.kernel_available()             # as simulate_many finds it before packing (seeding)
-    packing._alloc(cases[:4], n, False, readable=a.readable)      # imports, first calls
+    opts = {"readable": True} if a.readable else {}      # (none: also runs against a tree without the option)
+    packing._alloc(cases[:4], n, False, **opts)          # imports, first calls
     times = []
     for _ in range(a.reps):
         t0 = time.perf_counter()
-        packing._alloc(cases, n, False, readable=a.readable)
+        packing._alloc(cases, n, False, **opts)
         times.append(time.perf_counter() - t0)
     med, best = statistics.median(times), min(times)
     path = "readable" if a.readable else "default"
@@ -60,7 +61,7 @@ def main() -> None:
     if a.profile_calls:
         pr = cProfile.Profile()
         pr.enable()
-        packing._alloc(cases, n, False, readable=a.readable)
+        packing._alloc(cases, n, False, **opts)
         pr.disable()
         pstats.Stats(pr).sort_stats("cumulative").print_stats(25)
 

@@ -182,6 +182,7 @@ def _mixed_batch(vehicles):
         replace(hb, wind=replace(WINDS["dryden"], w20=6.0, seed=2**64 + 5)),  # PCG64 takes it, the fast path not
         replace(hb, wind=replace(WINDS["dryden"], w20=7.0, seed=2**40 + 3),    # seeds of two 32-bit words
                 sensors=SensorParams(noise=(0.01, 0.0, 0.0, 0.0), seed=2**63 + 9)),
+        replace(hb, wind=replace(WINDS["constant"], seed=-1)),                 # a seed nothing reads
     ]
     cases = []
     for name, (plant, cp) in bases.items():
@@ -231,7 +232,7 @@ def test_fast_packing_is_the_readable_packing_byte_for_byte(vehicles, monkeypatc
         assert (a.dtype, a.shape) == (b.dtype, b.shape), k
         assert a.tobytes() == b.tobytes(), (k, np.argwhere(a != b)[:5].tolist())
     rigid = fast["I"][:, K.I_PLANT] == K.PLANT_RIGID
-    assert rigid.sum() == 24 + 15 and (fast["I"][:, K.I_WIND] == K.WIND_DRYDEN).sum() > 10
+    assert rigid.sum() == 24 + 18 and (fast["I"][:, K.I_WIND] == K.WIND_DRYDEN).sum() > 10
     assert fast["I"][:, K.I_SENS].any() and fast["I"][:, K.I_TORQUE].any()
 
 

@@ -339,11 +339,11 @@ def _pack_rigid_rows(P: np.ndarray, I: np.ndarray, Z: np.ndarray, WS: np.ndarray
                 inv[i][j] = float((-1) ** (i + j)) * cof / det
     if not bool(np.all(ok)):
         return False
-    # --- the seeds (int() as the reference's objects take them) ---
+    # --- the seeds the reference's objects read (int() as they take them): a Dryden wind's, a sensor's ---
     own = plants if plants is not None else [plant] * n
     try:
-        wseeds = [int(p.wind.seed) for p in own]
-        sseeds = [int(p.sensors.seed) for p in own]
+        wseeds = [int(p.wind.seed) for p in own] if plant.wind.type == "dryden" else []
+        sseeds = [int(p.sensors.seed) for p in own] if plant.sensors.active else []
     except (TypeError, ValueError, AttributeError):
         return False
     if not all(0 <= s < 1 << 64 for s in wseeds + sseeds):

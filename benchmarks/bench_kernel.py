@@ -74,7 +74,7 @@ def rigid_figures(a: argparse.Namespace, cores: int) -> None:
     # What it measures: the profile's vehicle as configured (hummingbird: quaternion Newton-Euler, motor lag,
     # RotorPy's aerodynamics on), the pid law; the batch adds Dryden wind (2 m/s mean, W20 5 m/s, a seed per
     # run) and the sweep's variations, each run --rigid-durations long.  "stepping only" leaves out the
-    # per-run packing done in Python (about 0.5 ms a run: the reference's objects built once per run).
+    # per-run packing done in Python (about 0.04 ms a run: benchmarks/bench_packing.py).
     spec = VariationSpec()
     if not a.rigid_profile:
         return

@@ -270,8 +270,9 @@ def test_runs_are_grouped_by_their_plant_but_for_the_seeds(vehicles):
               replace(hb, rigid_body=replace(hb.rigid_body, k_m=2e-7)), replace(hb, initial_state=(0.0,) * 12),
               cf, replace(cf, wind=replace(dry, seed=3)), eq5, replace(eq5, wind=replace(dry, seed=3)),
               replace(eq5, wind=replace(dry, seed=4))]
-    memo: tuple = ({}, {})
+    memo: tuple = ({}, {}, {})
     keys = [packing._group_key(p, memo) for p in plants]
+    assert [packing._group_key(p, memo) for p in plants] == keys          # a plant seen before: its key
     for i, a in enumerate(plants):
         for j, b in enumerate(plants):
             assert (keys[i] == keys[j]) == (packing._unseeded(a) == packing._unseeded(b)), (i, j)

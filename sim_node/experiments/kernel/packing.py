@@ -149,15 +149,21 @@ def _compared(cls: type, but: str = "") -> tuple[tuple[str, ...], Callable[[Any]
     return names, (lambda obj: (getattr(obj, names[0]),)) if len(names) == 1 else operator.attrgetter(*names)
 
 
-def _group_key(plant: PlantSetup, memo: tuple[dict[int, int], dict[Any, int]]) -> Any:
+def _group_key(plant: PlantSetup, memo: tuple[dict[int, Any], dict[int, int], dict[Any, int]]) -> Any:
     """A key equal for two plants exactly when their :func:`_unseeded` are, without building those
     (3 ``replace`` a run): per compared field of a rigid body's plant its value interned (``memo``: by
     identity, then by value; a batch's plants share most of their parts), for its wind and sensors their
-    compared fields but the seed.  Other plants: :func:`_unseeded`'s.  TypeError for an unhashable field."""
+    compared fields but the seed.  Other plants: :func:`_unseeded`.  The key is that value's index among
+    the values interned (a small int, cheap to hash again); a plant object seen before (a sweep's runs
+    share one): its index again.  TypeError for an unhashable field."""
+    by_plant, by_id, by_value = memo
+    known = by_plant.get(id(plant))
+    if known is not None:
+        return known
     fields = _compared(type(plant))
     if fields is None or getattr(plant, "model", "eq5") != "rigid_body":
-        return _unseeded(plant)
-    by_id, by_value = memo
+        out = by_plant[id(plant)] = by_value.setdefault(_unseeded(plant), len(by_value))
+        return out
     key: list[Any] = [type(plant)]
     for name, v in zip(fields[0], fields[1](plant)):
         if name in ("wind", "sensors"):
@@ -170,7 +176,8 @@ def _group_key(plant: PlantSetup, memo: tuple[dict[int, int], dict[Any, int]]) -
         if i is None:
             i = by_id[id(v)] = by_value.setdefault(v, len(by_value))
         key.append(i)
-    return tuple(key)
+    out = by_plant[id(plant)] = by_value.setdefault(tuple(key), len(by_value))
+    return out
 
 
 def _pack_runs(plant: PlantSetup, cp: ControllerParams, variations: Sequence[Variation | None], M: int,
@@ -614,7 +621,7 @@ def _alloc(cases: Sequence[Case], n: int, record: bool, blocks: bool = False,
     R = len(cases)
     controllers: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}    # by id: the cases hold them
     groups_of: dict[tuple[Any, int], list[int]] = {}             # runs of one plant (by value) and controller
-    memo: tuple[dict[int, int], dict[Any, int]] = ({}, {})
+    memo: tuple[dict[int, Any], dict[int, int], dict[Any, int]] = ({}, {}, {})
     for r, c in enumerate(cases):
         if id(c.cparams) not in controllers:
             controllers[id(c.cparams)] = _pack_controller(c.cparams, M)

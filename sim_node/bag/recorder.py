@@ -46,11 +46,15 @@ deserializes; stamps are read from the CDR (see :mod:`sim_node.bag`).
 
 Lost messages: in realtime the nodes' writers keep 1 s (KEEP_LAST 1000, so a stuck reader never
 blocks the loop), so a recorder stalled for longer than that plus what its 4 MiB socket buffer holds
-loses messages.  It counts them per topic from the middleware's "message lost" event, prints
-``recorder: warning: the bag lacks N messages ...`` at exit, and stores the counts in custom_data
-``quadsil.lost_messages``; ``quadsil report`` (and so ``quadsil run``) then marks the metrics partial
-and says why (measured: a 10 s realtime run recorded beside another session's package installs lost
-3854 of 10000 odometry samples in nine gaps of 78-1149 ms, silently, before this).
+loses messages.  It counts the odometry samples missing between the first and the last it recorded
+(gaps in the gate topic's stamps), prints ``recorder: warning: the bag lacks N samples ...`` at exit
+and stores the count in custom_data ``quadsil.lost_messages``; ``quadsil report`` (and so ``quadsil
+run``) marks the metrics of a bag with lost messages or missing steps partial and says why (measured:
+a 10 s realtime run recorded beside another session's package installs lost 3854 of 10000 odometry
+samples in nine gaps of 78-1149 ms, silently, before this).  The middleware's "message lost" event
+would count every topic, but rclpy's EventsExecutor with subscription event handlers hung this
+recorder's shutdown once in two fresh-clone test runs (ros2/rclpy#1644 reports crashes of that
+combination), so it is not used.
 
 Exit codes: 0 bag closed; 2 output_dir unusable (exists, not creatable, not writable,
 too little free space, bad parameter) with a message naming the path; 1 a write error
@@ -239,8 +243,37 @@ def _qos_to_rosbags(q) -> list:
     )]
 
 
+class _StampGaps:
+    """Samples missing from a periodic stamped topic, from its stamps alone: the period is the smallest
+    step between two stamps seen, so ``(last - first) / period + 1`` samples span what was recorded, and
+    the ones not seen are missing (repeats of a stamp count once).  Three integer compares a message."""
+
+    __slots__ = ("first", "last", "period", "seen")
+
+    def __init__(self) -> None:
+        self.first = self.last = -1
+        self.period = 0
+        self.seen = 0
+
+    def see(self, ts: int) -> None:
+        if ts > self.last:
+            if self.last >= 0:
+                d = ts - self.last
+                if self.period == 0 or d < self.period:
+                    self.period = d
+            else:
+                self.first = ts
+            self.last = ts
+            self.seen += 1
+
+    def missing(self) -> int:
+        if self.period <= 0:
+            return 0
+        return max(0, round((self.last - self.first) / self.period) + 1 - self.seen)
+
+
 class _Topic:
-    __slots__ = ("given", "name", "msgtype", "aux", "gate", "sub", "conn", "stamped", "elem_stamped", "lost")
+    __slots__ = ("given", "name", "msgtype", "aux", "gate", "sub", "conn", "stamped", "elem_stamped", "gaps")
 
     def __init__(self, given: str, msgtype: str | None, aux: bool, gate: bool) -> None:
         self.given, self.msgtype, self.aux, self.gate = given, msgtype, aux, gate
@@ -249,7 +282,7 @@ class _Topic:
         self.conn = None
         self.stamped = False
         self.elem_stamped = False       # MarkerArray, TFMessage: the first element's stamp
-        self.lost = 0                   # messages the middleware says this subscription never got
+        self.gaps: _StampGaps | None = None   # the gate topic (odom): the samples its stamps say are missing
 
 
 class Recorder:
@@ -455,20 +488,7 @@ class Recorder:
             t.gate = False
             t.sub = False  # type: ignore[assignment]
             return
-        t.sub = self.node.create_subscription(cls, t.name, self._callback(t), qos, raw=True,
-                                              event_callbacks=self._lost_callbacks(t))
-
-    @staticmethod
-    def _lost_callbacks(t: _Topic) -> Any:
-        """The subscription's "message lost" event (DDS SAMPLE_LOST: a reliable writer no longer held what
-        this reader never got, e.g. a realtime writer's KEEP_LAST history moved on while this process was
-        stalled) counted in ``t.lost``: the bag then says what it lacks (:meth:`Recorder.close`)."""
-        from rclpy.event_handler import SubscriptionEventCallbacks
-
-        def lost(info: Any) -> None:
-            t.lost += int(info.total_count_change)
-
-        return SubscriptionEventCallbacks(message_lost=lost)
+        t.sub = self.node.create_subscription(cls, t.name, self._callback(t), qos, raw=True)
 
     def _callback(self, t: _Topic):
         write = self.writer.write
@@ -482,6 +502,16 @@ class Recorder:
                     ts = self._now
                 elif ts > self._now:
                     self._now = ts
+                write(conn, ts, data)
+        elif t.stamped and not t.aux and t.gate:
+            gaps = t.gaps = _StampGaps()
+            see = gaps.see
+
+            def cb(data: bytes) -> None:         # the gate topic (odom): its stamp, and its gaps counted
+                ts = cdr_stamp_ns(data)
+                if ts > self._now:
+                    self._now = ts
+                see(ts)
                 write(conn, ts, data)
         elif t.stamped and not t.aux:
             def cb(data: bytes) -> None:         # data topics: their stamp (sim time t_k)
@@ -561,8 +591,9 @@ class Recorder:
 
     # ------------------------------------------------------------------ close
     def lost(self) -> dict[str, int]:
-        """Topic -> messages lost (the middleware's count; only topics that lost any)."""
-        return {t.name: t.lost for t in self.topics if t.lost}
+        """Topic -> samples missing between the first and the last recorded (the gate topic's stamps; only
+        a topic that lacks any)."""
+        return {t.name: t.gaps.missing() for t in self.topics if t.gaps is not None and t.gaps.missing()}
 
     def summary(self) -> str:
         w = self.writer
@@ -576,9 +607,10 @@ class Recorder:
         lost = self.lost()
         if not lost:
             return None
-        return (f"recorder: warning: the bag lacks {sum(lost.values())} messages the publishers sent ("
-                + ", ".join(f"{k} {v}" for k, v in lost.items()) + "): this process fell further behind than "
-                "the writers keep (realtime: 1 s); the bag says so in custom_data " + CD_LOST)
+        return (f"recorder: warning: the bag lacks {sum(lost.values())} samples between its first and last ("
+                + ", ".join(f"{k} {v}" for k, v in lost.items()) + ", from the gaps in their stamps): this process "
+                "fell further behind than the writers keep (realtime: 1 s); the bag says so in custom_data "
+                + CD_LOST)
 
     def close(self) -> None:
         lost = self.lost()

@@ -114,18 +114,14 @@ def kernel_preemption() -> str:
     import os
     import re
 
-    try:
-        m = re.search(r"\((\w+)\)", Path("/sys/kernel/debug/sched/preempt").read_text())
+    for path, pattern, source in (("/sys/kernel/debug/sched/preempt", r"\((\w+)\)", "sched/preempt"),
+                                  ("/proc/cmdline", r"\bpreempt=(\w+)", "kernel command line")):
+        try:
+            m = re.search(pattern, Path(path).read_text())
+        except OSError:
+            continue
         if m:
-            return f"{m.group(1)} (sched/preempt)"
-    except OSError:
-        pass
-    try:
-        m = re.search(r"\bpreempt=(\w+)", Path("/proc/cmdline").read_text())
-        if m:
-            return f"{m.group(1)} (kernel command line)"
-    except OSError:
-        pass
+            return f"{m.group(1)} ({source})"
     version = os.uname().version
     if "PREEMPT_RT" in version:
         return "rt (PREEMPT_RT build)"

@@ -106,7 +106,7 @@ CD_PROFILE_PATH = "quadsil.profile_path"
 CD_PARAMETERS = "quadsil.parameters"
 CD_RUN_INFO = "quadsil.run_info"
 CD_RECOVERED = "quadsil.recovered"
-#: JSON {topic: messages the recorder never got (the middleware's "message lost" count)}; absent: none lost
+#: JSON {topic: samples missing between the first and last recorded (the gaps in the gate topic's stamps)}; absent: none
 CD_LOST = "quadsil.lost_messages"
 
 

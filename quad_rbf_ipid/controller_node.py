@@ -77,7 +77,8 @@ from quad_rbf_ipid.messages import (
 from quad_rbf_ipid.reference_path import ReferencePathPublisher, touches_path
 from quad_rbf_ipid.scheduling import apply_scheduling, freeze_heap
 from quad_rbf_ipid.sample_guard import DUPLICATE, JUMP, RESYNC_AHEAD, RESYNC_BACK, SampleGuard
-from quad_rbf_ipid.profile import CONTROLLER_SCHEMA, ProfileError, controller_params, controller_schema
+from quad_rbf_ipid.profile import (CONTROLLER_SCHEMA, ProfileError, controller_params, controller_params_changed,
+                                   controller_schema)
 from quad_rbf_ipid.ros_params import declare_schema, format_value, make_on_set_callback, params_help, summary
 from quad_rbf_ipid.ros_runtime import (
     LazyPublisher, NodeBase, PeriodStats, Session, build_arg_parser, lockstep_qos, run_executable, spin_until,
@@ -208,27 +209,37 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         """The cross-field check of a live set: the parameters, and a switch to another law is built (and
         its signals checked, the law contract) before the set is accepted: a law that cannot be built
         refuses the set with the reason and the old law keeps running (all-or-nothing)."""
-        p = controller_params(values)
+        changed = {k: v for k, v in values.items() if k not in self.values or self.values[k] != v}
+        p = controller_params_changed(self.law.params, self.values, changed)   # = controller_params(values)
         self._checked_params = p                               # the last check before a set is staged
         if p.variant != self.law.params.variant:
             law = make_law(p)                                  # LawError (a ValueError): the set is refused
             self._staged_law = (p.variant, law)
 
     def _stage(self, changes: dict[str, Any]) -> None:
-        """Accepted by the on-set callback: applied at the next step boundary.  A trajectory change
-        republishes the reference path now (stamped with the last sample's time)."""
+        """Accepted by the on-set callback: in force from the next step on.  A trajectory change
+        republishes the reference path now (stamped with the last sample's time).
+
+        The set is applied here, between two steps, not at the start of the next one: the parameter
+        services and the odometry callback share the node's default (mutually exclusive) callback group,
+        so no step runs meanwhile under any executor, and the law sees exactly what a step-boundary
+        apply gives it.  Done here, the set's work is off the next answer's path: applied in the
+        step, it made that answer and the one after it late in realtime (issue #23)."""
         self._staged.update(changes)
         # the parameters :meth:`_check_set` built of exactly these values (values + staged + changes), so
-        # the step that applies them does not build them again
+        # the apply does not build them again
         self._staged_params, self._checked_params = self._checked_params, None
         if touches_path(changes):
             ns = 0 if self._last_k is None else self._last_k * self.h_ns
             self.ref_path.publish({**self.values, **self._staged}, ns)
+        self._apply_staged()
+        if self._applied_note is not None:
+            note, self._applied_note = self._applied_note, None
+            loop_log.info(self.get_logger(), note)
 
     def _apply_staged(self) -> None:
-        """The staged changes into the law, at a step boundary: only what must happen there (the law's
-        new parameters); building them happened when the set came (:meth:`_stage`) and the log line is
-        said after the step's command is out (:meth:`_step`), so a live set costs the answer ~nothing."""
+        """The staged changes into the law, between steps (:meth:`_stage`; :meth:`_step` applies what is
+        still staged first): only the law's new parameters, built when the set came (:meth:`_check_set`)."""
         changes, self._staged = self._staged, {}
         staged_law, self._staged_law = self._staged_law, None
         p, self._staged_params = self._staged_params, None

@@ -104,3 +104,66 @@ def test_the_built_in_parts_are_declared_once_and_the_schema_follows():
     p = updated(ControllerParams(), {"robust.threshold": (0.2,) * 4, "variant": "pid"})
     assert p.robust.threshold == (0.2,) * 4 and p.variant == "pid" and p.ipid == ControllerParams().ipid
     assert controller_params({"robust.threshold": [0.2] * 4}).robust.threshold == (0.2,) * 4
+
+
+def _perturbed(spec, rng):
+    """Another value for ``spec``: mostly valid (in range), sometimes one the checks refuse."""
+    import math
+    from quad_rbf_ipid.profile import BOOL, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING
+
+    def num(x):
+        y = x * rng.uniform(0.5, 1.5) + rng.uniform(-0.1, 0.1)
+        if rng.random() < 0.8:                       # keep it in range
+            lo = -math.inf if spec.lo is None else spec.lo
+            hi = math.inf if spec.hi is None else spec.hi
+            y = min(max(y, lo + 1e-6 if spec.lo_open or lo > -math.inf else lo), hi)
+        return y
+    if spec.type == DOUBLE:
+        return num(spec.default)
+    if spec.type == DOUBLE_ARRAY:
+        return [num(x) for x in spec.default]
+    if spec.type == INTEGER:
+        return int(spec.default) + rng.choice([-1, 1])
+    if spec.type == BOOL:
+        return not spec.default
+    if spec.type == STRING and spec.choices:
+        return rng.choice(spec.choices)
+    return spec.default
+
+
+@pytest.mark.parametrize("variant", ["proposed", "pid", "adrc", "px4_cascade"])
+def test_a_live_sets_incremental_build_is_the_whole_build(variant):
+    """The controller checks a live set with controller_params_changed (the changed fields only, issue #23):
+    it must give what the whole build gives, values and refusals alike, for any set of changes."""
+    import random
+
+    from quad_rbf_ipid.profile import controller_params_changed, controller_schema
+
+    rng = random.Random(7)
+    schema = controller_schema(variant)
+    base = {k: s.default for k, s in schema.items()}
+    base["variant"] = variant
+    p = controller_params(base)
+    keys = [k for k, s in schema.items() if (s.field is not None or s.law is not None) and k != "variant"]
+    assert len(keys) > 20
+    refused = 0
+    for _ in range(300):
+        changes = {k: _perturbed(schema[k], rng) for k in rng.sample(keys, rng.choice([1, 1, 2, 3, 6]))}
+        if rng.random() < 0.1:                        # a cross-field rule broken: refused by both builds
+            changes["saturation.u_z_min"] = merged_max = {**base, **changes}["saturation.u_z_max"] + 1.0
+            assert merged_max > 0
+        if rng.random() < 0.05:
+            changes["rbf.w0"] = [0.1]                 # not one weight per centre
+        merged = {**base, **changes}
+        try:
+            want = controller_params(merged)
+        except ProfileError as exc:
+            refused += 1
+            with pytest.raises(ProfileError) as got:
+                controller_params_changed(p, base, changes)
+            assert (str(got.value), got.value.key) == (str(exc), exc.key)
+            continue
+        assert controller_params_changed(p, base, changes) == want, changes
+    assert 0 < refused < 300                          # both kinds were tried
+    other = next(v for v in ("pid", "proposed") if v != variant)
+    assert controller_params_changed(p, base, {"variant": other}) == controller_params({**base, "variant": other})

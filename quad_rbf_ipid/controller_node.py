@@ -49,8 +49,8 @@ previous stepped sample when samples were missed); when a report is missing
 the law uses its own memory (counted).
 
 Parameters come from ``CONTROLLER_SCHEMA`` (``quad_rbf_ipid.profile``); live
-changes are validated in the on-set callback, staged, and applied with
-:meth:`Controller.set_params` at the next step boundary (never mid-step).
+changes are validated in the on-set callback and applied there with
+:meth:`Controller.set_params`, between two steps (never mid-step): in force from the next step.
 
 Topics and messages are exchanged as serialized CDR bytes (raw subscriptions,
 ``publish(bytes)``) through the codecs of :mod:`quad_rbf_ipid.messages`: the

@@ -38,7 +38,9 @@ kernel).  Each late sample (from the plant's sample log: the command held over [
 answer sample k) is then matched against those stalls: "during a stall" if a probe on either core lost
 >= 200 us within [t_k - 0.2 ms, t_k + 1.2 ms] (tick times from the bag's odometry: t_k = origin + k h,
 origin the 1st percentile of receive time - k h).  The probe costs each core a few us a millisecond;
-by hand, the plant then also writes its sample log (``log_path``).
+by hand, the plant then also writes its sample log (``log_path``).  The same sample log is also held
+against the live sets (the controller's "parameters applied at step k" lines): how many sets had a late
+sample within 3 steps, and how many late samples were that near a set.
 
 Nothing is asserted: the machine may be shared, the figures are what they are.
 """
@@ -337,8 +339,35 @@ def one_run(out: Path, profile: str, duration: float, domain_id: int, cpu_priori
             "tick_jitter_p99_us": (s.get("realtime") or {}).get("jitter_p99_us"),
             "tick_worst_us": (s.get("realtime") or {}).get("jitter_max_us"),
             "rate_hz": (s.get("realtime") or {}).get("rate_hz"),
-            **({"probe": _late_in_stalls(out, stalls, (s.get("realtime") or {}).get("first_tick_wall_ns"))}
-               if noise_probe else {})}
+            **({"probe": _late_in_stalls(out, stalls, (s.get("realtime") or {}).get("first_tick_wall_ns")),
+                "sets": _late_near_sets(out)} if noise_probe else {})}
+
+
+#: A late sample this many steps or fewer from a live set's step counts as near it
+NEAR_SET_STEPS = 3
+
+
+def _late_near_sets(out: Path) -> dict[str, Any] | None:
+    """The live sets of the run (the controller's "parameters applied at step k" lines) against its late
+    samples (``out/samples.npz``): how many sets had a late sample within :data:`NEAR_SET_STEPS` steps, and
+    how many late samples were that near a set.  None without the sample log or the controller's log."""
+    import re
+
+    import numpy as np
+
+    samples = out / "samples.npz"
+    logs = sorted(out.glob("**/controller.log"))
+    if not samples.is_file() or not logs:
+        return None
+    ck = np.load(samples)["command_k"]
+    late = np.flatnonzero(ck != np.arange(len(ck)))
+    sets = np.asarray([int(m) for m in re.findall(r"parameters applied at step k = (\d+)",
+                                                  logs[0].read_text(errors="replace"))], dtype=np.int64)
+    if not len(sets):
+        return {"sets": 0, "sets_with_late": 0, "late": int(len(late)), "late_near_set": 0}
+    near = np.abs(late[:, None] - sets[None, :]) <= NEAR_SET_STEPS
+    return {"sets": int(len(sets)), "sets_with_late": int(near.any(axis=0).sum()), "late": int(len(late)),
+            "late_near_set": int(near.any(axis=1).sum())}
 
 
 class _Kept:
@@ -411,6 +440,11 @@ def _summary(rows: list[dict[str, Any]], how: str) -> bool:
               f"(worst {max(p['stall_worst_us'] for p in probed):.0f} us); {hit} of {late} late samples "
               f"({100.0 * hit / late if late else 0.0:.0f} %) fell within one, against {chance:.1f} % of all samples "
               "(chance)")
+    sets = [r["sets"] for r in done if r.get("sets")]
+    if sets and sum(x["sets"] for x in sets):
+        print(f"{'':8s}  live sets: {sum(x['sets_with_late'] for x in sets)} of {sum(x['sets'] for x in sets)} had a "
+              f"late sample within {NEAR_SET_STEPS} steps; {sum(x['late_near_set'] for x in sets)} of "
+              f"{sum(x['late'] for x in sets)} late samples were that near a set")
     return ok
 
 

@@ -49,8 +49,9 @@ previous stepped sample when samples were missed); when a report is missing
 the law uses its own memory (counted).
 
 Parameters come from ``CONTROLLER_SCHEMA`` (``quad_rbf_ipid.profile``); live
-changes are validated in the on-set callback and applied there with
-:meth:`Controller.set_params`, between two steps (never mid-step): in force from the next step.
+changes are validated in the on-set callback, staged, and applied with
+:meth:`Controller.set_params` right after the next step's command is out (never mid-step; see
+``ControllerNode._stage``).
 
 Topics and messages are exchanged as serialized CDR bytes (raw subscriptions,
 ``publish(bytes)``) through the codecs of :mod:`quad_rbf_ipid.messages`: the
@@ -118,7 +119,7 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         self._staged_law: tuple[str, Any] | None = None    # (variant, its law, built when the set came)
         self._staged_params: Any = None        # ControllerParams of values + staged, built when the set came
         self._checked_params: Any = None       # ... as the set's check built them, until the set is staged
-        self._applied_note: str | None = None  # the log line of changes applied this step (said after it)
+        self._applied_note: str | None = None  # the log line of the changes just applied (said after them)
         self.add_on_set_parameters_callback(make_on_set_callback(
             self.schema, lambda: {**self.values, **self._staged}, self._stage, self._check_set,
             may_import=bool(self.values["allow_live_imports"])))
@@ -217,14 +218,15 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
             self._staged_law = (p.variant, law)
 
     def _stage(self, changes: dict[str, Any]) -> None:
-        """Accepted by the on-set callback: in force from the next step on.  A trajectory change
-        republishes the reference path now (stamped with the last sample's time).
+        """Accepted by the on-set callback: applied right after the next step's answer is out, so in force
+        from the step after it (before the first step: at once).  A trajectory change republishes the
+        reference path now (stamped with the last sample's time).
 
-        The set is applied here, between two steps, not at the start of the next one: the parameter
-        services and the odometry callback share the node's default (mutually exclusive) callback group,
-        so no step runs meanwhile under any executor, and the law sees exactly what a step-boundary
-        apply gives it.  Done here, the set's work is off the next answer's path: applied in the
-        step, it made that answer and the one after it late in realtime (issue #23)."""
+        Why after an answer: the set comes at any moment of the 1 kHz period, and a sample arriving while
+        the set's callback runs waits for it.  Applying the set in that callback (or at the start of the
+        next step) made that sample, and often the next, late in realtime (issue #23); right after an
+        answer the period has its idle part ahead.  The log line "parameters applied at step k" names
+        the step it is in force from, which is what ``quadsil replay`` follows."""
         self._staged.update(changes)
         # the parameters :meth:`_check_set` built of exactly these values (values + staged + changes), so
         # the apply does not build them again
@@ -232,14 +234,19 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         if touches_path(changes):
             ns = 0 if self._last_k is None else self._last_k * self.h_ns
             self.ref_path.publish({**self.values, **self._staged}, ns)
-        self._apply_staged()
+        if self._last_k is None:                 # no step yet (nor a loop to keep in time)
+            self._apply_staged()
+            self._say_applied()
+
+    def _say_applied(self) -> None:
+        """The "parameters applied at step k" line of the last apply, if any."""
         if self._applied_note is not None:
             note, self._applied_note = self._applied_note, None
-            loop_log.info(self.get_logger(), note)
+            loop_log.info(self.get_logger(), note)      # ~12 us; rclpy's own info() ~350 us (loop_log)
 
     def _apply_staged(self) -> None:
-        """The staged changes into the law, between steps (:meth:`_stage`; :meth:`_step` applies what is
-        still staged first): only the law's new parameters, built when the set came (:meth:`_check_set`)."""
+        """The staged changes into the law, between steps (:meth:`_stage`): only the law's new parameters,
+        built when the set came (:meth:`_check_set`)."""
         changes, self._staged = self._staged, {}
         staged_law, self._staged_law = self._staged_law, None
         p, self._staged_params = self._staged_params, None
@@ -265,8 +272,6 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
     def _step(self, k: int, ns: int, state: Sequence[float], samples: int) -> bytes:
         """Controller.step for sample k (``samples`` periods after the last stepped one); publish the
         command (+ signals); return the command bytes."""
-        if self._staged:
-            self._apply_staged()
         if samples > APPLIED_RING:
             samples = 1                         # a resumed stream: differences over one period
         self._gap_run = self._gap_run + 1 if samples > 1 else 0
@@ -318,9 +323,9 @@ class ControllerNode(NodeBase):  # type: ignore[misc,valid-type]
         self.steps += 1
         self._last_k = k
         self._last_cmd = cmd
-        if self._applied_note is not None:      # after the command: logging is not the answer's business
-            note, self._applied_note = self._applied_note, None
-            loop_log.info(self.get_logger(), note)      # ~12 us; rclpy's own info() ~350 us (loop_log)
+        if self._staged:                        # a set since the last step, in force from the next one:
+            self._apply_staged()                # applied now that the answer is out (see _stage)
+            self._say_applied()
         return cmd
 
     def _publish(self, pub: Any, data: bytes) -> None:

@@ -12,8 +12,9 @@ plays the plant's part in lockstep:
    ones left out, as in the headless replay) it publishes ``/clock`` and the *recorded bytes* of the
    ``odom`` message, then waits for the node's ``rotor_speeds`` answer with that stamp;
 3. a parameter changed live during the recorded run is set on the node through its parameter
-   service (``SetParameters``, what ``ros2 param set`` calls) before the sample whose step it was
-   applied at;
+   service (``SetParameters``, what ``ros2 param set`` calls) so that it is in force from the step it
+   was in force from in the recording: before the sample ahead of that step, since the node applies
+   a set right after its next answer (before the first sample, for a change in force from it);
 4. the answers (and ``controller/internals`` U) are diffed against the recorded ones exactly as the
    headless replay does (:func:`sim_node.bag.through_law.diff`).
 
@@ -146,10 +147,10 @@ def _drive(prep: Prepared, dom: int, env: Mapping[str, str], proc: subprocess.Po
         h_ns = step_ns(prep.h)
         rcodec = RotorSpeedsCodec()
         w_rows = []
-        last_k = None
         total = len(prep.samples)
-        for i, (k, ns, _state, raw) in enumerate(prep.samples):
-            for kc in prep.due(k, last_k):
+
+        def set_live(kcs: list[int]) -> None:
+            for kc in kcs:
                 change = [Parameter(name, value=list(v) if isinstance(v, tuple) else v)
                           for name, v in prep.schedule[kc].items()]
                 fut = client.set_parameters(change)
@@ -157,11 +158,17 @@ def _drive(prep: Prepared, dom: int, env: Mapping[str, str], proc: subprocess.Po
                 bad = [r.reason for r in fut.result().results if not r.successful]
                 if bad:
                     raise ReplayError(f"the controller node rejected the recorded change before k = {kc}: {bad}")
+
+        ks = [s[0] for s in prep.samples]
+        if ks:
+            set_live(prep.due(ks[0], None))  # before the node's first step: in force from it
+        for i, (k, ns, _state, raw) in enumerate(prep.samples):
+            if i + 1 < len(ks):              # the node applies a set right after its next answer, so a
+                set_live(prep.due(ks[i + 1], k))   # change in force from the next sample is set before this one
             clock_pub.publish(encode_clock(k * h_ns))
             odom_pub.publish(raw)
             spin_until(lambda: ns in answers, ANSWER_TIMEOUT_S, f"to sample k = {k} (t = {k * prep.h:.3f} s)")
             w_rows.append(rcodec.decode_speeds(answers[ns])[1])
-            last_k = k
             if progress is not None and (i + 1) % 500 == 0:
                 progress(i + 1, total)
         last_ns = prep.samples[-1][1] if prep.samples else None

@@ -377,27 +377,41 @@ def controller_schema(variant: Any = None) -> dict[str, ParamSpec]:
     return {**CONTROLLER_SCHEMA, **make_schema(extra)}
 
 
-def controller_params(values: Mapping[str, Any]) -> ControllerParams:
-    """Build :class:`ControllerParams` from validated ROS parameter values (defaults fill gaps)."""
-    changes: dict[str, Any] = {}
+def _fields_of(schema: Schema, values: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """What ``values`` (ROS names; those not in ``schema`` left out) feed: ControllerParams fields or
+    ``part.field`` (PARTS), and the law's own parameters (``law_params``); lists as tuples."""
+    fields_: dict[str, Any] = {}
     law: dict[str, Any] = {}
-    variant = values.get("variant", CONTROLLER_SCHEMA["variant"].default)
-    for name, spec in controller_schema(variant).items():
-        if spec.law is not None:
-            v = values.get(name, spec.default)
-            law[name] = tuple(v) if isinstance(v, list) else v
-        if spec.field is None:
+    for name, v in values.items():
+        spec = schema.get(name)
+        if spec is None:
             continue
-        v = values.get(name, spec.default)
-        changes[spec.field] = tuple(v) if isinstance(v, list) else v       # a field, or part.field (PARTS)
+        v = tuple(v) if isinstance(v, list) else v
+        if spec.law is not None:
+            law[name] = v
+        if spec.field is not None:
+            fields_[spec.field] = v
+    return fields_, law
+
+
+def _built(base: ControllerParams, fields_: Mapping[str, Any]) -> ControllerParams:
+    """``base`` with ``fields_`` (:func:`updated`), its refusals as :class:`ProfileError`, then the
+    cross-field rules."""
     try:
-        p = updated(ControllerParams(law_params=law), changes)
+        p = updated(base, fields_)
     except PartError as exc:               # a part's cross-field rules (its __post_init__)
         raise ProfileError(str(exc), key=exc.part) from None
     except ValueError as exc:
         raise ProfileError(str(exc), key="variant") from None
     check_controller_consistency(p)
     return p
+
+
+def controller_params(values: Mapping[str, Any]) -> ControllerParams:
+    """Build :class:`ControllerParams` from validated ROS parameter values (defaults fill gaps)."""
+    schema = controller_schema(values.get("variant", CONTROLLER_SCHEMA["variant"].default))
+    fields_, law = _fields_of(schema, {name: values.get(name, spec.default) for name, spec in schema.items()})
+    return _built(ControllerParams(law_params=law), fields_)
 
 
 def controller_params_changed(p: ControllerParams, values: Mapping[str, Any],
@@ -408,32 +422,10 @@ def controller_params_changed(p: ControllerParams, values: Mapping[str, Any],
     A change of ``variant`` (another law, maybe another parameter table) is built whole."""
     if changes.get("variant", p.variant) != p.variant:
         return controller_params({**values, **changes})
-    schema = controller_schema(p.variant)
-    top: dict[str, Any] = {}
-    law: dict[str, Any] | None = None
-    for name, v in changes.items():
-        spec = schema.get(name)
-        if spec is None:
-            continue
-        v = tuple(v) if isinstance(v, list) else v
-        if spec.law is not None:
-            if law is None:
-                law = dict(p.law_params)
-            law[name] = v
-        if spec.field is not None:
-            top[spec.field] = v
-    if law is not None:
-        top["law_params"] = law
-    if not top:
-        return p
-    try:
-        q = updated(p, top)
-    except PartError as exc:
-        raise ProfileError(str(exc), key=exc.part) from None
-    except ValueError as exc:
-        raise ProfileError(str(exc), key="variant") from None
-    check_controller_consistency(q)
-    return q
+    fields_, law = _fields_of(controller_schema(p.variant), changes)
+    if law:
+        fields_["law_params"] = {**p.law_params, **law}
+    return _built(p, fields_) if fields_ else p
 
 
 def check_controller_consistency(p: ControllerParams) -> None:

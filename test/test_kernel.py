@@ -503,11 +503,17 @@ def aot_module(tmp_path_factory):
 @pytest.mark.cli                           # the fixture may run the C compiler (a process)
 @pytest.mark.parametrize("variant", ["proposed", "pid", "adrc", "px4_cascade"])
 @pytest.mark.parametrize("trajectory", ["spiral", "step"])
+@pytest.mark.parametrize("profile", ["tuned", "hummingbird"])
 def test_the_ahead_of_time_build_equals_the_jit_kernel_bit_for_bit(profiles, aot_module, monkeypatch, variant,
-                                                                   trajectory):
-    """The kernel_aot build is the same code through the same compiler: every recorded series of a run
-    is identical to the JIT kernel's (and so to the reference at 1e-9, like the JIT kernel)."""
-    plant, cp = profiles["tuned"]
+                                                                   trajectory, profile):
+    """The kernel_aot build is the same code through the same compiler for the same CPU: every recorded
+    series of a run is identical to the JIT kernel's (and so to the reference at 1e-9, like the JIT
+    kernel), on the Eq. 5 plant and on the rigid body (aerodynamics, motor lag: its libm calls, rounding)."""
+    if profile in profiles:
+        plant, cp = profiles[profile]
+    else:
+        prof = load(profile)
+        plant, cp = plant_from_profile(prof), prof.controller()
     cp = replace(cp, variant=variant, trajectory_type=trajectory)
     monkeypatch.setitem(K._STATE, "aot", aot_module)
     monkeypatch.setitem(K._STATE, "jit", False)            # numba not loaded: the build serves one core
@@ -563,6 +569,34 @@ def test_a_build_for_another_kernel_source_is_never_loaded(aot_module, tmp_path,
     with open(edited / "plant.py", "a") as f:
         f.write("\n# edited\n")
     assert kernel_aot.load(where) is None
+
+
+@pytest.mark.cli
+def test_a_build_for_another_cpu_is_never_loaded(aot_module, monkeypatch):
+    """The build is compiled for this machine's CPU (as numba's JIT is) and its file name carries that CPU
+    (model and instruction-set flags, kernel_aot.cpu_identity): a venv copied to a machine with another CPU,
+    or one with a flag less, finds no build (numba's JIT serves) instead of running instructions that CPU
+    may not have; without /proc/cpuinfo the build is for the generic architecture."""
+    from sim_node.experiments import kernel_aot
+
+    where = Path(aot_module.__file__).parent
+    identity = kernel_aot.cpu_identity
+    here = identity()
+    assert kernel_aot.load(where) is not None
+    if here:
+        assert kernel_aot.target_cpu() == "host" and "flags=" in here
+        fewer = here.replace(" avx2", "").replace(" sse4_2", "").replace(" neon", "") + " "
+        for other in (here.replace("model name=", "model name=Other "), fewer):
+            monkeypatch.setattr(kernel_aot, "cpu_identity", lambda cpuinfo=None, o=other: o)
+            assert kernel_aot.load(where) is None
+        monkeypatch.setattr(kernel_aot, "cpu_identity", lambda cpuinfo=None: here)
+        assert kernel_aot.load(where) is not None
+    assert kernel_aot.target_cpu("") == ""
+    text = ("processor\t: 0\nvendor_id\t: GenuineIntel\ncpu family\t: 6\nmodel\t\t: 85\n"
+            "model name\t: Xeon\nflags\t\t: fpu sse2  avx2\n\nprocessor\t: 1\nflags\t\t: fpu\n")
+    assert identity(text).startswith("vendor_id=GenuineIntel; cpu family=6; model=85; model name=Xeon; "
+                                     "flags=fpu sse2 avx2;")
+    assert identity("processor : 0\nmodel name : x\n") == ""
 
 
 @pytest.mark.cli

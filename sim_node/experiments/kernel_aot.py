@@ -11,8 +11,11 @@ extension module whose import needs numpy only:
   helpers ``seed_streams``, ``fill_refs``, ``fill_sines`` with the array types the kernel passes them;
 * :func:`prepare_jit` (run by the same command after the build): numba's cache filled with every
   JIT entry point the commands use, the parallel batches included, so no user command compiles;
-* :func:`load`: that module, if one was built for this very kernel source, numpy version and Python
-  (the file name carries a hash of the three), else None.  The kernel then uses numba as before.
+* :func:`load`: that module, if one was built for this very kernel source, numpy version, Python and
+  CPU (the file name carries a hash of the four), else None.  The kernel then uses numba as before.
+
+The build is compiled for this machine's CPU, as numba's JIT is (:func:`target_cpu`), so both run the
+same instructions; a venv copied to a machine with another CPU finds no build for it and uses numba.
 
 It is the kernel's own code compiled by the same compiler, not a third implementation: the kernel
 tests hold whichever path a run takes to the reference at 1e-9, and a test holds the ahead-of-time
@@ -51,16 +54,52 @@ SIGNATURES = {
 _KERNEL = Path(__file__).resolve().parent / "kernel"
 
 
+#: /proc/cpuinfo's fields that name a CPU and what it can run (:func:`cpu_identity`)
+_CPU_FIELDS = ("vendor_id", "cpu family", "model", "model name", "flags")
+
+
+def cpu_identity(cpuinfo: str | None = None) -> str:
+    """This machine's CPU as the build is compiled for it: the first processor's vendor, family, model,
+    model name and instruction-set flags from ``/proc/cpuinfo`` (``cpuinfo``: that file's text), and
+    ``NUMBA_CPU_NAME`` / ``NUMBA_CPU_FEATURES`` when set; "" when the file is not there (not Linux).
+    Read without importing numba or llvmlite (the build's point is a process that imports neither)."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text(errors="replace")
+        except OSError:
+            return ""
+    fields: dict[str, str] = {}
+    for line in cpuinfo.split("\n\n", 1)[0].splitlines():
+        key, sep, value = line.partition(":")
+        if sep and key.strip() in _CPU_FIELDS:
+            fields.setdefault(key.strip(), " ".join(value.split()))
+    if "flags" not in fields:
+        return ""
+    env = os.environ
+    return "; ".join([*(f"{k}={fields.get(k, '')}" for k in _CPU_FIELDS),
+                      f"NUMBA_CPU_NAME={env.get('NUMBA_CPU_NAME', '')}",
+                      f"NUMBA_CPU_FEATURES={env.get('NUMBA_CPU_FEATURES', '')}"])
+
+
+def target_cpu(identity: str | None = None) -> str:
+    """The CPU model the build is compiled for: ``host`` (this CPU, as numba's JIT compiles; numba's
+    ``NUMBA_CPU_NAME`` wins when set) when :func:`cpu_identity` knows the CPU, else "" (numba.pycc's
+    generic x86-64 / aarch64: slower, but it runs anywhere the architecture does)."""
+    return "host" if (cpu_identity() if identity is None else identity) else ""
+
+
 def tag() -> str:
     """Hash of what the build depends on: the kernel's sources (every file of the package,
-    :func:`sim_node.experiments.kernel.build.source_hash`), numpy's version, Python's version and the
-    machine (the module name carries it, so a stale build is never loaded)."""
+    :func:`sim_node.experiments.kernel.build.source_hash`), numpy's version, Python's version, the
+    architecture and the CPU it is compiled for (:func:`cpu_identity`): the module name carries it, so a
+    stale build, or one made on another CPU (a venv copied to another machine), is never loaded."""
     import numpy
 
     from sim_node.experiments.kernel.build import source_hash
 
     h = hashlib.sha256(source_hash(_KERNEL).encode())
     h.update(f"{numpy.__version__} {sys.version} {platform.machine()} {sorted(SIGNATURES.items())}".encode())
+    h.update(f" {cpu_identity()}".encode())
     return h.hexdigest()[:16]
 
 
@@ -156,6 +195,10 @@ def build(where: Path | None = None, *, quiet: bool = False) -> Path:
     where.mkdir(parents=True, exist_ok=True)
     name = module_name()
     cc = CC(name)
+    # for this CPU, as numba's JIT compiles (numba.pycc's default is the generic architecture: 4-5 %
+    # slower on one run, hummingbird pid 1.00-1.05 M against 1.04-1.11 M steps/s, 8 processes each
+    # alternated, doc/results/speed.md); the tag names the CPU, so no other CPU loads this build
+    cc.target_cpu = target_cpu()
     # compiled into a private folder beside the final place (same file system), then renamed into
     # place: a reader never sees a half-written file under the final name (an interrupted build
     # leaves no build); the integrity record (size, SHA-256) goes first, so load() can check it

@@ -44,9 +44,9 @@ def _aot() -> Any:
 
 def _one_core_build() -> Any:
     """The ahead-of-time build, for one-core work, unless numba's kernel is already loaded in this
-    process (a batch ran: tuning, sweeps, benchmarks): that one is then faster (compiled for this
-    CPU, glibc's exp core; measured one core, noisy 350 vs 450 ns per step, quiet 285 vs 325) and
-    costs nothing more to use.  None: use numba's."""
+    process (a batch ran: tuning, sweeps, benchmarks): that one is then as fast or faster (both are
+    compiled for this CPU; the JIT calls glibc's exp core, kernel.build._direct_libm) and costs
+    nothing more to use.  None: use numba's."""
     if _STATE["jit"] and _STATE["warm"]:
         return None
     return _aot()

@@ -195,9 +195,9 @@ def build(where: Path | None = None, *, quiet: bool = False) -> Path:
     where.mkdir(parents=True, exist_ok=True)
     name = module_name()
     cc = CC(name)
-    # for this CPU, as numba's JIT compiles (numba.pycc's default is the generic architecture: 4-5 %
-    # slower on one run, hummingbird pid 1.00-1.05 M against 1.04-1.11 M steps/s, 8 processes each
-    # alternated, doc/results/speed.md); the tag names the CPU, so no other CPU loads this build
+    # for this CPU, as numba's JIT compiles (numba.pycc's default, the generic architecture, ran one run
+    # 7-12 % slower: benchmarks/bench_aot_target.py, doc/results/speed.md); the tag names the CPU, so no
+    # other CPU loads this build
     cc.target_cpu = target_cpu()
     # compiled into a private folder beside the final place (same file system), then renamed into
     # place: a reader never sees a half-written file under the final name (an interrupted build

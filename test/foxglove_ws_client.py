@@ -48,8 +48,10 @@ class Client:
         end = time.monotonic() + timeout
         while True:
             try:
-                self.ws = connect(f"ws://{host}:{port}", subprotocols=list(SUBPROTOCOLS), open_timeout=5,
-                                  max_size=None)
+                # websockets' context-manager form (the direct one is deprecated in websockets 17)
+                self._session = connect(f"ws://{host}:{port}", subprotocols=list(SUBPROTOCOLS), open_timeout=5,
+                                        max_size=None)
+                self.ws = self._session.__enter__()
                 break
             except (OSError, Exception) as exc:  # noqa: BLE001 - refused while the server starts
                 if time.monotonic() > end:
@@ -149,7 +151,7 @@ class Client:
         self.send("subscribeParameterUpdates", parameterNames=names)
 
     def close(self) -> None:
-        self.ws.close()
+        self._session.__exit__(None, None, None)          # closes the connection
         self._thread.join(5)
 
 

@@ -61,7 +61,8 @@ _CPU_FIELDS = ("vendor_id", "cpu family", "model", "model name", "flags")
 def cpu_identity(cpuinfo: str | None = None) -> str:
     """This machine's CPU as the build is compiled for it: the first processor's vendor, family, model,
     model name and instruction-set flags from ``/proc/cpuinfo`` (``cpuinfo``: that file's text), and
-    ``NUMBA_CPU_NAME`` / ``NUMBA_CPU_FEATURES`` when set; "" when the file is not there (not Linux).
+    ``NUMBA_CPU_NAME`` / ``NUMBA_CPU_FEATURES`` when set; "" when the file is not there (not Linux) or
+    has no ``flags`` line (aarch64's names its features otherwise: the build stays generic there).
     Read without importing numba or llvmlite (the build's point is a process that imports neither)."""
     if cpuinfo is None:
         try:

@@ -13,7 +13,8 @@ machine may be shared, timings are noisy; the kernel's goals are
 * batch >= 5 000 000 run-steps/s on this machine (all cores);
 * the rigid body (``--rigid-profile``, default hummingbird: aerodynamics on): one run >= 1 000 000
   steps/s in the loop, a batch (Dryden wind, the sweep's variations) >= 3 000 000 run-steps/s on 2 cores,
-  printed as ratios to these goals (``--only-rigid``: just these figures);
+  printed as ratios to these goals (``--only-rigid``: just these figures), each beside a phase probe
+  (a fixed Eq. 5 run timed before each call: a shared VM's speed comes in phases);
 * a 10 000-run sweep <= 1 minute; ``quadsil tune --trials 400`` for two
   controllers <= 2 minutes (``--robust 32``: <= 10 minutes).
 
@@ -65,6 +66,42 @@ def wall(cmd: list[str], env: dict[str, str] | None = None) -> float:
     return time.perf_counter() - t0
 
 
+class PhaseProbe:
+    """A fixed one-core workload timed right before each call of a figure: the paper profile's proposed
+    law, one 2 s run in the loop, best of 3 [steps/s].  A shared VM's speed comes in phases (on the
+    development VM two, about 2x apart, lasting seconds to minutes: doc/results/speed.md); each call's
+    figure over the probe just before it is comparable across phases and machines."""
+
+    def __init__(self) -> None:
+        from sim_node.experiments import kernel
+        from sim_node.plant.config import load, plant_from_profile
+
+        prof = load("paper")
+        self._kernel = kernel
+        self._case = kernel.Case(replace(plant_from_profile(prof), duration=2.0), prof.controller())
+        kernel.simulate_many([self._case], steps=10, parallel=False)
+        self.rates: list[float] = []
+        self.ratios: list[float] = []
+
+    def __call__(self) -> None:
+        best = 0.0
+        for _ in range(3):
+            t0 = time.perf_counter()
+            (r,) = self._kernel.simulate_many([self._case], parallel=False)
+            best = max(best, r.steps / (time.perf_counter() - t0))
+        self.rates.append(best)
+
+    def after(self, figure: float) -> None:
+        """The call just timed gave ``figure``: its ratio to the probe taken before it."""
+        self.ratios.append(figure / self.rates[-1])
+
+    def line(self) -> None:
+        line("  phase probe before each call: Eq. 5 paper run, one core [steps/s]",
+             f"{statistics.median(self.rates):,.0f}", "",
+             f"range {min(self.rates):,.0f}-{max(self.rates):,.0f}; figure / probe per call: median "
+             f"{statistics.median(self.ratios):.2f}, range {min(self.ratios):.2f}-{max(self.ratios):.2f}")
+
+
 def rigid_figures(a: argparse.Namespace, cores: int) -> None:
     """Section 4b: the rigid-body figures against issue 25 §6's goals (1 M steps/s one run, 3 M batch)."""
     from sim_node.experiments import kernel
@@ -86,15 +123,19 @@ def rigid_figures(a: argparse.Namespace, cores: int) -> None:
     rcase = kernel.Case(rplant, rpid)
     kernel.simulate_many([rcase], steps=100, parallel=False)
     one = []
+    probe = PhaseProbe()
     for _ in range(a.rigid_reps):
+        probe()
         t0 = time.perf_counter()
         (r,) = kernel.simulate_many([rcase], parallel=False)
         one.append(r.steps / (time.perf_counter() - t0))
+        probe.after(one[-1])
     aero = "aero on" if rplant.rigid_body.aero else "aero off"
     build = "numba's JIT" if kernel.engines._one_core_build() is None else "AOT build"
     line(f"rigid body: one run in the loop, {rprof.name} ({aero}) {rplant.duration:g} s pid, {build} [steps/s]",
          f"{statistics.median(one):,.0f}", ">= 1,000,000",
          f"{statistics.median(one) / 1e6:.2f}x the goal; median of {len(one)}, best {max(one):,.0f}")
+    probe.line()
     gust = WindParams(type="dryden", velocity=(2.0, 0.0, 0.0), w20=5.0)
     kernel.set_threads(cores)
     for duration in dict.fromkeys(float(d) for d in a.rigid_durations.split(",") if d.strip()):
@@ -103,11 +144,14 @@ def rigid_figures(a: argparse.Namespace, cores: int) -> None:
                   for i in range(a.runs)]
         kernel.simulate_many(rcases[:4], steps=10)
         rates, stepping = [], []
+        probe = PhaseProbe()
         for _ in range(a.batch_reps):
+            probe()
             t0 = time.perf_counter()
             res = kernel.simulate_many(rcases)
             steps = sum(r.steps for r in res)
             rates.append(steps / (time.perf_counter() - t0))
+            probe.after(rates[-1])
             stepping.append(steps / (res[0].wall_s * len(res)))     # wall_s: the stepping's share per run
         line(f"rigid body: batch {a.runs} x {duration:g} s {rprof.name} pid, Dryden, variations, {cores} threads "
              "[run-steps/s]", f"{statistics.median(rates):,.0f}", ">= 3,000,000",
@@ -115,6 +159,7 @@ def rigid_figures(a: argparse.Namespace, cores: int) -> None:
              f"{sum(r.diverged for r in res)} diverged")
         line("  same, stepping only (no per-run packing) [run-steps/s]", f"{statistics.median(stepping):,.0f}",
              ">= 3,000,000", f"{statistics.median(stepping) / 3e6:.2f}x the goal; best {max(stepping):,.0f}")
+        probe.line()
 
 
 def main() -> None:  # noqa: C901 - a flat script

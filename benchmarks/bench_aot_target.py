@@ -2,7 +2,7 @@
 
     PYTHONPATH=. python benchmarks/bench_aot_target.py [--rounds 8] [--calls 7]
 
-Builds the kernel twice into temporary folders (``kernel_aot.build`` with ``target_cpu`` "host", what
+Builds the kernel twice into temporary folders (``kernel_aot.build`` with ``cpu`` "host", what
 ``make venv`` builds, and "" for the generic architecture), then times one run of each case below in a
 fresh process per build, the two alternated ``--rounds`` times (a process per figure: this VM's speed
 comes in phases of seconds to minutes, so the two must take turns).  Prints each process's median of
@@ -25,8 +25,7 @@ BUILD = r'''
 import sys
 from pathlib import Path
 from sim_node.experiments import kernel_aot
-kernel_aot.target_cpu = lambda identity=None: sys.argv[2]
-kernel_aot.build(Path(sys.argv[1]), quiet=True)
+kernel_aot.build(Path(sys.argv[1]), quiet=True, cpu=sys.argv[2])
 '''
 
 TIME = r'''

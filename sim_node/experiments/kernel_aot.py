@@ -177,8 +177,10 @@ def load(where: Path | None = None) -> Any:
     return mod if all(hasattr(mod, f) for f in SIGNATURES) else None
 
 
-def build(where: Path | None = None, *, quiet: bool = False) -> Path:
+def build(where: Path | None = None, *, quiet: bool = False, cpu: str | None = None) -> Path:
     """Compile the kernel's entry points into ``where`` (default :func:`build_dir`); returns the file.
+    ``cpu``: the CPU model to compile for (default :func:`target_cpu`; "" numba.pycc's generic one, what
+    benchmarks/bench_aot_target.py compares against).
 
     ``numba.pycc`` is pending deprecation in numba (0.57 on) with no replacement yet; the warning is
     silenced here.  A numba without it makes this raise, and headless runs keep numba's JIT kernel."""
@@ -199,7 +201,7 @@ def build(where: Path | None = None, *, quiet: bool = False) -> Path:
     # for this CPU, as numba's JIT compiles (numba.pycc's default, the generic architecture, ran one run
     # 7-12 % slower: benchmarks/bench_aot_target.py, doc/results/speed.md); the tag names the CPU, so no
     # other CPU loads this build
-    cc.target_cpu = target_cpu()
+    cc.target_cpu = target_cpu() if cpu is None else cpu
     # compiled into a private folder beside the final place (same file system), then renamed into
     # place: a reader never sees a half-written file under the final name (an interrupted build
     # leaves no build); the integrity record (size, SHA-256) goes first, so load() can check it

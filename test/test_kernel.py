@@ -585,7 +585,10 @@ def test_a_build_for_another_cpu_is_never_loaded(aot_module, monkeypatch):
     assert kernel_aot.load(where) is not None
     if here:
         assert kernel_aot.target_cpu() == "host" and "flags=" in here
-        fewer = here.replace(" avx2", "").replace(" sse4_2", "").replace(" neon", "") + " "
+        head, _, rest = here.partition("flags=")
+        flags, sep, tail = rest.partition(";")
+        fewer = f"{head}flags={' '.join(flags.split()[:-1])}{sep}{tail}"           # the last flag left out
+        assert fewer != here
         for other in (here.replace("model name=", "model name=Other "), fewer):
             monkeypatch.setattr(kernel_aot, "cpu_identity", lambda cpuinfo=None, o=other: o)
             assert kernel_aot.load(where) is None

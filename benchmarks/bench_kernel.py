@@ -66,6 +66,15 @@ def wall(cmd: list[str], env: dict[str, str] | None = None) -> float:
     return time.perf_counter() - t0
 
 
+def one_run_rate(case: object) -> float:
+    """One timed call of ``case`` alone on one core (the kernel's one-core build) [steps/s]."""
+    from sim_node.experiments import kernel
+
+    t0 = time.perf_counter()
+    (r,) = kernel.simulate_many([case], parallel=False)
+    return r.steps / (time.perf_counter() - t0)
+
+
 class PhaseProbe:
     """A fixed one-core workload timed right before each call of a figure: the paper profile's proposed
     law, one 2 s run in the loop, best of 3 [steps/s].  A shared VM's speed comes in phases (on the
@@ -77,19 +86,13 @@ class PhaseProbe:
         from sim_node.plant.config import load, plant_from_profile
 
         prof = load("paper")
-        self._kernel = kernel
         self._case = kernel.Case(replace(plant_from_profile(prof), duration=2.0), prof.controller())
         kernel.simulate_many([self._case], steps=10, parallel=False)
         self.rates: list[float] = []
         self.ratios: list[float] = []
 
     def __call__(self) -> None:
-        best = 0.0
-        for _ in range(3):
-            t0 = time.perf_counter()
-            (r,) = self._kernel.simulate_many([self._case], parallel=False)
-            best = max(best, r.steps / (time.perf_counter() - t0))
-        self.rates.append(best)
+        self.rates.append(max(one_run_rate(self._case) for _ in range(3)))
 
     def after(self, figure: float) -> None:
         """The call just timed gave ``figure``: its ratio to the probe taken before it."""
@@ -126,9 +129,7 @@ def rigid_figures(a: argparse.Namespace, cores: int) -> None:
     probe = PhaseProbe()
     for _ in range(a.rigid_reps):
         probe()
-        t0 = time.perf_counter()
-        (r,) = kernel.simulate_many([rcase], parallel=False)
-        one.append(r.steps / (time.perf_counter() - t0))
+        one.append(one_run_rate(rcase))
         probe.after(one[-1])
     aero = "aero on" if rplant.rigid_body.aero else "aero off"
     build = "numba's JIT" if kernel.engines._one_core_build() is None else "AOT build"
@@ -218,11 +219,7 @@ def main() -> None:  # noqa: C901 - a flat script
     # 1. one run in the loop (law + plant; no series kept), and the reference loop on the same run
     case = kernel.Case(plant, cp)
     kernel.simulate_many([case], steps=100, parallel=False)
-    best = 0.0
-    for _ in range(5):
-        t0 = time.perf_counter()
-        (r,) = kernel.simulate_many([case], parallel=False)
-        best = max(best, r.steps / (time.perf_counter() - t0))
+    best = max(one_run_rate(case) for _ in range(5))
     ref = simulate(plant, cp)
     line(f"one run in the loop, {prof.name} {plant.duration:g} s, kernel [steps/s]", f"{best:,.0f}", ">= 500,000",
          f"{best / ref.steps_per_s:.0f}x reference ({ref.steps_per_s:,.0f} steps/s)")

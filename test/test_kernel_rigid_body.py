@@ -8,9 +8,11 @@ feedback, ground contact, aerodynamics off, off-diagonal inertia and the Eq. 5 p
 mixer, and the odometry sensor (one odometry per plant step; at a rate of its own it takes the reference).
 """
 
+import warnings
 from dataclasses import replace
 
 import numpy as np
+
 import pytest
 
 from sim_node.experiments import kernel as K
@@ -236,20 +238,41 @@ def test_fast_packing_is_the_readable_packing_byte_for_byte(vehicles, monkeypatc
     assert fast["I"][:, K.I_SENS].any() and fast["I"][:, K.I_TORQUE].any()
 
 
-@pytest.mark.parametrize("bad", [{"mass_scale": 0.0}, {"mass_scale": float("nan")}, {"mass_scale": float("inf")},
-                                 {"inertia_scale": (1.0, -0.5, 1.0)}, {"inertia_scale": (1.0, 1.0, 1e-30)}])
-def test_a_variation_no_vehicle_has_is_refused_as_by_the_reference(vehicles, bad):
-    """A variation that makes a vehicle no quadrotor is (mass 0, NaN or infinite, a negative or degenerate
-    inertia) is refused by packing with the reference's own error, as Variation.apply refuses it."""
+@pytest.mark.parametrize("bad", [{"mass_scale": 0.0}, {"mass_scale": -1.0}, {"mass_scale": float("nan")},
+                                 {"mass_scale": float("inf")}, {"inertia_scale": (1.0, -0.5, 1.0)},
+                                 {"inertia_scale": (1.0, float("nan"), 1.0)}])
+def test_a_variation_that_scales_mass_or_inertia_to_no_vehicle_is_refused_when_made(bad):
+    """A mass or inertia scale that is not finite and > 0 (no vehicle has such a mass) is refused when the
+    variation is made, with the field named, before any plant or packing sees it (Eq. 5's 1/m divided by
+    zero in the reference, and the kernel reported the run as diverged)."""
+    field = next(iter(bad))
+    with pytest.raises(ValueError, match=f"{field} must be"):
+        Variation(**bad)
+
+
+@pytest.mark.parametrize("half", [1.0, 1.5, -0.1, float("nan")])
+def test_a_sweep_range_that_would_draw_such_scales_is_refused(half):
+    """A mass or inertia half-range outside [0, 1) would draw scales <= 0: VariationSpec refuses it."""
+    for name in ("mass", "inertia"):
+        with pytest.raises(ValueError, match=f"{name} half-range must be in"):
+            VariationSpec(**{name: half})
+
+
+def test_a_degenerate_inertia_is_refused_as_by_the_reference_without_a_warning(vehicles):
+    """A variation whose scaled inertia the rigid body's check refuses (one axis 1e-30 of the others: a
+    degenerate matrix) is refused by packing with the reference's own error, both ways of packing, and
+    numpy prints no warning on the way (the rows are computed before they are checked)."""
     plant, cp = vehicles["hummingbird"]
-    v = Variation(**bad)
+    v = Variation(inertia_scale=(1.0, 1.0, 1e-30))
     with pytest.raises(ValueError) as ref:
         v.apply(plant)
     for readable in (False, True):
         cases = [K.Case(replace(plant, wind=WINDS["dryden"]), cp, draw_variation(VariationSpec(), 1, 0)),
                  K.Case(plant, cp, v)]
-        with pytest.raises(type(ref.value)) as exc:
-            K._alloc(cases, 100, False, readable=readable)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            with pytest.raises(type(ref.value)) as exc:
+                K._alloc(cases, 100, False, readable=readable)
         assert str(exc.value) == str(ref.value)
 
 

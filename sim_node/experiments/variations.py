@@ -60,6 +60,12 @@ class Variation:
     def __post_init__(self) -> None:
         if len(self.inertia_scale) != 3:
             raise ValueError("inertia_scale needs 3 values")
+        # a scale of the plant's mass or inertia makes a vehicle only when finite and > 0 (0 would divide by
+        # zero in Eq. 5's and the rigid body's 1/m, NaN would fly a NaN plant)
+        if not (math.isfinite(self.mass_scale) and self.mass_scale > 0.0):
+            raise ValueError(f"mass_scale must be finite and > 0, got {self.mass_scale!r}")
+        if not all(math.isfinite(v) and v > 0.0 for v in self.inertia_scale):
+            raise ValueError(f"inertia_scale must be 3 finite values > 0, got {tuple(self.inertia_scale)!r}")
         if len(self.noise_std) != 12 or len(self.initial_offset) != 12:
             raise ValueError("noise_std and initial_offset need 12 values")
         if int(self.delay_steps) != self.delay_steps or self.delay_steps < 0:
@@ -150,6 +156,10 @@ class VariationSpec:
         bad = [f for f in self.factors if f not in FACTORS]
         if bad:
             raise ValueError(f"unknown factor(s) {', '.join(bad)}; expected some of {', '.join(FACTORS)}")
+        for name in ("mass", "inertia"):       # a half-range of 1 or more would draw scales <= 0
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 <= v < 1.0):
+                raise ValueError(f"{name} half-range must be in [0, 1), got {v!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return jsonable(asdict(self))

@@ -14,7 +14,8 @@ machine may be shared, timings are noisy; the kernel's goals are
 * the rigid body (``--rigid-profile``, default hummingbird: aerodynamics on): one run >= 1 000 000
   steps/s in the loop, a batch (Dryden wind, the sweep's variations) >= 3 000 000 run-steps/s on 2 cores,
   printed as ratios to these goals (``--only-rigid``: just these figures), each beside a phase probe
-  (a fixed Eq. 5 run timed before each call: a shared VM's speed comes in phases);
+  (a fixed Eq. 5 run timed before each call: a shared VM's speed comes in phases), then the batch's
+  ceiling: the plant's step alone and the batch's random numbers alone, on the same threads;
 * a 10 000-run sweep <= 1 minute; ``quadsil tune --trials 400`` for two
   controllers <= 2 minutes (``--robust 32``: <= 10 minutes).
 
@@ -161,6 +162,93 @@ def rigid_figures(a: argparse.Namespace, cores: int) -> None:
         line("  same, stepping only (no per-run packing) [run-steps/s]", f"{statistics.median(stepping):,.0f}",
              ">= 3,000,000", f"{statistics.median(stepping) / 3e6:.2f}x the goal; best {max(stepping):,.0f}")
         probe.line()
+    rigid_ceiling(a, cores)
+
+
+def _ceiling_kernels() -> tuple[object, object]:
+    """Two batch loops over the cores made of the kernel's own parts, nothing else: the rigid body's step
+    (``rigid_body.rigid_step``: motor lag, aerodynamics, RK4 and the 12-vector decode) under fixed rotor
+    commands, and the batch's random numbers (``noise.fill_noise``: 12 odometry plus 5 Dryden normals a
+    step).  Compiled here, not cached: a benchmark's own loops."""
+    from sim_node.experiments import kernel
+    from sim_node.experiments.kernel import noise, rigid_body
+
+    nb = kernel.numba
+    step = rigid_body.rigid_step
+    fill = noise.fill_noise
+
+    @nb.njit(parallel=True, nogil=True)
+    def plant_only(P, Z, C, SIN, n):
+        for r in nb.prange(P.shape[0]):
+            z = Z[r].copy()
+            W = np.zeros(3)
+            W[0] = 2.0                                   # the batch's mean wind [m/s]
+            for _ in range(n):
+                step(P[r], z, C[r], W, True, False, False, False, SIN, 0, 0)
+            Z[r, 0] = z[0]
+
+    @nb.njit(parallel=True, nogil=True)
+    def normals_only(ST, std, n):
+        for r in nb.prange(ST.shape[0]):
+            odo = np.zeros((64, 12))
+            gust = np.zeros((64, 5))
+            so = ST[r, 0:4].copy()
+            sw = ST[r, 4:8].copy()
+            ones = np.ones(5)
+            k = 0
+            while k < n:
+                fill(so, std, odo, 0, 64)
+                fill(sw, ones, gust, 0, 64)
+                k += 64
+            ST[r, 0] = so[0]
+
+    return plant_only, normals_only
+
+
+def rigid_ceiling(a: argparse.Namespace, cores: int) -> None:
+    """Section 4c: what two parts of the rigid-body batch give alone on ``cores`` threads, the rest of
+    the loop (position loop, law, mixer, wind filter, metrics) left out: the plant's step, and the 17
+    normals a step.  Both are held to the reference bit for bit (libm's trigonometry and numpy's ziggurat on
+    PCG64: test_kernel), so the batch's figure cannot pass the rate of the two together."""
+    from sim_node.experiments import kernel
+    from sim_node.experiments.kernel import noise, packing
+    from sim_node.experiments.kernel.layout import H, ZRB
+    from sim_node.plant.config import load, plant_from_profile
+
+    rprof = load(a.rigid_profile)
+    rpid = replace(rprof.controller(), variant="pid")
+    arr = packing._alloc([kernel.Case(plant_from_profile(rprof), rpid)], 1, False)
+    p, z0 = arr["P"][0], arr["Z"][0]
+    n = int(round(2.0 / p[H]))                         # a 2 s run's steps
+    cmd = z0[ZRB + 13:ZRB + 17] + 1.0                   # just above the start's rotor speeds [rad/s]
+    P, Z, C = (np.tile(v, (a.runs, 1)) for v in (p, z0, cmd))
+    ST = np.zeros((a.runs, 8), dtype=np.uint64)
+    st4 = np.zeros((a.runs, 4), dtype=np.uint64)
+    noise.seed_streams(np.arange(a.runs, dtype=np.uint64) + 1, st4)
+    ST[:, 0:4] = st4
+    noise.seed_streams(np.arange(a.runs, dtype=np.uint64) + 10_001, st4)
+    ST[:, 4:8] = st4
+    std = np.full(12, 1e-3)
+    SIN = np.zeros((1, 2, 18))
+    plant_only, normals_only = _ceiling_kernels()
+    kernel.set_threads(cores)
+    plant_only(P[:2], Z[:2].copy(), C[:2], SIN, 10)
+    normals_only(ST[:2].copy(), std, 64)
+    plant, rand, both = [], [], []
+    for _ in range(a.batch_reps):
+        t0 = time.perf_counter()
+        plant_only(P, Z.copy(), C, SIN, n)
+        plant.append(a.runs * n / (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        normals_only(ST.copy(), std, n)
+        rand.append(a.runs * n / (time.perf_counter() - t0))
+        both.append(1.0 / (1.0 / plant[-1] + 1.0 / rand[-1]))
+    line(f"  ceiling: the plant's step alone, {a.runs} runs x {n} steps, {cores} threads [run-steps/s]",
+         f"{statistics.median(plant):,.0f}", "", f"best {max(plant):,.0f}")
+    line("  ceiling: the 17 normals a step alone [run-steps/s]", f"{statistics.median(rand):,.0f}", "",
+         f"best {max(rand):,.0f}")
+    line("  ceiling: both, nothing else of the loop [run-steps/s]", f"{statistics.median(both):,.0f}",
+         ">= 3,000,000", f"{statistics.median(both) / 3e6:.2f}x the goal; best {max(both):,.0f}")
 
 
 def main() -> None:  # noqa: C901 - a flat script

@@ -12,7 +12,6 @@ import warnings
 from dataclasses import replace
 
 import numpy as np
-
 import pytest
 
 from sim_node.experiments import kernel as K
@@ -236,26 +235,6 @@ def test_fast_packing_is_the_readable_packing_byte_for_byte(vehicles, monkeypatc
     rigid = fast["I"][:, K.I_PLANT] == K.PLANT_RIGID
     assert rigid.sum() == 24 + 18 and (fast["I"][:, K.I_WIND] == K.WIND_DRYDEN).sum() > 10
     assert fast["I"][:, K.I_SENS].any() and fast["I"][:, K.I_TORQUE].any()
-
-
-@pytest.mark.parametrize("bad", [{"mass_scale": 0.0}, {"mass_scale": -1.0}, {"mass_scale": float("nan")},
-                                 {"mass_scale": float("inf")}, {"inertia_scale": (1.0, -0.5, 1.0)},
-                                 {"inertia_scale": (1.0, float("nan"), 1.0)}])
-def test_a_variation_that_scales_mass_or_inertia_to_no_vehicle_is_refused_when_made(bad):
-    """A mass or inertia scale that is not finite and > 0 (no vehicle has such a mass) is refused when the
-    variation is made, with the field named, before any plant or packing sees it (Eq. 5's 1/m divided by
-    zero in the reference, and the kernel reported the run as diverged)."""
-    field = next(iter(bad))
-    with pytest.raises(ValueError, match=f"{field} must be"):
-        Variation(**bad)
-
-
-@pytest.mark.parametrize("half", [1.0, 1.5, -0.1, float("nan")])
-def test_a_sweep_range_that_would_draw_such_scales_is_refused(half):
-    """A mass or inertia half-range outside [0, 1) would draw scales <= 0: VariationSpec refuses it."""
-    for name in ("mass", "inertia"):
-        with pytest.raises(ValueError, match=f"{name} half-range must be in"):
-            VariationSpec(**{name: half})
 
 
 def test_a_degenerate_inertia_is_refused_as_by_the_reference_without_a_warning(vehicles):

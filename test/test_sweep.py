@@ -76,6 +76,26 @@ def serial_sweep():
     return run_sweep(SweepConfig(**CFG), SerialBackend(), progress=False)
 
 
+@pytest.mark.parametrize("bad", [{"mass_scale": 0.0}, {"mass_scale": -1.0}, {"mass_scale": float("nan")},
+                                 {"mass_scale": float("inf")}, {"inertia_scale": (1.0, -0.5, 1.0)},
+                                 {"inertia_scale": (1.0, float("nan"), 1.0)}])
+def test_a_variation_that_scales_mass_or_inertia_to_no_vehicle_is_refused_when_made(bad):
+    """A mass or inertia scale that is not finite and > 0 (no vehicle has such a mass) is refused when the
+    variation is made, with the field named, before any plant or packing sees it (Eq. 5's 1/m divided by
+    zero in the reference, and the kernel reported the run as diverged)."""
+    field = next(iter(bad))
+    with pytest.raises(ValueError, match=f"{field} must be"):
+        Variation(**bad)
+
+
+@pytest.mark.parametrize("half", [1.0, 1.5, -0.1, float("nan")])
+def test_a_sweep_range_that_would_draw_such_scales_is_refused(half):
+    """A mass or inertia half-range outside [0, 1) would draw scales <= 0: VariationSpec refuses it."""
+    for name in ("mass", "inertia"):
+        with pytest.raises(ValueError, match=f"{name} half-range must be in"):
+            VariationSpec(**{name: half})
+
+
 def test_draw_depends_only_on_seed_and_index():
     spec = VariationSpec()
     a = [draw_variation(spec, 3, i) for i in range(5)]

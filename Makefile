@@ -34,6 +34,8 @@ SHELL := /bin/bash
 VENV ?= .venv
 VENV_PY := $(VENV)/bin/python
 PIP := $(VENV_PY) -m pip
+# pip's "a new release of pip is available" notice is noise in every make venv: not shown
+export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
 ifeq ($(ROS_DISTRO),jazzy)
   # Sourced ROS 2 Jazzy: the distro's python3 (3.12 on Ubuntu 24.04).

@@ -351,9 +351,9 @@ def _late_near_sets(out: Path) -> dict[str, Any] | None:
     """The live sets of the run (the controller's "parameters applied at step k" lines) against its late
     samples (``out/samples.npz``): how many sets had a late sample within :data:`NEAR_SET_STEPS` steps, and
     how many late samples were that near a set.  None without the sample log or the controller's log."""
-    import re
-
     import numpy as np
+
+    from sim_node.bag.through_law import APPLIED_RE
 
     samples = out / "samples.npz"
     logs = sorted(out.glob("**/controller.log"))
@@ -361,8 +361,8 @@ def _late_near_sets(out: Path) -> dict[str, Any] | None:
         return None
     ck = np.load(samples)["command_k"]
     late = np.flatnonzero(ck != np.arange(len(ck)))
-    sets = np.asarray([int(m) for m in re.findall(r"parameters applied at step k = (\d+)",
-                                                  logs[0].read_text(errors="replace"))], dtype=np.int64)
+    sets = np.asarray([int(m) for m in APPLIED_RE.findall(logs[0].read_text(errors="replace"))],
+                      dtype=np.int64)
     if not len(sets):
         return {"sets": 0, "sets_with_late": 0, "late": int(len(late)), "late_near_set": 0}
     near = np.abs(late[:, None] - sets[None, :]) <= NEAR_SET_STEPS

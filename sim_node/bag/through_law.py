@@ -40,7 +40,8 @@ ROTORS = ("rotor_1", "rotor_2", "rotor_3", "rotor_4")
 U_NAMES = tuple(f"U_{a}" for a in CONTROL_AXES)
 #: a parameter that selects the law, not one of its settings (``--set`` may not change it)
 LAW_KEY = "variant"
-_APPLIED_RE = re.compile(r"parameters applied at step k = (\d+)")
+#: the controller node's log line of a live set it applied (quad_rbf_ipid.controller_node), k the step
+APPLIED_RE = re.compile(r"parameters applied at step k = (\d+)")
 
 
 @dataclass
@@ -163,7 +164,7 @@ def _applied_steps(rosout: Sequence[tuple[str, str]]) -> list[tuple[int, str]]:
     out = []
     for name, msg in rosout:
         if name == "controller" or name.endswith(".controller"):
-            m = _APPLIED_RE.search(msg)
+            m = APPLIED_RE.search(msg)
             if m:
                 out.append((int(m.group(1)), msg))
     return out

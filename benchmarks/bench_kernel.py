@@ -178,13 +178,13 @@ def _ceiling_kernels() -> tuple[object, object]:
     fill = noise.fill_noise
 
     @nb.njit(parallel=True, nogil=True)
-    def plant_only(P, Z, C, SIN, n):
+    def plant_only(P, Z, C, SIN, n, aero, ground):
         for r in nb.prange(P.shape[0]):
             z = Z[r].copy()
             W = np.zeros(3)
             W[0] = 2.0                                   # the batch's mean wind [m/s]
             for _ in range(n):
-                step(P[r], z, C[r], W, True, False, False, False, SIN, 0, 0)
+                step(P[r], z, C[r], W, aero, ground, False, False, SIN, 0, 0)
             Z[r, 0] = z[0]
 
     @nb.njit(parallel=True, nogil=True)
@@ -212,13 +212,14 @@ def rigid_ceiling(a: argparse.Namespace, cores: int) -> None:
     PCG64: test_kernel), so the batch's figure cannot pass the rate of the two together."""
     from sim_node.experiments import kernel
     from sim_node.experiments.kernel import noise, packing
-    from sim_node.experiments.kernel.layout import H, ZRB
+    from sim_node.experiments.kernel.layout import H, I_AERO, I_GROUND, ZRB
     from sim_node.plant.config import load, plant_from_profile
 
     rprof = load(a.rigid_profile)
     rpid = replace(rprof.controller(), variant="pid")
     arr = packing._alloc([kernel.Case(plant_from_profile(rprof), rpid)], 1, False)
     p, z0 = arr["P"][0], arr["Z"][0]
+    aero, ground = bool(arr["I"][0, I_AERO]), bool(arr["I"][0, I_GROUND])    # as the profile has them
     n = int(round(2.0 / p[H]))                         # a 2 s run's steps
     cmd = z0[ZRB + 13:ZRB + 17] + 1.0                   # just above the start's rotor speeds [rad/s]
     P, Z, C = (np.tile(v, (a.runs, 1)) for v in (p, z0, cmd))
@@ -232,12 +233,12 @@ def rigid_ceiling(a: argparse.Namespace, cores: int) -> None:
     SIN = np.zeros((1, 2, 18))
     plant_only, normals_only = _ceiling_kernels()
     kernel.set_threads(cores)
-    plant_only(P[:2], Z[:2].copy(), C[:2], SIN, 10)
+    plant_only(P[:2], Z[:2].copy(), C[:2], SIN, 10, aero, ground)
     normals_only(ST[:2].copy(), std, 64)
     plant, rand, both = [], [], []
     for _ in range(a.batch_reps):
         t0 = time.perf_counter()
-        plant_only(P, Z.copy(), C, SIN, n)
+        plant_only(P, Z.copy(), C, SIN, n, aero, ground)
         plant.append(a.runs * n / (time.perf_counter() - t0))
         t0 = time.perf_counter()
         normals_only(ST.copy(), std, n)

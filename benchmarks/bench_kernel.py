@@ -140,6 +140,7 @@ def rigid_figures(a: argparse.Namespace, cores: int) -> None:
     probe.line()
     gust = WindParams(type="dryden", velocity=(2.0, 0.0, 0.0), w20=5.0)
     kernel.set_threads(cores)
+    ceiling_cases: list = []         # the first duration's batch
     for duration in dict.fromkeys(float(d) for d in a.rigid_durations.split(",") if d.strip()):
         rpl = replace(rplant, duration=duration)
         rcases = [kernel.Case(replace(rpl, wind=replace(gust, seed=i)), rpid, draw_variation(spec, 0, i))
@@ -162,14 +163,17 @@ def rigid_figures(a: argparse.Namespace, cores: int) -> None:
         line("  same, stepping only (no per-run packing) [run-steps/s]", f"{statistics.median(stepping):,.0f}",
              ">= 3,000,000", f"{statistics.median(stepping) / 3e6:.2f}x the goal; best {max(stepping):,.0f}")
         probe.line()
-    rigid_ceiling(a, cores)
+        ceiling_cases = ceiling_cases or rcases
+    if ceiling_cases:
+        rigid_ceiling(a, cores, ceiling_cases)
 
 
 def _ceiling_kernels() -> tuple[object, object]:
     """Two batch loops over the cores made of the kernel's own parts, nothing else: the rigid body's step
     (``rigid_body.rigid_step``: motor lag, aerodynamics, RK4 and the 12-vector decode) under fixed rotor
-    commands, and the batch's random numbers (``noise.fill_noise``: 12 odometry plus 5 Dryden normals a
-    step).  Compiled here, not cached: a benchmark's own loops."""
+    commands and wind, and the noisy entry points' draws (``noise.fill_noise``: a run's odometry normals
+    and its Dryden wind's five a step, from its streams as ``loop._run_noisy`` reads them).  Compiled
+    here, not cached: a benchmark's own loops."""
     from sim_node.experiments import kernel
     from sim_node.experiments.kernel import noise, rigid_body
 
@@ -178,17 +182,15 @@ def _ceiling_kernels() -> tuple[object, object]:
     fill = noise.fill_noise
 
     @nb.njit(parallel=True, nogil=True)
-    def plant_only(P, Z, C, SIN, n, aero, ground):
+    def plant_only(P, Z, C, W, SIN, n, aero, ground):
         for r in nb.prange(P.shape[0]):
             z = Z[r].copy()
-            W = np.zeros(3)
-            W[0] = 2.0                                   # the batch's mean wind [m/s]
             for _ in range(n):
                 step(P[r], z, C[r], W, aero, ground, False, False, SIN, 0, 0)
             Z[r, 0] = z[0]
 
     @nb.njit(parallel=True, nogil=True)
-    def normals_only(ST, std, n):
+    def normals_only(ST, STD, n):
         for r in nb.prange(ST.shape[0]):
             odo = np.zeros((64, 12))
             gust = np.zeros((64, 5))
@@ -197,7 +199,7 @@ def _ceiling_kernels() -> tuple[object, object]:
             ones = np.ones(5)
             k = 0
             while k < n:
-                fill(so, std, odo, 0, 64)
+                fill(so, STD[r], odo, 0, 64)
                 fill(sw, ones, gust, 0, 64)
                 k += 64
             ST[r, 0] = so[0]
@@ -205,47 +207,41 @@ def _ceiling_kernels() -> tuple[object, object]:
     return plant_only, normals_only
 
 
-def rigid_ceiling(a: argparse.Namespace, cores: int) -> None:
-    """Section 4c: what two parts of the rigid-body batch give alone on ``cores`` threads, the rest of
-    the loop (position loop, law, mixer, wind filter, metrics) left out: the plant's step, and the 17
-    normals a step.  Both are held to the reference bit for bit (libm's trigonometry and numpy's ziggurat on
-    PCG64: test_kernel), so the batch's figure cannot pass the rate of the two together."""
-    from sim_node.experiments import kernel
-    from sim_node.experiments.kernel import noise, packing
-    from sim_node.experiments.kernel.layout import H, I_AERO, I_GROUND, ZRB
-    from sim_node.plant.config import load, plant_from_profile
+def rigid_ceiling(a: argparse.Namespace, cores: int, cases: list) -> None:
+    """Section 4c: what two parts of the rigid-body batch ``cases`` give alone on ``cores`` threads, the
+    rest of the loop (position loop, law, mixer, wind filter, metrics) left out: the plant's step (the
+    runs as packed, under their start's rotor speeds + 1 rad/s and their mean wind), and the 17 normals a
+    step (the runs' own streams and noise levels).  Both are held to the reference bit for bit (libm's
+    trigonometry and numpy's ziggurat on PCG64: test_kernel), so the batch's figure cannot pass the rate of
+    the two together."""
+    from sim_node.experiments.kernel import packing
+    from sim_node.experiments.kernel.api import run_streams
+    from sim_node.experiments.kernel.layout import I_AERO, I_GROUND, ZRB
+    from sim_node.experiments.variations import NOMINAL
 
-    rprof = load(a.rigid_profile)
-    rpid = replace(rprof.controller(), variant="pid")
-    arr = packing._alloc([kernel.Case(plant_from_profile(rprof), rpid)], 1, False)
-    p, z0 = arr["P"][0], arr["Z"][0]
-    aero, ground = bool(arr["I"][0, I_AERO]), bool(arr["I"][0, I_GROUND])    # as the profile has them
-    n = int(round(2.0 / p[H]))                         # a 2 s run's steps
-    cmd = z0[ZRB + 13:ZRB + 17] + 1.0                   # just above the start's rotor speeds [rad/s]
-    P, Z, C = (np.tile(v, (a.runs, 1)) for v in (p, z0, cmd))
-    ST = np.zeros((a.runs, 8), dtype=np.uint64)
-    st4 = np.zeros((a.runs, 4), dtype=np.uint64)
-    noise.seed_streams(np.arange(a.runs, dtype=np.uint64) + 1, st4)
-    ST[:, 0:4] = st4
-    noise.seed_streams(np.arange(a.runs, dtype=np.uint64) + 10_001, st4)
-    ST[:, 4:8] = st4
-    std = np.full(12, 1e-3)
+    plant = cases[0].plant
+    n = int(round(plant.duration / plant.h))
+    arr = packing._alloc(cases, n, False)
+    P, I, Z = arr["P"], arr["I"], arr["Z"]
+    aero, ground = bool(I[0, I_AERO]), bool(I[0, I_GROUND])      # as the profile has them
+    C = Z[:, ZRB + 13:ZRB + 17] + 1.0                             # just above the start's rotor speeds [rad/s]
+    W = np.asarray(plant.wind.velocity, dtype=float)             # the batch's mean wind [m/s, world]
+    ST, STD = run_streams([c.variation or NOMINAL for c in cases], arr["WS"])
     SIN = np.zeros((1, 2, 18))
     plant_only, normals_only = _ceiling_kernels()
-    kernel.set_threads(cores)
-    plant_only(P[:2], Z[:2].copy(), C[:2], SIN, 10, aero, ground)
-    normals_only(ST[:2].copy(), std, 64)
-    plant, rand, both = [], [], []
+    plant_only(P[:2], Z[:2].copy(), C[:2], W, SIN, 10, aero, ground)
+    normals_only(ST[:2].copy(), STD, 64)
+    plant_r, rand, both = [], [], []
     for _ in range(a.batch_reps):
         t0 = time.perf_counter()
-        plant_only(P, Z.copy(), C, SIN, n, aero, ground)
-        plant.append(a.runs * n / (time.perf_counter() - t0))
+        plant_only(P, Z.copy(), C, W, SIN, n, aero, ground)
+        plant_r.append(len(cases) * n / (time.perf_counter() - t0))
         t0 = time.perf_counter()
-        normals_only(ST.copy(), std, n)
-        rand.append(a.runs * n / (time.perf_counter() - t0))
-        both.append(1.0 / (1.0 / plant[-1] + 1.0 / rand[-1]))
-    line(f"  ceiling: the plant's step alone, {a.runs} runs x {n} steps, {cores} threads [run-steps/s]",
-         f"{statistics.median(plant):,.0f}", "", f"best {max(plant):,.0f}")
+        normals_only(ST.copy(), STD, n)
+        rand.append(len(cases) * n / (time.perf_counter() - t0))
+        both.append(1.0 / (1.0 / plant_r[-1] + 1.0 / rand[-1]))
+    line(f"  ceiling: the plant's step alone, {len(cases)} runs x {n} steps, {cores} threads [run-steps/s]",
+         f"{statistics.median(plant_r):,.0f}", "", f"best {max(plant_r):,.0f}")
     line("  ceiling: the 17 normals a step alone [run-steps/s]", f"{statistics.median(rand):,.0f}", "",
          f"best {max(rand):,.0f}")
     line("  ceiling: both, nothing else of the loop [run-steps/s]", f"{statistics.median(both):,.0f}",

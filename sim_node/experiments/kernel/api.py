@@ -87,13 +87,7 @@ def simulate_many(
     adv = _entry(par, noisy=any_stream)
     extra: tuple = ()
     if any_stream:                         # each run draws from its own streams inside the kernel
-        ST = np.empty((R, 12), dtype=np.uint64)
-        so = np.empty((R, 4), dtype=np.uint64)
-        _fill("seed_streams")(np.array([v.noise_seed for v in vars_], dtype=np.uint64), so)
-        ST[:, 0:4] = so
-        ST[:, 4:12] = arr["WS"]            # the Dryden wind's and the sensor's, where they continue from
-        #                                    (packing._pack_rigid)
-        extra = (ST, np.array([v.noise_std for v in vars_], dtype=float))
+        extra = run_streams(vars_, arr["WS"])
     fill_sines_, fill_refs_ = _fill("fill_sines"), _fill("fill_refs")
     # Eq. 42's sines are read by the Eq. 5 plant and by a rigid body with the Eq. 42 terms on only: a batch
     # of rigid bodies without them skips the table (18 libm sines a sample, about a fifth of a step)
@@ -137,6 +131,20 @@ def simulate_many(
                                steps=k_done, steps_planned=n, stopped=stopped[r], series=series, wall_s=wall / R))
     return out
 
+
+
+def run_streams(variations: Sequence[Variation], WS: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ST, STD) of the noisy entry points, a row per run: ``ST[r]`` its three PCG64 states (its
+    odometry noise's, seeded from ``variations[r].noise_seed``; then ``WS[r]``, the Dryden wind's and the
+    sensor's where packing left them, :func:`packing._pack_rigid`), ``STD[r]`` its 12 noise standard
+    deviations."""
+    R = len(variations)
+    ST = np.empty((R, 12), dtype=np.uint64)
+    so = np.empty((R, 4), dtype=np.uint64)
+    _fill("seed_streams")(np.array([v.noise_seed for v in variations], dtype=np.uint64), so)
+    ST[:, 0:4] = so
+    ST[:, 4:12] = WS
+    return ST, np.array([v.noise_std for v in variations], dtype=float)
 
 
 def _reference_case(c: Case, n: int, record: bool, monitor: Monitor | None, index: int = 0) -> BatchResult:

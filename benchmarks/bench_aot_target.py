@@ -20,6 +20,8 @@ import tempfile
 from pathlib import Path
 
 CASES = (("hummingbird", "pid"), ("paper", "proposed"))
+#: this folder: the timing processes take bench_kernel.one_run_rate from it
+HERE = str(Path(__file__).resolve().parent)
 
 BUILD = r'''
 import sys
@@ -29,9 +31,11 @@ kernel_aot.build(Path(sys.argv[1]), quiet=True, cpu=sys.argv[2])
 '''
 
 TIME = r'''
-import statistics, sys, time
+import statistics, sys
 from dataclasses import replace
 from pathlib import Path
+sys.path.insert(0, sys.argv[3])
+from bench_kernel import one_run_rate
 from sim_node.experiments import kernel, kernel_aot
 from sim_node.plant.config import load, plant_from_profile
 mod = kernel_aot.load(Path(sys.argv[1]))
@@ -44,12 +48,7 @@ for name, variant in %r:
     case = kernel.Case(plant_from_profile(prof), replace(prof.controller(), variant=variant))
     kernel.simulate_many([case], steps=10, parallel=False)
     assert kernel._serial() is mod.advance_serial
-    rates = []
-    for _ in range(calls):
-        t0 = time.perf_counter()
-        (r,) = kernel.simulate_many([case], parallel=False)
-        rates.append(r.steps / (time.perf_counter() - t0))
-    out.append(statistics.median(rates))
+    out.append(statistics.median(one_run_rate(case) for _ in range(calls)))
 print(" ".join(f"{x:.0f}" for x in out))
 ''' % (CASES,)
 
@@ -68,7 +67,7 @@ def main() -> None:
         got: dict[str, list[list[float]]] = {label: [] for label in builds}
         for i in range(a.rounds):
             for label, where in builds.items():
-                p = subprocess.run([sys.executable, "-c", TIME, str(where), str(a.calls)], check=True, env=env,
+                p = subprocess.run([sys.executable, "-c", TIME, str(where), str(a.calls), HERE], check=True, env=env,
                                    capture_output=True, text=True)
                 rates = [float(x) for x in p.stdout.split()]
                 got[label].append(rates)

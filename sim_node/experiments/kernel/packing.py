@@ -304,8 +304,9 @@ def _pack_rigid_rows(P: np.ndarray, I: np.ndarray, Z: np.ndarray, WS: np.ndarray
     and the seeded random streams (wind's and sensor's seeds: ``plants[r]``, else ``plant``'s).
 
     False, with nothing written, when a row needs the reference's objects to say what is wrong with it (a
-    scale that is not finite and positive, a scaled inertia its check would refuse, a seed outside
-    [0, 2**64)): the caller then packs the group the readable way, which raises the reference's error."""
+    scaled inertia its check would refuse, a seed outside [0, 2**64)): the caller then packs the group the
+    readable way, which raises the reference's error.  (A scale that is not finite and > 0 never gets
+    here: :class:`Variation` refuses it when made.)"""
     from sim_node.plant.rigid_body import from_euler_state, to_euler_state
     from sim_node.plant.sensors import Sensors
     from sim_node.plant.wind import DrydenWind
@@ -317,8 +318,6 @@ def _pack_rigid_rows(P: np.ndarray, I: np.ndarray, Z: np.ndarray, WS: np.ndarray
     # --- Variation.apply's mass and inertia (every row; a row with scales 1 keeps rb's: x * 1.0 == x) ---
     ms = np.array([v.mass_scale for v in vs], dtype=float)
     sc = np.array([v.inertia_scale for v in vs], dtype=float).reshape(n, 3)
-    if not (np.all(np.isfinite(ms)) and np.all(ms > 0.0) and np.all(np.isfinite(sc)) and np.all(sc > 0.0)):
-        return False
     with np.errstate(all="ignore"):
         mass = float(rb.mass_kg) * ms
         rt = np.sqrt(sc)
